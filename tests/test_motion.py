@@ -26,7 +26,7 @@ def test_resample_up_then_every_second_frame_is_exact(hdm05_bd):
 def test_resample_down_interpolates_smoothly(hdm05_bd):
     _, m = hdm05_bd
     d = m.resample(50.0)
-    assert d.fps == 50.0 and d.n_frames == int((m.n_frames - 1) / 120 * 50) + 1
+    assert d.rate == 50.0 and d.n_frames == int((m.n_frames - 1) / 120 * 50) + 1
     # frame k of the 50 Hz motion sits at t = k/50; compare with linear interpolation of the
     # 120 Hz joint positions: they differ only by the curvature within 1/120 s (< 5 mm here)
     t = np.arange(d.n_frames) / 50.0

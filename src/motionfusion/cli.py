@@ -92,12 +92,12 @@ def cmd_info(a) -> int:
 def cmd_convert(a) -> int:
     from .io.formats import load_motion, save_motion
 
-    m = load_motion(a.input, asf=a.asf, fps=a.fps, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    m = load_motion(a.input, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     written = save_motion(a.output, m, force=a.force, target_asf=a.target_asf, bvh_unit=a.bvh_unit,
                           bvh_up=a.bvh_up)
     for w in written:
         log(f"wrote {w}")
-    print_table([{"input": a.input, "output": str(written[-1]), "frames": m.n_frames, "fps": m.fps}], a.format)
+    print_table([{"input": a.input, "output": str(written[-1]), "frames": m.n_frames, "rate_hz": m.rate}], a.format)
     return 0
 
 
@@ -136,7 +136,7 @@ def cmd_simulate_imu(a) -> int:
         s.bones = [f"markers:{'+'.join(v)}" for v in groups.values()]
         a.sensors = a.markers
     else:
-        m = load_motion(a.motion, asf=a.asf, fps=a.fps, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+        m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
         s = simulate_imu(m, a.sensors, smooth_hz=a.smooth_hz, noise=noise, rng=np.random.default_rng(a.seed))
     hdf5.write_h5(out, motion=m, imu=s, force=a.force, sources=[a.motion])
     log(f"wrote {out}")
@@ -292,7 +292,7 @@ def cmd_render(a) -> int:
     for p in (a.output, a.preview):
         if p and Path(p).exists() and not a.force:
             raise UserError(f"{p}: output exists; pass --force to overwrite it")
-    m = load_motion(a.motion, asf=a.asf, fps=a.fps, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     if a.max_frames:
         m = m[: a.max_frames]
     body = load()
@@ -356,7 +356,7 @@ def cmd_classify(a) -> int:
 
     tau = 35.0 if a.tau is None else a.tau
     rows, acc = classify_file(a.stream, a.templates, asf=a.asf, segment=a.segment, truth_csv=a.truth, plot=a.plot,
-                              mask=a.mask, tau=tau, flight_below=a.flight_below, tolerance_s=a.tolerance, fps=a.fps,
+                              mask=a.mask, tau=tau, flight_below=a.flight_below, tolerance_s=a.tolerance, rate=a.rate,
                               force=a.force)
     print_table(rows, a.format)
     if acc is not None:
@@ -394,7 +394,8 @@ def _parser() -> argparse.ArgumentParser:
 
     def motion_opts(sp):
         sp.add_argument("--asf", help="ASF skeleton of an AMC file (default: found next to it)")
-        sp.add_argument("--fps", type=float, help="frame rate of an AMC file (default: from its name, else 120)")
+        sp.add_argument("--rate", "--fps", dest="rate", type=float,
+                        help="frame rate of an AMC file in Hz (default: from its name, else 120)")
         sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH length unit (default 0.01: cm)")
         sp.add_argument("--bvh-up", choices=("y", "z"), default="y", help="up axis of BVH files (default y)")
 
@@ -529,7 +530,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("stream", help="IMU file (HDF5 /imu) or a mocap file whose sensors are simulated")
     sp.add_argument("--templates", required=True)
     sp.add_argument("--asf")
-    sp.add_argument("--fps", type=float, default=None)
+    sp.add_argument("--rate", "--fps", dest="rate", type=float, default=None, help="frame rate of an AMC stream in Hz")
     sp.add_argument("--segment", choices=("none", "contact", "templates"), default="none")
     sp.add_argument("--mask", choices=("none", "quantile", "weighted"), default=None)
     sp.add_argument("--tau", type=float, default=None,

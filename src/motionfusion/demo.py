@@ -68,7 +68,7 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
     motions = {}
     for r in tqdm(clips, desc="reading + FK of bundled HDM05 clips", unit="clip", file=None, leave=False):
         sk = skels.get(r["asf_path"]) or skels.setdefault(r["asf_path"], asf_amc.read_asf(r["asf_path"]))
-        m = asf_amc.read_amc(r["path"], sk, fps=float(r["fps"]))
+        m = asf_amc.read_amc(r["path"], sk, rate=float(r["fps"]))
         m.forward_kinematics()
         motions[r["file"]] = m
         c = per_class[r["hdm05_class"]]

@@ -1,9 +1,68 @@
-"""The one error type readers raise for bad input.
+"""The two error types a user can cause: bad files and bad arguments.
 
-``FormatError`` names the file, the place (line, field, frame) and what was expected, so the CLI
-can print it as one message and exit with status 2 (``CONVENTIONS.md``).
+``FormatError`` names the file, the place (line, field, frame) and what was expected;
+``ParameterError`` names the parameter and what was expected (librosa's
+``util.exceptions.ParameterError`` is the model). The CLI prints either as one message and exits
+with status 2 (``CONVENTIONS.md``); every other exception is a bug and surfaces with status 1.
+
+Examples
+--------
+>>> from motionfusion.errors import ParameterError, check_positive
+>>> check_positive("rate", 100.0)
+100.0
+>>> try:
+...     check_positive("rate", 0)
+... except ParameterError as e:
+...     print(e)
+rate: expected a finite number > 0, got 0
 """
 from __future__ import annotations
+
+
+__all__ = ["FormatError", "ParameterError", "check_positive", "check_finite", "reject_infinite"]
+
+
+class ParameterError(ValueError):
+    """Invalid argument (value, range, shape or combination) given to a public function."""
+
+
+def check_positive(name: str, value, *, allow_zero: bool = False) -> float:
+    """Return ``float(value)`` or raise :class:`ParameterError` unless it is finite and > 0 (≥ 0).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, as the user wrote it (``"--bvh-unit"``, ``"rate"``).
+    value : float
+    allow_zero : bool
+        Accept 0 too.
+
+    Returns
+    -------
+    float
+    """
+    import math
+
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise ParameterError(f"{name}: expected a finite number {'≥' if allow_zero else '>'} 0, got {value!r}")
+    return v
+
+
+def check_finite(name: str, value) -> float:
+    """Return ``float(value)`` or raise :class:`ParameterError` unless it is a finite number."""
+    import math
+
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
+    return v
 
 
 class FormatError(ValueError):

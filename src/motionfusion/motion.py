@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import rotations as rot
+from .errors import ParameterError
 from .skeleton import TRANS, Skeleton
 
 
@@ -23,8 +24,8 @@ class Motion:
     skeleton : Skeleton
     channels : (N, C) float
         Pose parameters χ per frame (radians / metres).
-    fps : float
-        Frame rate in Hz.
+    rate : float
+        Frame rate in Hz (``CONVENTIONS.md``: every stream has ``rate``).
     labels : (N,) str array, optional
         Per-frame labels.
     name : str
@@ -34,7 +35,7 @@ class Motion:
 
     skeleton: Skeleton
     channels: np.ndarray
-    fps: float
+    rate: float
     labels: np.ndarray | None = None
     name: str = ""
     meta: dict = field(default_factory=dict)
@@ -45,9 +46,9 @@ class Motion:
             raise ValueError(
                 f"Motion {self.name!r}: {self.channels.shape[1]} channels, skeleton has {self.skeleton.n_channels}"
             )
-        if not (self.fps > 0):
-            raise ValueError(f"Motion {self.name!r}: frame rate must be positive, got {self.fps!r}")
-        self.fps = float(self.fps)
+        if not (self.rate > 0):
+            raise ValueError(f"Motion {self.name!r}: frame rate must be positive, got {self.rate!r}")
+        self.rate = float(self.rate)
         if self.labels is not None:
             self.labels = np.asarray(self.labels, dtype=str)
             if self.labels.shape != (self.n_frames,):
@@ -61,12 +62,12 @@ class Motion:
 
     @property
     def duration(self) -> float:
-        """Seconds covered, n_frames / fps."""
-        return self.n_frames / self.fps
+        """Seconds covered, n_frames / rate."""
+        return self.n_frames / self.rate
 
     @property
     def times(self) -> np.ndarray:
-        return np.arange(self.n_frames) / self.fps
+        return np.arange(self.n_frames) / self.rate
 
     def __len__(self) -> int:
         return self.n_frames
@@ -92,8 +93,8 @@ class Motion:
         return self.skeleton.tip_positions(q, p)
 
     # ------------------------------------------------------------------ editing
-    def _replace(self, channels, fps=None, labels=None, name=None) -> "Motion":
-        return Motion(self.skeleton, channels, self.fps if fps is None else fps, labels,
+    def _replace(self, channels, rate=None, labels=None, name=None) -> "Motion":
+        return Motion(self.skeleton, channels, self.rate if rate is None else rate, labels,
                       self.name if name is None else name, dict(self.meta))
 
     def __getitem__(self, sl) -> "Motion":
@@ -111,22 +112,22 @@ class Motion:
         """Joint rotations in the parent frame, (N, B, 4)."""
         return self.skeleton.local_transforms(self.channels)[0]
 
-    def resample(self, fps: float) -> "Motion":
+    def resample(self, rate: float) -> "Motion":
         """The motion at another frame rate.
 
-        New frames sit at t = k / fps over the original time span [0, (N-1)/fps₀]. Joint
+        New frames sit at t = k / rate over the original time span [0, (N-1)/rate₀]. Joint
         rotations are interpolated by slerp (thesis §2.1.2 quaternions), translations linearly,
         labels by nearest frame; the result is converted back to the skeleton's channels
         (projected onto the DOFs, exact for rotations the joints can express).
         """
-        if not fps > 0:
-            raise ValueError(f"resample: fps must be positive, got {fps!r}")
+        if not rate > 0:
+            raise ParameterError(f"resample: rate must be positive, got {rate!r}")
         N = self.n_frames
         if N < 2:
-            return self._replace(self.channels.copy(), fps=fps, labels=self.labels)
-        t_end = (N - 1) / self.fps
-        M = int(np.floor(t_end * fps + 1e-9)) + 1
-        u = np.arange(M) * (self.fps / fps)
+            return self._replace(self.channels.copy(), rate=rate, labels=self.labels)
+        t_end = (N - 1) / self.rate
+        M = int(np.floor(t_end * rate + 1e-9)) + 1
+        u = np.arange(M) * (self.rate / rate)
         i0 = np.minimum(np.floor(u).astype(int), N - 2)
         w = u - i0
         q, r = self.skeleton.local_transforms(self.channels)
@@ -140,8 +141,8 @@ class Motion:
         is_rot[self.skeleton.dof_channel[self.skeleton.dof_kind == TRANS]] = False
         ch[:, is_rot] = ref[:, is_rot] + _wrap(ch[:, is_rot] - ref[:, is_rot])
         lab = None if self.labels is None else self.labels[np.minimum(np.rint(u).astype(int), N - 1)]
-        out = self._replace(ch, fps=fps, labels=lab)
-        out.meta["resampled_from_fps"] = self.fps
+        out = self._replace(ch, rate=rate, labels=lab)
+        out.meta["resampled_from_rate"] = self.rate
         return out
 
     def retarget(self, skeleton: Skeleton) -> "Motion":
@@ -164,7 +165,7 @@ class Motion:
             elif list(skeleton.bone_dofs(b)):
                 raise KeyError(f"retarget: bone {bn!r} of the target has DOFs but is not in the source motion")
         ch = skeleton.channels_from_local(qt, rt)
-        return Motion(skeleton, ch, self.fps, self.labels, self.name, dict(self.meta))
+        return Motion(skeleton, ch, self.rate, self.labels, self.name, dict(self.meta))
 
 
 def _wrap(x):
@@ -180,10 +181,10 @@ def concatenate(motions, name: str = "") -> Motion:
     for m in motions[1:]:
         if m.skeleton.channel_names != m0.skeleton.channel_names:
             raise ValueError(f"concatenate: {m.name!r} has a different skeleton than {m0.name!r}")
-        if abs(m.fps - m0.fps) > 1e-9:
-            raise ValueError(f"concatenate: {m.name!r} runs at {m.fps} Hz, {m0.name!r} at {m0.fps} Hz; resample first")
+        if abs(m.rate - m0.rate) > 1e-9:
+            raise ValueError(f"concatenate: {m.name!r} runs at {m.rate} Hz, {m0.name!r} at {m0.rate} Hz; resample first")
     labels = None
     if any(m.labels is not None for m in motions):
         labels = np.concatenate([m.labels if m.labels is not None else np.full(m.n_frames, "") for m in motions])
-    return Motion(m0.skeleton, np.concatenate([m.channels for m in motions]), m0.fps, labels, name or m0.name,
+    return Motion(m0.skeleton, np.concatenate([m.channels for m in motions]), m0.rate, labels, name or m0.name,
                   {"parts": [m.name for m in motions]})

@@ -71,7 +71,7 @@ def test_nan_frame_stays_missing():
     m = load_motion(AMC)[:3]
     ch = m.channels.copy()
     ch[1] = np.nan
-    m = Motion(m.skeleton, ch, m.fps)
+    m = Motion(m.skeleton, ch, m.rate)
     r = render_recording(m, load(), camera="kinect1-320", noise="none", progress=False)
     assert np.isnan(r.motion.channels[1]).all() and np.isfinite(r.motion.channels[[0, 2]]).all()
     assert np.isnan(r.visibility[1]).all() and np.isfinite(r.visibility[[0, 2]]).all()

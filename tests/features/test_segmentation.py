@@ -117,7 +117,7 @@ def test_real_jump_cmu_13_39(shared):
     from motionfusion.templates.data import motion_stream
 
     d = shared / "mocap_cmu_exercises"
-    m = load_motion(d / "13_39.amc", asf=d / "13.asf", fps=120.0)  # CMU is 120 Hz (the name says 39)
+    m = load_motion(d / "13_39.amc", asf=d / "13.asf", rate=120.0)  # CMU is 120 Hz (the name says 39)
     s = motion_stream(m)
     assert segment_jumps(s, tau=35.0) == []
     jumps = segment_jumps(s, tau=15.0, flight_below=3.0)

@@ -126,10 +126,10 @@ def test_write_read_roundtrip(tmp_path, skel):
 
 
 def test_frame_rate_from_file_names():
-    from motionfusion.io.formats import fps_from_name
+    from motionfusion.io.formats import rate_from_name
 
-    assert fps_from_name("HDM_bd_squat1Reps_001_120.amc.gz") == 120.0
-    assert fps_from_name("HDM_dg_06-03_03_120.amc") == 120.0
-    assert fps_from_name("x/HDM_tr_kick_007_60.amc") == 60.0
+    assert rate_from_name("HDM_bd_squat1Reps_001_120.amc.gz") == 120.0
+    assert rate_from_name("HDM_dg_06-03_03_120.amc") == 120.0
+    assert rate_from_name("x/HDM_tr_kick_007_60.amc") == 60.0
     # CMU: the number is the trial, not a rate
-    assert fps_from_name("13_39.amc") == 120.0 and fps_from_name("13_29.amc", default=60.0) == 60.0
+    assert rate_from_name("13_39.amc") == 120.0 and rate_from_name("13_29.amc", default=60.0) == 60.0

@@ -18,7 +18,7 @@ def bvh_file(tmp_path, hdm05_bd):
 def test_amc_bvh_amc_roundtrip_within_0_1_mm(tmp_path, hdm05_bd, bvh_file):
     sk, m = hdm05_bd
     b = read_bvh(bvh_file)
-    assert b.n_frames == m.n_frames and b.fps == pytest.approx(120.0)
+    assert b.n_frames == m.n_frames and b.rate == pytest.approx(120.0)
     idx = [b.skeleton.index(n) for n in sk.names]
     np.testing.assert_allclose(b.joint_positions()[:, idx], m.joint_positions(), atol=1e-4)
     write_asf(tmp_path / "s.asf", sk)

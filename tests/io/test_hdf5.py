@@ -17,7 +17,7 @@ def test_motion_and_imu_roundtrip(tmp_path, hdm05_bd):
     m2 = read_motion_h5(p)
     np.testing.assert_array_equal(m2.channels, m.channels)
     np.testing.assert_allclose(m2.joint_positions(), m.joint_positions(), atol=1e-12)
-    assert m2.skeleton.names == sk.names and list(m2.labels) == list(m.labels) and m2.fps == 120
+    assert m2.skeleton.names == sk.names and list(m2.labels) == list(m.labels) and m2.rate == 120
     assert m2.skeleton.meta["asf"]["unit_m"] == sk.meta["asf"]["unit_m"]  # enough to write AMC again
     s2 = read_imu_h5(p)
     assert s2.names == s.names and s2.bones == s.bones and s2.rate == s.rate

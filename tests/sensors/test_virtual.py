@@ -19,7 +19,7 @@ DT = 1 / RATE
 
 
 def static(m, n=30, frame=40):
-    return Motion(m.skeleton, np.repeat(m.channels[frame:frame + 1], n, axis=0), m.fps)
+    return Motion(m.skeleton, np.repeat(m.channels[frame:frame + 1], n, axis=0), m.rate)
 
 
 @pytest.mark.parametrize("preset", list(PRESETS))

@@ -9,7 +9,7 @@ File layout (project container, ``format_version`` 1; ``motion`` and ``imu`` gro
 :mod:`motionfusion.io.hdf5`)::
 
     /depth                 attrs: camera (preset name), fx, fy, cx, cy, width, height, near, far,
-                                  pose_q (w,x,y,z camera → world), pose_t [m], noise, seed, fps
+                                  pose_q (w,x,y,z camera → world), pose_t [m], noise, seed, rate
         depth    (N, H, W) uint16, units "mm", 0 = no measurement (as Kinect recordings)
         truth/
             shape        (R,)          φ of the body
@@ -62,7 +62,7 @@ class Recording:
     depth_ideal: np.ndarray
     intrinsics: CameraIntrinsics
     pose: CameraPose
-    fps: float
+    rate: float
     shape: np.ndarray
     motion: Motion  # on the body skeleton
     joints: np.ndarray
@@ -126,7 +126,7 @@ def render_recording(motion: Motion, body: BodyModel, phi=None, camera: str = "k
         from ..sensors.virtual import simulate_imu
 
         stream = simulate_imu(bm, imu)
-    return Recording(noisy, ideal, intr, camera_pose, motion.fps, phi, bm, J, V.astype(np.float32), vis, stream,
+    return Recording(noisy, ideal, intr, camera_pose, motion.rate, phi, bm, J, V.astype(np.float32), vis, stream,
                      {"camera": camera, "noise": noise, "seed": seed, "source": motion.meta.get("source", motion.name),
                       "mesh": mesh, "floor": floor})
 
@@ -161,7 +161,7 @@ def write_recording(path, rec: Recording, force: bool = False, sources=()) -> No
         g.attrs["camera"] = i.name
         g.attrs["pose_q"] = np.asarray(rec.pose.q, dtype=float)
         g.attrs["pose_t"] = np.asarray(rec.pose.t, dtype=float)
-        g.attrs["fps"] = rec.fps
+        g.attrs["rate"] = rec.rate
         g.attrs["noise"] = str(rec.meta.get("noise"))
         g.attrs["seed"] = int(rec.meta.get("seed", 0))
         g.attrs["floor"] = bool(rec.meta.get("floor", False))

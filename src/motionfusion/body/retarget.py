@@ -161,9 +161,9 @@ def retarget_world(motion: Motion, body, phi=None, scale_root: bool | float = Tr
 
 
 def retarget(motion: Motion, body, phi=None, scale_root: bool | float = True, ground: bool = True) -> Motion:
-    """The motion as channels of ``body.skeleton(phi)`` (a new :class:`Motion`, same fps and labels)."""
+    """The motion as channels of ``body.skeleton(phi)`` (a new :class:`Motion`, same rate and labels)."""
     q, r = retarget_world(motion, body, phi, scale_root, ground)
     ch = body.channels_from_world(phi, q, r)
     meta = dict(motion.meta)
     meta.update({"retargeted_from": motion.name, "retarget": "world bone orientations (motionfusion.body.retarget)"})
-    return Motion(body.skeleton(phi), ch, motion.fps, motion.labels, motion.name, meta)
+    return Motion(body.skeleton(phi), ch, motion.rate, motion.labels, motion.name, meta)

@@ -180,8 +180,8 @@ def flights_from_motion(motion, clearance: float = 0.03, min_duration_s: float =
     tips = sk.tip_positions(q, p)
     z = np.minimum(tips[:, idx, 2].min(axis=1), p[:, idx, 2].min(axis=1))
     floor = np.nanquantile(z, floor_quantile)
-    n_min = max(1, int(round(min_duration_s * motion.fps)))
-    return [(s / motion.fps, e / motion.fps) for s, e in runs(z > floor + clearance) if e - s >= n_min]
+    n_min = max(1, int(round(min_duration_s * motion.rate)))
+    return [(s / motion.rate, e / motion.rate) for s, e in runs(z > floor + clearance) if e - s >= n_min]
 
 
 def match_intervals(pred, truth, tol_s: float = TOLERANCE_S):

@@ -209,7 +209,7 @@ def read_asf(path) -> Skeleton:
 _INT_RE = re.compile(r"^\d+$")
 
 
-def read_amc(path, skeleton: Skeleton | str | os.PathLike, fps: float = 120.0) -> Motion:
+def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) -> Motion:
     """Read an AMC file against its ASF skeleton (a :class:`Skeleton` from :func:`read_asf`, or a path).
 
     Channels come out in SI: radians, and metres for translations. Every frame must list every
@@ -296,7 +296,7 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, fps: float = 120.0) -
     is_t = np.array([cn.rsplit(".", 1)[1].startswith("t") for cn in skeleton.channel_names])
     data[:, is_t] *= meta["unit_m"]
     data[:, ~is_t] *= to_rad
-    return Motion(skeleton, data, fps=fps, name=stem(path), meta={"source": str(path), "format": "amc",
+    return Motion(skeleton, data, rate=rate, name=stem(path), meta={"source": str(path), "format": "amc",
                                                                  "first_frame": frame_nums[0]})
 
 
@@ -332,9 +332,9 @@ def _find_bad_token(path, lines):
                 raise FormatError(path, f"non-numeric value {t!r} for bone {tok[0]!r}", ln) from None
 
 
-def read_asf_amc(asf_path, amc_path, fps: float = 120.0) -> Motion:
+def read_asf_amc(asf_path, amc_path, rate: float = 120.0) -> Motion:
     """Convenience: read the skeleton and the motion."""
-    return read_amc(amc_path, read_asf(asf_path), fps=fps)
+    return read_amc(amc_path, read_asf(asf_path), rate=rate)
 
 
 # ---------------------------------------------------------------------- writing

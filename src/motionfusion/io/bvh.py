@@ -202,7 +202,7 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
                     dof_label=[labels[k] for k in order], channel_names=ch_names,
                     meta={"format": "bvh", "source": str(path), "unit_m": unit, "up": up})
     skel = skel.transformed(_up_quat(up), unit)
-    return Motion(skel, data, fps=1.0 / frame_time, name=stem(path),
+    return Motion(skel, data, rate=1.0 / frame_time, name=stem(path),
                   meta={"source": str(path), "format": "bvh", "frame_time": frame_time})
 
 
@@ -263,7 +263,7 @@ def write_bvh(path, motion: Motion, unit: float = 0.01, up: str = "y", rotation_
 
     emit(0, 0)
     table = np.concatenate(cols, axis=1)
-    head += ["MOTION", f"Frames: {N}", f"Frame Time: {1.0 / motion.fps:.8f}"]
+    head += ["MOTION", f"Frames: {N}", f"Frame Time: {1.0 / motion.rate:.8f}"]
     with atomic_path(path, force=force) as tmp:
         with open(tmp, "w") as fh:
             fh.write("\n".join(head) + "\n")

@@ -47,7 +47,7 @@ def guess_asf(amc_path) -> Path | None:
     return None
 
 
-def fps_from_name(path, default: float = 120.0) -> float:
+def rate_from_name(path, default: float = 120.0) -> float:
     """HDM05 names end in take and frame rate (``HDM_bd_squat1Reps_001_120.amc``); anything else
     (CMU ``13_29.amc`` — there the number is the trial) gets ``default`` (CMU and HDM05: 120 Hz)."""
     m = re.match(r"^HDM_.+_\d+_(\d{2,4})$", stem(path))
@@ -56,7 +56,7 @@ def fps_from_name(path, default: float = 120.0) -> float:
     return default
 
 
-def load_motion(path, asf=None, fps: float | None = None, bvh_unit: float = 0.01, bvh_up: str = "y") -> Motion:
+def load_motion(path, asf=None, rate: float | None = None, bvh_unit: float = 0.01, bvh_up: str = "y") -> Motion:
     """Read a motion from AMC (+ASF), BVH or the HDF5 container."""
     path = Path(path)
     if not path.exists():
@@ -66,7 +66,7 @@ def load_motion(path, asf=None, fps: float | None = None, bvh_unit: float = 0.01
         asf = asf or guess_asf(path)
         if asf is None:
             raise FormatError(path, "AMC needs its skeleton: pass --asf SKELETON.asf (none found next to the file)")
-        return asf_amc.read_amc(path, asf_amc.read_asf(asf), fps=fps or fps_from_name(path))
+        return asf_amc.read_amc(path, asf_amc.read_asf(asf), rate=rate or rate_from_name(path))
     if ext == ".bvh":
         return bvh.read_bvh(path, unit=bvh_unit, up=bvh_up)
     if ext in (".h5", ".hdf5"):
@@ -75,12 +75,13 @@ def load_motion(path, asf=None, fps: float | None = None, bvh_unit: float = 0.01
                             f"{', '.join(MOTION_FORMATS)}")
 
 
-def load_clip(row: dict, fps: float | None = None) -> Motion:
+def load_clip(row: dict, rate: float | None = None) -> Motion:
     """The clip of a clip-list row (as from ``retrieval.database.read_clip_list``): ``path``,
-    optional ``asf_path``, optional ``fps`` column, and an optional 1-based inclusive frame range
+    optional ``asf_path``, optional ``rate`` (or ``fps``) column in Hz, and an optional 1-based inclusive frame range
     ``start_frame_1based``/``end_frame_1based`` (as in the CMU ``segments.csv``)."""
-    fps = fps or (float(row["fps"]) if row.get("fps") else None)
-    m = load_motion(row["path"], asf=row.get("asf_path"), fps=fps)
+    col = row.get("rate") or row.get("fps")
+    rate = rate or (float(col) if col else None)
+    m = load_motion(row["path"], asf=row.get("asf_path"), rate=rate)
     s = row.get("start_frame_1based") or row.get("start_frame")
     e = row.get("end_frame_1based") or row.get("end_frame")
     if s and e:
@@ -153,7 +154,7 @@ def describe(path, asf=None) -> dict:
         info["kind"] = "container: " + ", ".join(d["groups"])
         if "motion" in d:
             m = d["motion"]
-            info.update(frames=m["frames"], rate_hz=m["fps"], duration_s=round(m["frames"] / m["fps"], 3),
+            info.update(frames=m["frames"], rate_hz=m["rate"], duration_s=round(m["frames"] / m["rate"], 3),
                         bones=m["bones"], channels=m["channels"])
         if "imu" in d:
             u = d["imu"]
@@ -163,7 +164,7 @@ def describe(path, asf=None) -> dict:
         return info
     if ext in (".amc", ".bvh"):
         m = load_motion(path, asf=asf)
-        info.update(kind="motion (skeleton + poses)", frames=m.n_frames, rate_hz=m.fps,
+        info.update(kind="motion (skeleton + poses)", frames=m.n_frames, rate_hz=m.rate,
                     duration_s=round(m.duration, 3), bones=m.skeleton.n_bones, channels=m.skeleton.n_channels,
                     units="m, rad (world z-up)")
         if ext == ".amc":

@@ -3,7 +3,7 @@
 Layout (``format_version`` 1, see ``CONVENTIONS.md``)::
 
     /                      attrs: format_version, creator, sources (JSON list of source files)
-    /motion                attrs: fps, name, meta (JSON)
+    /motion                attrs: rate (Hz), name, meta (JSON)
         channels   (N, C)  float64, attrs units="rad|m per channel_units"
         channel_names (C,) str;  channel_units (C,) str ("rad" or "m")
         labels     (N,)    str, optional
@@ -35,7 +35,7 @@ from ..skeleton import TRANS, Skeleton
 from .atomic import atomic_path
 from ..errors import FormatError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: stream rates are the attribute "rate" (was "fps"); version-1 files still read
 _STR = h5py.string_dtype()
 
 
@@ -92,6 +92,15 @@ def open_checked(path, group: str | None = None):
         f.close()
 
 
+def _rate_attr(g: h5py.Group) -> float:
+    """The group's ``rate`` attribute (Hz); files written before version 2 call it ``fps``."""
+    if "rate" in g.attrs:
+        return float(g.attrs["rate"])
+    if "fps" in g.attrs:
+        return float(g.attrs["fps"])
+    raise FormatError(g.file.filename, f"{g.name} has no 'rate' attribute")
+
+
 def _strs(ds) -> list[str]:
     return [s.decode() if isinstance(s, bytes) else str(s) for s in ds[()]]
 
@@ -100,7 +109,7 @@ def _strs(ds) -> list[str]:
 def write_motion_group(f: h5py.Group, motion: Motion, name: str = "motion") -> None:
     g = f.create_group(name)
     sk = motion.skeleton
-    g.attrs["fps"] = motion.fps
+    g.attrs["rate"] = motion.rate
     g.attrs["name"] = motion.name
     g.attrs["meta"] = _dumps(motion.meta)
     units = ["rad"] * sk.n_channels
@@ -133,7 +142,7 @@ def read_motion_group(g: h5py.Group) -> Motion:
         meta=json.loads(s.attrs.get("meta", "{}")),
     )
     labels = np.array(_strs(g["labels"])) if "labels" in g else None
-    return Motion(sk, g["channels"][()], float(g.attrs["fps"]), labels, str(g.attrs.get("name", "")),
+    return Motion(sk, g["channels"][()], _rate_attr(g), labels, str(g.attrs.get("name", "")),
                   json.loads(g.attrs.get("meta", "{}")))
 
 
@@ -206,7 +215,7 @@ def describe_h5(path) -> dict:
         if "motion" in f:
             g = f["motion"]
             out["motion"] = {"frames": int(g["channels"].shape[0]), "channels": int(g["channels"].shape[1]),
-                             "fps": float(g.attrs["fps"]), "bones": int(g["skeleton/names"].shape[0])}
+                             "rate": _rate_attr(g), "bones": int(g["skeleton/names"].shape[0])}
         if "imu" in f:
             g = f["imu"]
             n = next(int(g[k].shape[0]) for k in FIELDS if k in g)

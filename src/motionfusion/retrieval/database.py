@@ -6,7 +6,7 @@ is assumed at query time). Layout inside the project's container (``io.hdf5``)::
     /database              attrs: layout (JSON of the sensor specs), rate [Hz], smooth_hz,
                                   label_column, features (JSON list), sources (JSON), noise
         clips/             one row per clip: file, label, start, stop (frames of D, stop
-                           exclusive), fps_source, plus every extra CSV column as str
+                           exclusive), rate_source, plus every extra CSV column as str
         labels   (L,)      str, the clip label of every frame
         clip_of  (L,)      int32, the clip index of every frame
         features/a     (L, 3S)  float32  v_a = a/C_a                (eq. 3.1)
@@ -87,14 +87,14 @@ def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: 
     """
     src = motion
     if speed != 1.0:
-        src = Motion(motion.skeleton, motion.channels, motion.fps * speed, motion.labels, motion.name,
-                     dict(motion.meta)).resample(motion.fps)
+        src = Motion(motion.skeleton, motion.channels, motion.rate * speed, motion.labels, motion.name,
+                     dict(motion.meta)).resample(motion.rate)
     s = simulate_imu(src, sensors, smooth_hz=smooth_hz, noise=noise, rng=rng)
     if estimate_orientation:
         from ..sensors.orientation import orient_stream
 
         s = orient_stream(s, estimate_orientation)
-    if abs(rate - src.fps) > 1e-9:
+    if abs(rate - src.rate) > 1e-9:
         s = resample_stream(s, rate)
     return s
 
@@ -138,7 +138,7 @@ def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3
             feats[f].append(v.astype(np.float32))
         n = s.n_samples
         extra = {k: str(v) for k, v in r.items() if k not in ("path", "asf_path", "file", label_column)}
-        extra["fps_source"] = str(m.fps)
+        extra["rate_source"] = str(m.rate)
         clips.append(Clip(r["file"], str(r[label_column]), pos, pos + n, extra))
         pos += n
     if not clips:

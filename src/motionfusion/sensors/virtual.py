@@ -117,7 +117,7 @@ def simulate_imu(motion: Motion, sensors="thesis-ch3", *, smooth_hz: float | Non
         else layout(motion.skeleton, sensors)
     q, p = sensor_trajectories(motion, specs)
     stream = imu_from_trajectory(
-        q, p, motion.fps, [s.name for s in specs], smooth_hz=smooth_hz, gravity=gravity,
+        q, p, motion.rate, [s.name for s in specs], smooth_hz=smooth_hz, gravity=gravity,
         earth_field=earth_field, bones=[s.bone_name for s in specs],
         meta={"source": motion.meta.get("source", motion.name),
               "layout": sensors if isinstance(sensors, str) else "custom",

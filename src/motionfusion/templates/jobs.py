@@ -129,7 +129,7 @@ def _safe(s: str) -> str:
 
 
 # ---------------------------------------------------------------------- classification
-def read_stream(path, tset: TemplateSet, asf=None, fps: float | None = None) -> ImuStream:
+def read_stream(path, tset: TemplateSet, asf=None, rate: float | None = None) -> ImuStream:
     """An IMU stream at the templates' rate from an IMU container (``/imu``) or a mocap file
     (virtual sensors in the templates' layout)."""
     from ..io import hdf5
@@ -150,7 +150,7 @@ def read_stream(path, tset: TemplateSet, asf=None, fps: float | None = None) -> 
             return stream_at(s, tset.rate)
         if not has_motion:
             raise FormatError(path, "neither an /imu nor a /motion group")
-    m = load_motion(path, asf=asf, fps=fps)
+    m = load_motion(path, asf=asf, rate=rate)
     return motion_stream(m, tset.layout, tset.rate, tset.smooth_hz)
 
 
@@ -243,7 +243,7 @@ def evaluate_segments(pred, truth, tol_s: float = TOLERANCE_S, check_boundaries:
 
 def classify_file(stream_path, templates_path, asf=None, segment: str = "none", truth_csv=None, plot=None,
                   mask: str | None = None, tau: float = TAU_TRAMPOLINE, flight_below: float | None = None,
-                  tolerance_s: float = TOLERANCE_S, fps: float | None = None, force: bool = False):
+                  tolerance_s: float = TOLERANCE_S, rate: float | None = None, force: bool = False):
     """Classify a stream file with a template file; returns ``(rows, accuracy)``.
 
     ``rows``: one dict per segment — ``start_s, end_s, label, cost, runner_up, runner_up_cost``.
@@ -258,7 +258,7 @@ def classify_file(stream_path, templates_path, asf=None, segment: str = "none", 
         raise OutputExistsError(plot)
     tset = load_templates(templates_path)
     truth = read_truth_csv(truth_csv) if truth_csv is not None else None
-    stream = read_stream(stream_path, tset, asf=asf, fps=fps)
+    stream = read_stream(stream_path, tset, asf=asf, rate=rate)
     res = classify_stream(stream, tset, segment, mask=mask, tau=tau, flight_below=flight_below)
     if segment == "none":
         res[0].stop = stream.n_samples

@@ -50,7 +50,7 @@ def plot_skeleton_frames(motion, path, frames=None, force: bool = False) -> None
         for b in range(motion.skeleton.n_bones):
             ax.plot([p[f, b, 0], tips[f, b, 0]], [p[f, b, 2], tips[f, b, 2]], "k-", lw=1.5)
         ax.set_aspect("equal")
-        ax.set_title(f"t = {f / motion.fps:.2f} s", fontsize=8)
+        ax.set_title(f"t = {f / motion.rate:.2f} s", fontsize=8)
         ax.set_xlabel("x [m]")
     axes[0].set_ylabel("z [m]")
     fig.tight_layout()
