@@ -24,8 +24,19 @@ def test_motion_and_imu_roundtrip(tmp_path, hdm05_bd):
     for f in ("q", "acc", "gyr", "mag", "pos"):
         np.testing.assert_array_equal(getattr(s2, f), getattr(s, f))
     with h5py.File(p) as f:
-        assert f.attrs["format_version"] == 1
+        assert f.attrs["format_version"] == 2 and f["motion"].attrs["rate"] == 120
         assert f["imu/acc"].attrs["units"] == "m/s^2" and f["motion/skeleton/offsets"].attrs["units"] == "m"
+
+
+def test_version_1_files_with_fps_attribute_still_read(tmp_path, hdm05_bd):
+    _, m = hdm05_bd
+    p = tmp_path / "old.h5"
+    write_h5(p, motion=m[:5])
+    with h5py.File(p, "r+") as f:  # what version 1 wrote
+        f.attrs["format_version"] = 1
+        f["motion"].attrs["fps"] = f["motion"].attrs["rate"]
+        del f["motion"].attrs["rate"]
+    assert read_motion_h5(p).rate == 120
 
 
 def test_no_overwrite_and_atomicity(tmp_path, hdm05_bd):
