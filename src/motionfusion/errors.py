@@ -19,11 +19,19 @@ rate: expected a finite number > 0, got 0
 from __future__ import annotations
 
 
-__all__ = ["FormatError", "ParameterError", "check_positive", "check_finite", "reject_infinite"]
+__all__ = ["FormatError", "ParameterError", "UnknownNameError", "check_positive", "check_finite", "reject_infinite"]
 
 
 class ParameterError(ValueError):
     """Invalid argument (value, range, shape or combination) given to a public function."""
+
+
+class UnknownNameError(ParameterError, KeyError):
+    """A name (bone, sensor, marker, feature, preset) the user gave is not there; the message lists
+    what is. A ``KeyError`` too, so ``except KeyError`` keeps working."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
 
 
 def check_positive(name: str, value, *, allow_zero: bool = False) -> float:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import rotations as rot
-from .errors import ParameterError
+from .errors import ParameterError, UnknownNameError
 from .skeleton import TRANS, Skeleton
 
 
@@ -43,16 +43,16 @@ class Motion:
     def __post_init__(self):
         self.channels = np.atleast_2d(np.asarray(self.channels, dtype=float))
         if self.channels.shape[1] != self.skeleton.n_channels:
-            raise ValueError(
+            raise ParameterError(
                 f"Motion {self.name!r}: {self.channels.shape[1]} channels, skeleton has {self.skeleton.n_channels}"
             )
         if not (self.rate > 0):
-            raise ValueError(f"Motion {self.name!r}: frame rate must be positive, got {self.rate!r}")
+            raise ParameterError(f"Motion {self.name!r}: frame rate must be positive, got {self.rate!r}")
         self.rate = float(self.rate)
         if self.labels is not None:
             self.labels = np.asarray(self.labels, dtype=str)
             if self.labels.shape != (self.n_frames,):
-                raise ValueError(f"Motion {self.name!r}: {self.labels.shape[0]} labels for {self.n_frames} frames")
+                raise ParameterError(f"Motion {self.name!r}: {self.labels.shape[0]} labels for {self.n_frames} frames")
         self._fk = None
 
     # ------------------------------------------------------------------ facts
@@ -163,7 +163,7 @@ class Motion:
                 if b == 0:
                     rt[:, b] = r[:, s]
             elif list(skeleton.bone_dofs(b)):
-                raise KeyError(f"retarget: bone {bn!r} of the target has DOFs but is not in the source motion")
+                raise UnknownNameError(f"retarget: bone {bn!r} of the target has DOFs but is not in the source motion")
         ch = skeleton.channels_from_local(qt, rt)
         return Motion(skeleton, ch, self.rate, self.labels, self.name, dict(self.meta))
 
@@ -176,13 +176,13 @@ def concatenate(motions, name: str = "") -> Motion:
     """Join motions on the same skeleton and frame rate end to end (labels kept; missing → "")."""
     motions = list(motions)
     if not motions:
-        raise ValueError("concatenate: no motions")
+        raise ParameterError("concatenate: no motions")
     m0 = motions[0]
     for m in motions[1:]:
         if m.skeleton.channel_names != m0.skeleton.channel_names:
-            raise ValueError(f"concatenate: {m.name!r} has a different skeleton than {m0.name!r}")
+            raise ParameterError(f"concatenate: {m.name!r} has a different skeleton than {m0.name!r}")
         if abs(m.rate - m0.rate) > 1e-9:
-            raise ValueError(f"concatenate: {m.name!r} runs at {m.rate} Hz, {m0.name!r} at {m0.rate} Hz; resample first")
+            raise ParameterError(f"concatenate: {m.name!r} runs at {m.rate} Hz, {m0.name!r} at {m0.rate} Hz; resample first")
     labels = None
     if any(m.labels is not None for m in motions):
         labels = np.concatenate([m.labels if m.labels is not None else np.full(m.n_frames, "") for m in motions])

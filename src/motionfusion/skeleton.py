@@ -37,6 +37,7 @@ import numba
 import numpy as np
 
 from . import rotations as rot
+from .errors import ParameterError, UnknownNameError
 
 ROT, TRANS = 0, 1
 
@@ -96,15 +97,15 @@ class Skeleton:
         self.dof_label = [str(x) for x in self.dof_label]
         self.channel_names = [str(c) for c in self.channel_names]
         if len(set(self.names)) != B:
-            raise ValueError("Skeleton: bone names must be unique")
+            raise ParameterError("Skeleton: bone names must be unique")
         if B == 0 or self.parents[0] != -1 or np.any(self.parents[1:] < 0) or np.any(
             self.parents[1:] >= np.arange(1, B)
         ):
-            raise ValueError("Skeleton: bones must be ordered parents first, with the root (parent -1) at index 0")
+            raise ParameterError("Skeleton: bones must be ordered parents first, with the root (parent -1) at index 0")
         if D and np.any(np.diff(self.dof_bone) < 0):
-            raise ValueError("Skeleton: DOFs must be grouped by bone in bone order")
+            raise ParameterError("Skeleton: DOFs must be grouped by bone in bone order")
         if D and (self.dof_channel.min() < 0 or self.dof_channel.max() >= len(self.channel_names)):
-            raise ValueError("Skeleton: a DOF reads a channel index outside channel_names")
+            raise ParameterError("Skeleton: a DOF reads a channel index outside channel_names")
         self.dof_ptr = np.searchsorted(self.dof_bone, np.arange(B + 1)).astype(np.int64)
 
     # ------------------------------------------------------------------ basic facts
@@ -125,7 +126,7 @@ class Skeleton:
         try:
             return self.names.index(name)
         except ValueError:
-            raise KeyError(f"no bone {name!r} in skeleton (bones: {', '.join(self.names)})") from None
+            raise UnknownNameError(f"no bone {name!r} in skeleton (bones: {', '.join(self.names)})") from None
 
     def children(self, b: int) -> list[int]:
         return [int(i) for i in np.nonzero(self.parents == b)[0]]
@@ -153,7 +154,7 @@ class Skeleton:
         """
         ch = np.ascontiguousarray(np.atleast_2d(np.asarray(channels, dtype=float)))
         if ch.shape[1] != self.n_channels:
-            raise ValueError(f"forward_kinematics: expected {self.n_channels} channels per frame, got {ch.shape[1]}")
+            raise ParameterError(f"forward_kinematics: expected {self.n_channels} channels per frame, got {ch.shape[1]}")
         return _fk_kernel(
             ch, self.parents, self.offsets, self.rest_rotations, self.dof_ptr,
             self.dof_kind, self.dof_axis, self.dof_channel,
@@ -211,7 +212,7 @@ class Skeleton:
                 raise NotImplementedError(f"bone {self.names[b]}: prismatic DOF after a revolving one")
             if tk:
                 if r_local is None:
-                    raise ValueError(f"bone {self.names[b]} has prismatic DOFs: r_local is required")
+                    raise ParameterError(f"bone {self.names[b]} has prismatic DOFs: r_local is required")
                 # translations act in the frame rotated by q_b only
                 d = rot.rotate(rot.conjugate(self.rest_rotations[b]), np.asarray(r_local)[:, b] - self.offsets[b])
                 A = self.dof_axis[tk]

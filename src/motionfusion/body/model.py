@@ -62,6 +62,7 @@ import scipy.sparse as sp
 from .. import rotations as rot
 from ..datasets import bundled
 from ..skeleton import ROT, TRANS, Skeleton
+from ..errors import ParameterError, UnknownNameError
 
 __all__ = [
     "FORMAT_VERSION", "DEFAULT_PATH", "PART_NAMES", "BodyMesh", "BodyModel", "PosedBody",
@@ -241,7 +242,7 @@ class BodyModel:
     def __init__(self, arrays: dict, n_shape: int = 13, source: str = ""):
         version = int(np.asarray(arrays["format_version"]).item())
         if version != FORMAT_VERSION:
-            raise ValueError(f"{source or 'body model'}: format_version {version}, this motionfusion reads "
+            raise ParameterError(f"{source or 'body model'}: format_version {version}, this motionfusion reads "
                              f"{FORMAT_VERSION}; rebuild with `motionfusion body build`")
         self.meta = _json_meta(arrays["meta_json"])
         self.source = source
@@ -249,7 +250,7 @@ class BodyModel:
         basis_all = np.asarray(arrays["basis"], dtype=float)
         self.n_shape_max = basis_all.shape[2]
         if not 1 <= int(n_shape) <= self.n_shape_max:
-            raise ValueError(f"n_shape must be in [1, {self.n_shape_max}], got {n_shape}")
+            raise ParameterError(f"n_shape must be in [1, {self.n_shape_max}], got {n_shape}")
         self.n_shape = int(n_shape)
         basis_all = basis_all[:, :, : self.n_shape]
         self.shape_std = np.asarray(arrays["shape_std"], dtype=float)[: self.n_shape]
@@ -316,7 +317,7 @@ class BodyModel:
         try:
             return self.meshes[which]
         except KeyError:
-            raise ValueError(f"mesh must be 'decimated' or 'full', got {which!r}") from None
+            raise ParameterError(f"mesh must be 'decimated' or 'full', got {which!r}") from None
 
     def bone_index(self, name: str) -> int:
         """Index of a bone by its ASF name (``lfemur``) or anny rig name (``LeftUpLeg``)."""
@@ -324,7 +325,7 @@ class BodyModel:
             return self.bone_names.index(name)
         if name in self.rig_bone_names:
             return self.rig_bone_names.index(name)
-        raise KeyError(f"no bone {name!r} (bones: {', '.join(self.bone_names)})")
+        raise UnknownNameError(f"no bone {name!r} (bones: {', '.join(self.bone_names)})")
 
     # ------------------------------------------------------------------ shape
     def _phi(self, phi) -> np.ndarray:
@@ -332,7 +333,7 @@ class BodyModel:
             return np.zeros(self.n_shape)
         phi = np.asarray(phi, dtype=float).reshape(-1)
         if phi.size != self.n_shape:
-            raise ValueError(f"phi must have {self.n_shape} entries (n_shape), got {phi.size}")
+            raise ParameterError(f"phi must have {self.n_shape} entries (n_shape), got {phi.size}")
         return phi
 
     def shape(self, phi=None, mesh: str = "decimated") -> np.ndarray:
@@ -457,7 +458,7 @@ class BodyModel:
         """
         ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float)
         if ch.shape[-1] != self.n_channels:
-            raise ValueError(f"pose: expected {self.n_channels} channels, got {ch.shape[-1]}")
+            raise ParameterError(f"pose: expected {self.n_channels} channels, got {ch.shape[-1]}")
         R, t, q, p = self.bone_transforms(phi, ch)
         return self._skin(phi, mesh, R, t, q, p, normals, single=ch.ndim == 1)
 

@@ -35,6 +35,7 @@ from ..sensors.imu import ImuStream
 from ..sensors.raster import label_visibility, render_depth
 from .model import PART_NAMES, BodyModel
 from .retarget import retarget
+from ..errors import ParameterError
 
 CAMERAS = {"kinect1": "kinect_v1_640x480", "kinect1-640": "kinect_v1_640x480", "kinect1-320": "kinect_v1_320x240",
            "sr4000": "sr4000", "tof": "sr4000"}
@@ -53,7 +54,7 @@ def noise_model(name: str):
         return StructuredLightModel()
     if name == "tof":
         return TofModel()
-    raise ValueError(f"unknown depth noise {name!r}; expected one of {', '.join(NOISES)}")
+    raise ParameterError(f"unknown depth noise {name!r}; expected one of {', '.join(NOISES)}")
 
 
 @dataclass
@@ -89,7 +90,7 @@ def render_recording(motion: Motion, body: BodyModel, phi=None, camera: str = "k
     foreground/background segmentation with a floor plane has something to remove.
     """
     if motion.n_frames == 0:
-        raise ValueError(f"render: the motion {motion.name!r} has no frames")
+        raise ParameterError(f"render: the motion {motion.name!r} has no frames")
     intr = camera_intrinsics(camera)
     model = noise_model(noise)
     phi = body._phi(phi)
@@ -135,7 +136,7 @@ def _facing_camera(body: BodyModel, J: np.ndarray, distance: float = 3.2, height
     lf, rf = body.bone_index("lfemur"), body.bone_index("rfemur")
     ok = np.nonzero(np.all(np.isfinite(J[:, [0, lf, rf]]), axis=(1, 2)))[0]
     if ok.size == 0:
-        raise ValueError("render: every frame of the motion is NaN; cannot place the camera")
+        raise ParameterError("render: every frame of the motion is NaN; cannot place the camera")
     f0 = ok[0]  # the first frame with a pose (NaN frames stay NaN)
     left = J[f0, lf] - J[f0, rf]
     fwd = np.cross(left, [0.0, 0.0, 1.0])
@@ -213,7 +214,7 @@ def save_preview(path, depth: np.ndarray, n: int = 4, force: bool = False, title
     _check_new(path, force)
     depth = np.asarray(depth, dtype=float)
     if depth.ndim != 3 or depth.shape[0] == 0:
-        raise ValueError(f"save_preview: expected a non-empty (N, H, W) depth sequence, got {depth.shape}")
+        raise ParameterError(f"save_preview: expected a non-empty (N, H, W) depth sequence, got {depth.shape}")
     idx = np.linspace(0, depth.shape[0] - 1, min(n, depth.shape[0])).astype(int)
     finite = depth[np.isfinite(depth)]
     lo, hi = (np.percentile(finite, 1), np.percentile(finite, 99)) if finite.size else (0.5, 4.5)
@@ -257,16 +258,16 @@ def parse_shape(text: str | None, body: BodyModel) -> np.ndarray:
     if text.endswith(".npy"):
         phi = body._phi(np.load(text))
         if not np.all(np.isfinite(phi)):
-            raise ValueError(f"--shape: {text} holds non-finite values")
+            raise ParameterError(f"--shape: {text} holds non-finite values")
         return phi
     try:
         vals = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise ValueError(f"--shape: expected comma-separated numbers (σ units) or a .npy file, got {text!r}") from None
+        raise ParameterError(f"--shape: expected comma-separated numbers (σ units) or a .npy file, got {text!r}") from None
     if not all(np.isfinite(vals)):
-        raise ValueError(f"--shape: values must be finite, got {text!r}")
+        raise ParameterError(f"--shape: values must be finite, got {text!r}")
     if len(vals) > body.n_shape:
-        raise ValueError(f"--shape: {len(vals)} values, the model has {body.n_shape} components")
+        raise ParameterError(f"--shape: {len(vals)} values, the model has {body.n_shape} components")
     phi = np.zeros(body.n_shape)
     phi[:len(vals)] = np.asarray(vals) * body.shape_std[:len(vals)]
     return phi

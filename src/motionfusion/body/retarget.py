@@ -53,6 +53,7 @@ SOURCE_OF = {
 }
 
 from .build import RIG_TO_ASF  # noqa: E402  (build imports anny lazily; the table is plain data)
+from ..errors import UnknownNameError
 
 _ASF_TO_RIG = {asf: rig for rig, asf in RIG_TO_ASF.items()}
 
@@ -61,7 +62,7 @@ def _src_index(skeleton, asf_name):
     for n in (asf_name, _ASF_TO_RIG.get(asf_name)):
         if n is not None and n in skeleton.names:
             return skeleton.index(n)
-    raise KeyError(f"retarget: the source skeleton has no bone {asf_name!r} "
+    raise UnknownNameError(f"retarget: the source skeleton has no bone {asf_name!r} "
                    f"(nor {_ASF_TO_RIG.get(asf_name)!r}); bones: {', '.join(skeleton.names)}")
 
 

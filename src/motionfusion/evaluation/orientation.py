@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import rotations as rot
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError
 from ..sensors.imu import ImuStream
 from ..sensors.orientation import METHODS, estimate_orientation, orient_stream
 
@@ -173,7 +173,7 @@ def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
         _warmup()
     for m in methods:
         if m not in METHODS:
-            raise ValueError(f"method: unknown orientation estimator {m!r} (choose from {METHODS})")
+            raise ParameterError(f"method: unknown orientation estimator {m!r} (choose from {METHODS})")
         p = dict(BROAD_SENSOR_PARAMS) if (m == "ours" and use_sensor_params) else {}
         p.update(params.get(m, {}))
         t0 = time.perf_counter()
@@ -229,10 +229,10 @@ def evaluate_orientation_files(paths, methods=("ours", "vqf", "fusion"), out_dir
         methods = [m.strip() for m in methods.split(",") if m.strip()]
     for m in methods:
         if m not in METHODS:
-            raise ValueError(f"methods: unknown orientation estimator {m!r} (choose from {', '.join(METHODS)})")
+            raise ParameterError(f"methods: unknown orientation estimator {m!r} (choose from {', '.join(METHODS)})")
     paths = [Path(p) for p in paths]
     if not paths:
-        raise ValueError("paths: no trial files given")
+        raise ParameterError("paths: no trial files given")
     if reference_dir is None:
         reference_dir = paths[0].parent / "reference_results"
     refs = load_reference_results(reference_dir) if Path(reference_dir).is_dir() else {}
@@ -359,7 +359,7 @@ def rest_inclination(stream: ImuStream, rest=None) -> dict:
     At rest the specific force is gravity, so a correct orientation puts it on the up axis.
     """
     if stream.q is None:
-        raise ValueError("stream: needs orientations q (run orient_stream first)")
+        raise ParameterError("stream: needs orientations q (run orient_stream first)")
     rest = rest_mask(stream) if rest is None else rest
     up = rot.rotate(stream.q, stream.acc)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -390,12 +390,12 @@ def neighbour_rest_drift(stream: ImuStream, pairs, rest=None, min_rest: float = 
     with a NaN orientation at either end is not counted).
     """
     if stream.q is None:
-        raise ValueError("stream: needs orientations q (run orient_stream first)")
+        raise ParameterError("stream: needs orientations q (run orient_stream first)")
     rest = rest_mask(stream) if rest is None else rest
     e = int(round(edge * stream.rate))
     n_min = int(round(min_rest * stream.rate))
     if n_min <= 2 * e + 1:
-        raise ValueError(f"min_rest ({min_rest} s) must be longer than twice edge ({edge} s)")
+        raise ParameterError(f"min_rest ({min_rest} s) must be longer than twice edge ({edge} s)")
     out = {}
     for a, b in pairs:
         ia, ib = stream.names.index(a), stream.names.index(b)

@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..sensors.imu import ImuStream
+from ..errors import ParameterError
 
 C_A = 20.0  # m/s², the thesis's normalization constant (§3.1.1)
 
@@ -34,14 +35,14 @@ def _pitch_roll(u: np.ndarray) -> np.ndarray:
 def v_a(stream: ImuStream, c_a: float = C_A) -> np.ndarray:
     """Stacked local accelerations divided by ``c_a`` (eq. 3.1)."""
     if stream.acc is None:
-        raise ValueError("feature v_a needs accelerations (stream.acc is missing)")
+        raise ParameterError("feature v_a needs accelerations (stream.acc is missing)")
     return (stream.acc / c_a).reshape(stream.n_samples, -1)
 
 
 def v_ahat(stream: ImuStream) -> np.ndarray:
     """Pitch and roll from the accelerometer direction â_s = a_s/‖a_s‖ (eq. 3.2–3.5)."""
     if stream.acc is None:
-        raise ValueError("feature v_ahat needs accelerations (stream.acc is missing)")
+        raise ParameterError("feature v_ahat needs accelerations (stream.acc is missing)")
     n = np.linalg.norm(stream.acc, axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         u = np.where(n > 0, stream.acc / n, np.nan)
@@ -51,7 +52,7 @@ def v_ahat(stream: ImuStream) -> np.ndarray:
 def v_ghat(stream: ImuStream) -> np.ndarray:
     """Pitch and roll relative to gravity from the orientation, ĝ_s = q̄_s[(0,0,1)] (eq. 3.6–3.9)."""
     if stream.q is None:
-        raise ValueError("feature v_ghat needs sensor orientations (stream.q is missing; estimate them with "
+        raise ParameterError("feature v_ghat needs sensor orientations (stream.q is missing; estimate them with "
                          "motionfusion.sensors.orientation)")
     u = rot.rotate(rot.conjugate(stream.q), np.array([0.0, 0.0, 1.0]))
     return _pitch_roll(u)
@@ -65,4 +66,4 @@ def compute(stream: ImuStream, feature: str) -> np.ndarray:
         return v_ahat(stream)
     if feature == "ghat":
         return v_ghat(stream)
-    raise ValueError(f"unknown feature {feature!r}; expected one of {', '.join(FEATURES)}")
+    raise ParameterError(f"unknown feature {feature!r}; expected one of {', '.join(FEATURES)}")

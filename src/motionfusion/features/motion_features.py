@@ -55,6 +55,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..sensors.imu import ImuStream
+from ..errors import ParameterError, UnknownNameError
 
 KINDS = ("phi", "theta", "psi", "omega")
 _ARITY = {"phi": 1, "theta": 2, "psi": 2, "omega": 1}
@@ -72,9 +73,9 @@ class FeatureSpec:
 
     def __post_init__(self):
         if self.kind not in KINDS:
-            raise ValueError(f"unknown feature type {self.kind!r}; expected one of {', '.join(KINDS)}")
+            raise ParameterError(f"unknown feature type {self.kind!r}; expected one of {', '.join(KINDS)}")
         if len(self.sensors) != _ARITY[self.kind]:
-            raise ValueError(f"feature {self.kind} takes {_ARITY[self.kind]} sensor(s), got {list(self.sensors)}")
+            raise ParameterError(f"feature {self.kind} takes {_ARITY[self.kind]} sensor(s), got {list(self.sensors)}")
         if not self.name:
             object.__setattr__(self, "name", f"{self.kind}({','.join(self.sensors)})")
 
@@ -118,7 +119,7 @@ def parse_feature_set(spec) -> list[FeatureSpec]:
     else:
         terms = list(spec)
     if not terms:
-        raise ValueError("empty feature set")
+        raise ParameterError("empty feature set")
     out = []
     for t in terms:
         if isinstance(t, FeatureSpec):
@@ -130,13 +131,13 @@ def parse_feature_set(spec) -> list[FeatureSpec]:
             continue
         m = _TERM.match(t)
         if not m:
-            raise ValueError(f"bad feature term {t!r}: expected a feature set ({', '.join(FEATURE_SETS)}), "
+            raise ParameterError(f"bad feature term {t!r}: expected a feature set ({', '.join(FEATURE_SETS)}), "
                              f"F1…F9, or phi(S) / theta(S,T) / psi(S,T) / omega(S)")
         sensors = tuple(s.strip() for s in m.group(2).split(",") if s.strip())
         out.append(FeatureSpec(m.group(1), sensors))
     names = [f.name for f in out]
     if len(set(names)) != len(names):
-        raise ValueError(f"feature set lists a feature twice: {names}")
+        raise ParameterError(f"feature set lists a feature twice: {names}")
     return out
 
 
@@ -182,7 +183,7 @@ def longitudinal_rate(gyr) -> np.ndarray:
 
 def _sensor(stream: ImuStream, name: str, fspec: FeatureSpec) -> int:
     if name not in stream.names:
-        raise KeyError(f"feature {fspec.name} needs sensor {name!r}; the stream has {', '.join(stream.names)}")
+        raise UnknownNameError(f"feature {fspec.name} needs sensor {name!r}; the stream has {', '.join(stream.names)}")
     return stream.names.index(name)
 
 
@@ -198,11 +199,11 @@ def compute_features(stream: ImuStream, features="I5A3W") -> np.ndarray:
         idx = [_sensor(stream, s, f) for s in f.sensors]
         if f.kind == "omega":
             if stream.gyr is None:
-                raise ValueError(f"feature {f.name} (omega) needs angular velocities (stream.gyr is missing)")
+                raise ParameterError(f"feature {f.name} (omega) needs angular velocities (stream.gyr is missing)")
             out[:, j] = longitudinal_rate(stream.gyr[:, idx[0]])
             continue
         if stream.q is None:
-            raise ValueError(f"feature {f.name} ({f.kind}) needs sensor orientations (stream.q is missing; "
+            raise ParameterError(f"feature {f.name} ({f.kind}) needs sensor orientations (stream.q is missing; "
                              "estimate them with motionfusion.sensors.orientation)")
         if f.kind == "phi":
             out[:, j] = inclination(stream.q[:, idx[0]])

@@ -44,6 +44,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from ..sensors.imu import ImuStream
+from ..errors import ParameterError, UnknownNameError
 
 TAU_TRAMPOLINE = 35.0  # m/s², thesis §4.3
 TAU_FLOOR = 15.0  # m/s², measured for hops and jumping jacks on a floor (see above)
@@ -92,10 +93,10 @@ def runs(mask) -> list[tuple[int, int]]:
 def trunk_acceleration(stream: ImuStream, sensor: str | int = "trunk") -> np.ndarray:
     """The accelerations of the segmentation sensor (by name or index) as ``(N, 3)``."""
     if stream.acc is None:
-        raise ValueError("contact-phase segmentation needs accelerations (stream.acc is missing)")
+        raise ParameterError("contact-phase segmentation needs accelerations (stream.acc is missing)")
     if isinstance(sensor, str):
         if sensor not in stream.names:
-            raise KeyError(f"segmentation sensor {sensor!r} not in stream (has {', '.join(stream.names)}); "
+            raise UnknownNameError(f"segmentation sensor {sensor!r} not in stream (has {', '.join(stream.names)}); "
                            "pass sensor= one of them (the thesis uses the trunk sensor)")
         sensor = stream.names.index(sensor)
     return stream.acc[:, sensor]
@@ -128,7 +129,7 @@ def jumps_from_contacts(contacts, a_filtered=None, flight_below: float | None = 
     for (s0, e0), (s1, e1) in zip(merged[:-1], merged[1:]):
         if flight_below is not None:
             if a_filtered is None:
-                raise ValueError("flight_below needs the filtered acceleration a_filtered")
+                raise ParameterError("flight_below needs the filtered acceleration a_filtered")
             gap = np.asarray(a_filtered[e0:s1], dtype=float)
             if not np.any(gap < flight_below):
                 continue
@@ -175,7 +176,7 @@ def flights_from_motion(motion, clearance: float = 0.03, min_duration_s: float =
         if len(idx) >= 2:
             break
     else:
-        raise KeyError(f"no foot bones in skeleton (looked for {_FOOT_BONES})")
+        raise UnknownNameError(f"no foot bones in skeleton (looked for {_FOOT_BONES})")
     q, p = motion.forward_kinematics()
     tips = sk.tip_positions(q, p)
     z = np.minimum(tips[:, idx, 2].min(axis=1), p[:, idx, 2].min(axis=1))

@@ -31,7 +31,7 @@ import numpy as np
 from .. import rotations as rot
 from ..motion import Motion
 from ..skeleton import ROT, TRANS, Skeleton
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError
 from ._text import read_text, stem
 
 #: world_motionfusion ← world_ASF: (x, y, z) → (z, x, y)
@@ -220,7 +220,7 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) 
         skeleton = read_asf(skeleton)
     meta = skeleton.meta.get("asf")
     if meta is None:
-        raise ValueError("read_amc needs an ASF-derived skeleton (from read_asf)")
+        raise ParameterError("read_amc needs an ASF-derived skeleton (from read_asf)")
     path = Path(path)
     text = read_text(path)
     to_rad = meta["to_rad"]
@@ -347,7 +347,7 @@ def write_asf(path, skeleton: Skeleton, force: bool = False) -> None:
     """Write an ASF file for an ASF-derived skeleton (from :func:`read_asf`)."""
     meta = skeleton.meta.get("asf")
     if meta is None:
-        raise ValueError("write_asf: skeleton does not come from an ASF file; convert by retargeting to one")
+        raise ParameterError("write_asf: skeleton does not come from an ASF file; convert by retargeting to one")
     inv = skeleton.transformed(rot.conjugate(Q_ASF_TO_WORLD), 1.0 / meta["unit_m"])
     u = meta["units"]
     root = meta["root"]
@@ -388,7 +388,7 @@ def write_amc(path, motion: Motion, force: bool = False) -> None:
     skel = motion.skeleton
     meta = skel.meta.get("asf")
     if meta is None:
-        raise ValueError("write_amc: the motion's skeleton is not from an ASF file; retarget it first "
+        raise ParameterError("write_amc: the motion's skeleton is not from an ASF file; retarget it first "
                          "(Motion.retarget(read_asf(...)))")
     to_deg = 1.0 / meta["to_rad"]
     is_t = np.array([cn.rsplit(".", 1)[1].startswith("t") for cn in skel.channel_names])

@@ -29,7 +29,7 @@ from ..motion import Motion
 from ..skeleton import ROT, TRANS, Skeleton
 from .asf_amc import Q_ASF_TO_WORLD
 from .atomic import atomic_path
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError
 from ._text import read_text, stem
 
 _CH = {"xposition": ("tx", TRANS, 0), "yposition": ("ty", TRANS, 1), "zposition": ("tz", TRANS, 2),
@@ -44,7 +44,7 @@ def _up_quat(up: str):
         return Q_ASF_TO_WORLD
     if up == "z":
         return rot.identity()
-    raise ValueError(f"up must be 'y' or 'z', got {up!r}")
+    raise ParameterError(f"up must be 'y' or 'z', got {up!r}")
 
 
 def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
@@ -226,7 +226,7 @@ def write_bvh(path, motion: Motion, unit: float = 0.01, up: str = "y", rotation_
     """
     order = rotation_order.upper()
     if sorted(order) != ["X", "Y", "Z"]:
-        raise ValueError(f"rotation_order must be a permutation of XYZ, got {rotation_order!r}")
+        raise ParameterError(f"rotation_order must be a permutation of XYZ, got {rotation_order!r}")
     sk = motion.skeleton.transformed(rot.conjugate(_up_quat(up)), 1.0 / unit)
     ch = motion.channels.copy()
     trans_ch = sk.dof_channel[sk.dof_kind == TRANS]

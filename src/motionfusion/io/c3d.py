@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
+from ..errors import FormatError, UnknownNameError
 
 _UNIT = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "dm": 0.1, "in": 0.0254, "inch": 0.0254}
 
@@ -48,7 +48,7 @@ class MarkerData:
         hits = [i for i, lab in enumerate(self.labels) if lab.split(":")[-1] == label]
         if len(hits) == 1:
             return hits[0]
-        raise KeyError(f"marker {label!r} not in {self.meta.get('source', 'marker data')} "
+        raise UnknownNameError(f"marker {label!r} not in {self.meta.get('source', 'marker data')} "
                        f"(markers: {', '.join(self.labels)})")
 
     def get(self, label: str) -> np.ndarray:

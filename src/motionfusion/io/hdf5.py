@@ -33,7 +33,7 @@ from ..motion import Motion
 from ..sensors.imu import FIELDS, UNITS, ImuStream
 from ..skeleton import TRANS, Skeleton
 from .atomic import atomic_path
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError
 
 FORMAT_VERSION = 2  # 2: stream rates are the attribute "rate" (was "fps"); version-1 files still read
 _STR = h5py.string_dtype()
@@ -188,7 +188,7 @@ def write_h5(path, motion: Motion | None = None, imu: ImuStream | None = None, f
              sources=()) -> None:
     """Write a motion and/or an IMU stream into one container (atomically)."""
     if motion is None and imu is None:
-        raise ValueError("write_h5: nothing to write")
+        raise ParameterError("write_h5: nothing to write")
     with create(path, force=force, sources=sources) as f:
         if motion is not None:
             write_motion_group(f, motion)

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError
 from ..sensors.imu import ImuStream
 from ._text import read_text, stem
 from .atomic import atomic_path
@@ -191,9 +191,9 @@ def write_imu_csv(path, stream: ImuStream, t=None, sensor: int = 0, force: bool 
     n = stream.n_samples
     t = stream.times if t is None else np.asarray(t, dtype=float)
     if t.shape != (n,):
-        raise ValueError(f"t: expected shape ({n},), got {t.shape}")
+        raise ParameterError(f"t: expected shape ({n},), got {t.shape}")
     if stream.acc is None or stream.gyr is None:
-        raise ValueError("write_imu_csv: the stream needs acc and gyr")
+        raise ParameterError("write_imu_csv: the stream needs acc and gyr")
     cols = [t[:, None], stream.acc[:, sensor], stream.gyr[:, sensor]]
     names = list(_REQUIRED)
     if stream.mag is not None:

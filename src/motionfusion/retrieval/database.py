@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError, UnknownNameError
 from ..features.inertial import FEATURES, compute
 from ..io import hdf5
 from ..io.formats import load_motion
@@ -142,7 +142,7 @@ def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3
         clips.append(Clip(r["file"], str(r[label_column]), pos, pos + n, extra))
         pos += n
     if not clips:
-        raise ValueError("build_database: no clips")
+        raise ParameterError("build_database: no clips")
     layout_desc = sensors if isinstance(sensors, str) else "custom"
     out = Path(out)
     with hdf5.create(out, force=force, sources=list(sources) or [c.file for c in clips]) as f:
@@ -235,7 +235,7 @@ class Database:
     def features(self, name: str, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Feature rows ``start:stop`` of representation ``name`` (read from disk)."""
         if name not in self._g["features"]:
-            raise KeyError(f"{self.path}: no feature {name!r} (has {', '.join(self._g['features'])})")
+            raise UnknownNameError(f"{self.path}: no feature {name!r} (has {', '.join(self._g['features'])})")
         return self._g["features"][name][start:stop]
 
     def iter_features(self, name: str, chunk: int = 1 << 20):

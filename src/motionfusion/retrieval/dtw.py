@@ -84,6 +84,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from ..errors import ParameterError
 
 __all__ = [
     "STEPS_THESIS",
@@ -115,22 +116,22 @@ def _steps_and_weights(step_sizes_sigma, weights_add, weights_mul):
         try:
             steps = _NAMED_STEPS[step_sizes_sigma]
         except KeyError:
-            raise ValueError(
+            raise ParameterError(
                 f"step_sizes_sigma: unknown name {step_sizes_sigma!r}; "
                 f"use one of {sorted(_NAMED_STEPS)} or an (n, 2) integer array"
             ) from None
     else:
         raw = np.asarray(step_sizes_sigma)
         if raw.ndim != 2 or raw.shape[1] != 2 or raw.shape[0] == 0:
-            raise ValueError(f"step_sizes_sigma: expected shape (n, 2) with n >= 1, got {raw.shape}")
+            raise ParameterError(f"step_sizes_sigma: expected shape (n, 2) with n >= 1, got {raw.shape}")
         if not np.issubdtype(raw.dtype, np.integer):
             if not np.all(np.isfinite(raw)) or np.any(raw != np.round(raw)):
-                raise ValueError("step_sizes_sigma: entries must be integers")
+                raise ParameterError("step_sizes_sigma: entries must be integers")
         steps = raw.astype(np.int64)
         if np.any(steps < 0):
-            raise ValueError("step_sizes_sigma: entries must be non-negative")
+            raise ParameterError("step_sizes_sigma: entries must be non-negative")
         if np.any(np.all(steps == 0, axis=1)):
-            raise ValueError("step_sizes_sigma: the step (0, 0) is not allowed")
+            raise ParameterError("step_sizes_sigma: the step (0, 0) is not allowed")
     n = steps.shape[0]
     if weights_add is None:
         wadd = np.zeros(n)
@@ -141,11 +142,11 @@ def _steps_and_weights(step_sizes_sigma, weights_add, weights_mul):
     else:
         wmul = np.asarray(weights_mul, dtype=np.float64).reshape(-1)
     if wadd.shape != (n,):
-        raise ValueError(f"weights_add: expected {n} values (one per step), got {wadd.shape[0]}")
+        raise ParameterError(f"weights_add: expected {n} values (one per step), got {wadd.shape[0]}")
     if wmul.shape != (n,):
-        raise ValueError(f"weights_mul: expected {n} values (one per step), got {wmul.shape[0]}")
+        raise ParameterError(f"weights_mul: expected {n} values (one per step), got {wmul.shape[0]}")
     if np.any(np.isnan(wadd)) or np.any(np.isnan(wmul)):
-        raise ValueError("weights_add / weights_mul must not contain NaN")
+        raise ParameterError("weights_add / weights_mul must not contain NaN")
     return (
         np.ascontiguousarray(steps[:, 0]),
         np.ascontiguousarray(steps[:, 1]),
@@ -159,11 +160,11 @@ def _as_features(a, name):
     if a.ndim == 1:
         a = a[:, None]
     if a.ndim != 2:
-        raise ValueError(f"{name}: expected shape (frames, d) or (frames,), got {a.shape}")
+        raise ParameterError(f"{name}: expected shape (frames, d) or (frames,), got {a.shape}")
     if a.shape[0] == 0:
-        raise ValueError(f"{name}: empty sequence")
+        raise ParameterError(f"{name}: empty sequence")
     if a.shape[1] == 0:
-        raise ValueError(f"{name}: feature vectors have dimension 0")
+        raise ParameterError(f"{name}: feature vectors have dimension 0")
     if a.dtype not in (np.float32, np.float64):
         a = a.astype(np.float64)
     return np.ascontiguousarray(a)
@@ -172,7 +173,7 @@ def _as_features(a, name):
 def _as_cost(C):
     C = np.asarray(C)
     if C.ndim != 2 or C.shape[0] == 0 or C.shape[1] == 0:
-        raise ValueError(f"C: expected a non-empty (K, L) cost matrix, got shape {C.shape}")
+        raise ParameterError(f"C: expected a non-empty (K, L) cost matrix, got shape {C.shape}")
     if C.dtype not in (np.float32, np.float64):
         C = C.astype(np.float64)
     return C
@@ -181,14 +182,14 @@ def _as_cost(C):
 def _inputs(X, Y, C):
     if C is not None:
         if X is not None or Y is not None:
-            raise ValueError("give either features X and Y, or a cost matrix C, not both")
+            raise ParameterError("give either features X and Y, or a cost matrix C, not both")
         return None, None, _as_cost(C)
     if X is None or Y is None:
-        raise ValueError("give features X and Y (both), or a cost matrix C")
+        raise ParameterError("give features X and Y (both), or a cost matrix C")
     X = _as_features(X, "X")
     Y = _as_features(Y, "Y")
     if X.shape[1] != Y.shape[1]:
-        raise ValueError(f"X and Y have different feature dimensions: {X.shape[1]} vs {Y.shape[1]}")
+        raise ParameterError(f"X and Y have different feature dimensions: {X.shape[1]} vs {Y.shape[1]}")
     return X, Y, None
 
 
@@ -877,7 +878,7 @@ class SubsequenceDTW:
         )
         if isinstance(X, (int, np.integer)):
             if X < 1:
-                raise ValueError(f"query length must be >= 1, got {X}")
+                raise ParameterError(f"query length must be >= 1, got {X}")
             self.K = int(X)
             self._XT = None
             self.d = None
@@ -907,7 +908,7 @@ class SubsequenceDTW:
         ``start`` holds absolute database indices (counted from the first chunk).
         """
         if self._XT is None:
-            raise ValueError("this search was built from a query length; feed cost columns "
+            raise ParameterError("this search was built from a query length; feed cost columns "
                              "with update_cost()")
         Y = np.asarray(Y)
         if Y.ndim == 1:
@@ -916,14 +917,14 @@ class SubsequenceDTW:
             return np.empty(0), np.empty(0, dtype=np.int64)
         Y = _as_features(Y, "Y")
         if Y.shape[1] != self.d:
-            raise ValueError(f"Y has feature dimension {Y.shape[1]}, the query has {self.d}")
+            raise ParameterError(f"Y has feature dimension {Y.shape[1]}, the query has {self.d}")
         return self._run(self._XT, Y, _EMPTY_F, False, Y.shape[0])
 
     def update_cost(self, C):
         """Consume cost-matrix columns ``C`` (``(K, n)``); return ``(delta, start)``."""
         C = np.asarray(C)
         if C.ndim != 2 or C.shape[0] != self.K:
-            raise ValueError(f"C: expected shape ({self.K}, n), got {C.shape}")
+            raise ParameterError(f"C: expected shape ({self.K}, n), got {C.shape}")
         if C.shape[1] == 0:
             return np.empty(0), np.empty(0, dtype=np.int64)
         C = _as_cost(C)
@@ -994,7 +995,7 @@ def dtw(
             C = cost_matrix(X, Y)
         total, path = _full_with_steps(C, sn, sm, wmul, wadd, _kind(sn, sm))
         if path.shape[0] == 0:
-            raise ValueError(
+            raise ParameterError(
                 f"dtw: no admissible warping path between sequences of lengths {C.shape[0]} and "
                 f"{C.shape[1]} with these step sizes (or NaN costs block every path)"
             )
@@ -1065,12 +1066,12 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
     delta = np.asarray(delta, dtype=np.float64).reshape(-1)
     start = np.asarray(start, dtype=np.int64).reshape(-1)
     if start.shape != delta.shape:
-        raise ValueError(f"delta and start differ in length: {delta.shape[0]} vs {start.shape[0]}")
+        raise ParameterError(f"delta and start differ in length: {delta.shape[0]} vs {start.shape[0]}")
     if int(query_length) < 1:
-        raise ValueError(f"query_length must be >= 1, got {query_length}")
+        raise ParameterError(f"query_length must be >= 1, got {query_length}")
     half = int(query_length) // 2 if exclusion is None else int(exclusion)
     if half < 0:
-        raise ValueError(f"exclusion must be >= 0, got {exclusion}")
+        raise ParameterError(f"exclusion must be >= 0, got {exclusion}")
     if max_matches is None:
         max_matches = delta.shape[0]
     max_matches = int(max_matches)

@@ -13,6 +13,7 @@ import numpy as np
 
 from .database import Database
 from .dtw import SubsequenceDTW, find_matches
+from ..errors import ParameterError
 
 
 @dataclass
@@ -29,12 +30,12 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
     """Δ and a_ℓ of query features ``X (K, d)`` over the whole database document."""
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] < 2:
-        raise ValueError(f"query features must be (frames ≥ 2, d), got shape {X.shape}")
+        raise ParameterError(f"query features must be (frames ≥ 2, d), got shape {X.shape}")
     search = SubsequenceDTW(X, step_sizes_sigma=steps)
     ds, ss = [], []
     for Y in db.iter_features(feature, chunk):
         if Y.shape[1] != X.shape[1]:
-            raise ValueError(f"query has {X.shape[1]} feature dimensions, database feature {feature!r} has "
+            raise ParameterError(f"query has {X.shape[1]} feature dimensions, database feature {feature!r} has "
                              f"{Y.shape[1]} (a different sensor layout?)")
         d, s = search.update(Y)
         ds.append(d)

@@ -38,6 +38,7 @@ from .depth_noise import *  # noqa: F401,F403
 from .depth_noise import __all__ as _noise_all
 from .raster import *  # noqa: F401,F403
 from .raster import __all__ as _raster_all
+from ..errors import ParameterError
 
 __all__ = list(_camera_all) + list(_raster_all) + list(_noise_all) + [
     "fit_plane_lstsq", "fit_plane_ransac", "plane_distance", "floor_mask",
@@ -67,7 +68,7 @@ def fit_plane_lstsq(points, up=None):
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     p = p[np.all(np.isfinite(p), axis=1)]
     if len(p) < 3:
-        raise ValueError("need at least 3 finite points to fit a plane")
+        raise ParameterError("need at least 3 finite points to fit a plane")
     c = p.mean(axis=0)
     _, _, vt = np.linalg.svd(p - c, full_matrices=False)
     n = vt[-1]
@@ -88,7 +89,7 @@ def plane_distance(points, plane) -> np.ndarray:
     d = float(d)
     nn = float(np.linalg.norm(n))
     if not (math.isfinite(nn) and nn > 0 and math.isfinite(d)):
-        raise ValueError(f"plane: need a finite non-zero normal and a finite offset, got {plane}")
+        raise ParameterError(f"plane: need a finite non-zero normal and a finite offset, got {plane}")
     return (np.asarray(points, dtype=float) @ n + d) / nn
 
 
@@ -132,10 +133,10 @@ def fit_plane_ransac(points, rng: np.random.Generator, *, threshold: float = 0.0
     finite = np.all(np.isfinite(P), axis=1)
     idx = np.flatnonzero(finite)
     if len(idx) < 3:
-        raise ValueError("need at least 3 finite points to fit a plane")
+        raise ParameterError("need at least 3 finite points to fit a plane")
     hint = None if normal_hint is None else np.asarray(normal_hint, float) / np.linalg.norm(normal_hint)
     if max_angle_deg is not None and hint is None:
-        raise ValueError("max_angle_deg needs normal_hint")
+        raise ParameterError("max_angle_deg needs normal_hint")
     tri = P[idx[rng.integers(0, len(idx), size=(n_iter, 3))]]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     norm = np.linalg.norm(n, axis=1)
@@ -149,7 +150,7 @@ def fit_plane_ransac(points, rng: np.random.Generator, *, threshold: float = 0.0
             keep = np.abs(cosang) >= math.cos(math.radians(max_angle_deg))
             n, p0 = n[keep], p0[keep]
     if len(n) == 0:
-        raise ValueError("RANSAC: no candidate plane satisfied the constraints")
+        raise ParameterError("RANSAC: no candidate plane satisfied the constraints")
     d = -np.sum(n * p0, axis=1)
     sub = P[idx[rng.choice(len(idx), size=min(score_points, len(idx)), replace=False)]]
     score = np.sum(np.abs(sub @ n.T + d) < threshold, axis=0)
@@ -186,7 +187,7 @@ def background_difference_mask(depth, background, threshold: float = 0.05) -> np
     z = np.asarray(depth, dtype=float)
     b = np.asarray(background, dtype=float)
     if z.shape != b.shape:
-        raise ValueError(f"depth {z.shape} and background {b.shape} differ in shape")
+        raise ParameterError(f"depth {z.shape} and background {b.shape} differ in shape")
     with np.errstate(invalid="ignore"):
         fg = z < b - threshold
     return (fg | (np.isnan(b) & np.isfinite(z))) & np.isfinite(z)
@@ -233,9 +234,9 @@ def segment_foreground(depth, intrinsics: CameraIntrinsics, pose=None, *, backgr
     if floor is not None:
         if isinstance(floor, str):
             if floor != "fit":
-                raise ValueError(f"floor must be None, 'fit' or (normal, offset), got {floor!r}")
+                raise ParameterError(f"floor must be None, 'fit' or (normal, offset), got {floor!r}")
             if rng is None:
-                raise ValueError("floor='fit' needs rng (a numpy.random.Generator)")
+                raise ParameterError("floor='fit' needs rng (a numpy.random.Generator)")
             up = np.array([0.0, 0.0, 1.0]) if pose is not None else np.array([0.0, -1.0, 0.0])
             pts = depth_to_points(z, intrinsics, pose).reshape(-1, 3)
             n, d, _ = fit_plane_ransac(pts, rng, threshold=ransac_threshold, normal_hint=up,

@@ -56,6 +56,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .. import rotations
+from ..errors import ParameterError
 
 __all__ = [
     "CameraIntrinsics", "CameraPose", "look_at",
@@ -107,18 +108,18 @@ class CameraIntrinsics:
         for k in ("fx", "fy"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"CameraIntrinsics: {k} must be a finite positive focal length "
+                raise ParameterError(f"CameraIntrinsics: {k} must be a finite positive focal length "
                                  f"in pixels, got {v}")
         for k in ("cx", "cy"):
             if not math.isfinite(getattr(self, k)):
-                raise ValueError(f"CameraIntrinsics: {k} must be finite, got {getattr(self, k)}")
+                raise ParameterError(f"CameraIntrinsics: {k} must be finite, got {getattr(self, k)}")
         for k in ("width", "height"):
             v = getattr(self, k)
             if not (float(v).is_integer() and v >= 1):
-                raise ValueError(f"CameraIntrinsics: {k} must be a positive integer, got {v}")
+                raise ParameterError(f"CameraIntrinsics: {k} must be a positive integer, got {v}")
             object.__setattr__(self, k, int(v))
         if not (self.near >= 0 and self.far > self.near):  # NaN fails both
-            raise ValueError(f"CameraIntrinsics: need 0 <= near < far (metres), got "
+            raise ParameterError(f"CameraIntrinsics: need 0 <= near < far (metres), got "
                              f"near={self.near}, far={self.far}")
 
     @property
@@ -144,7 +145,7 @@ class CameraIntrinsics:
         w = int(round(self.width * factor))
         h = int(round(self.height * factor))
         if not (math.isclose(w, self.width * factor) and math.isclose(h, self.height * factor)):
-            raise ValueError(f"factor {factor} does not give an integer image size")
+            raise ParameterError(f"factor {factor} does not give an integer image size")
         return replace(self, fx=self.fx * factor, fy=self.fy * factor, cx=self.cx * factor,
                        cy=self.cy * factor, width=w, height=h)
 
@@ -175,10 +176,10 @@ class CameraPose:
     def __post_init__(self):
         q = rotations.normalize(np.asarray(self.q, dtype=float).reshape(4))
         if not np.all(np.isfinite(q)):
-            raise ValueError(f"camera pose quaternion must be finite and non-zero, got {self.q}")
+            raise ParameterError(f"camera pose quaternion must be finite and non-zero, got {self.q}")
         t = np.asarray(self.t, dtype=float).reshape(3)
         if not np.all(np.isfinite(t)):
-            raise ValueError(f"camera pose position must be finite, got {self.t}")
+            raise ParameterError(f"camera pose position must be finite, got {self.t}")
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "t", t)
         R = np.ascontiguousarray(rotations.to_matrix(q))
@@ -237,16 +238,16 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> CameraPose:
     eye = np.asarray(eye, dtype=float)
     for name, v in (("eye", eye), ("target", target), ("up", up)):
         if not np.all(np.isfinite(np.asarray(v, dtype=float))):
-            raise ValueError(f"look_at: {name} must be finite, got {v}")
+            raise ParameterError(f"look_at: {name} must be finite, got {v}")
     f = np.asarray(target, dtype=float) - eye
     nf = np.linalg.norm(f)
     if not nf > 0:
-        raise ValueError("look_at: eye and target coincide")
+        raise ParameterError("look_at: eye and target coincide")
     f = f / nf
     r = np.cross(f, np.asarray(up, dtype=float))
     nr = np.linalg.norm(r)
     if not nr > 1e-9:
-        raise ValueError("look_at: viewing direction is parallel to 'up'; pass another up vector")
+        raise ParameterError("look_at: viewing direction is parallel to 'up'; pass another up vector")
     r = r / nr
     d = np.cross(f, r)
     R = np.stack([r, d, f], axis=1)
@@ -266,7 +267,7 @@ def preset(name: str) -> CameraIntrinsics:
     try:
         return PRESETS[name.lower()]
     except KeyError:
-        raise ValueError(f"unknown camera preset {name!r}; known: {sorted(PRESETS)}") from None
+        raise ParameterError(f"unknown camera preset {name!r}; known: {sorted(PRESETS)}") from None
 
 
 # --------------------------------------------------------------------------- projection
@@ -298,14 +299,14 @@ def depth_to_points(depth, intrinsics: CameraIntrinsics, pose=None, *, flat: boo
     """
     depth = np.asarray(depth, dtype=float)
     if depth.shape[-2:] != intrinsics.shape:
-        raise ValueError(f"depth shape {depth.shape} does not match camera {intrinsics.shape}")
+        raise ParameterError(f"depth shape {depth.shape} does not match camera {intrinsics.shape}")
     pts = pixel_rays(intrinsics) * depth[..., None]
     pose = as_pose(pose)
     if pose is not None:
         pts = pose.camera_to_world(pts)
     if flat:
         if depth.ndim != 2:
-            raise ValueError("flat=True needs a single (H, W) image")
+            raise ParameterError("flat=True needs a single (H, W) image")
         return pts[np.isfinite(depth)]
     return pts
 
@@ -395,7 +396,7 @@ def depth_from_mm(mm) -> np.ndarray:
     if not np.issubdtype(m.dtype, np.integer):
         raise TypeError(f"expected an integer (uint16 mm) array, got {m.dtype}")
     if np.issubdtype(m.dtype, np.signedinteger) and m.size and m.min() < 0:
-        raise ValueError(f"depth in millimetres cannot be negative (min {m.min()})")
+        raise ParameterError(f"depth in millimetres cannot be negative (min {m.min()})")
     out = m.astype(float) / 1000.0
     out[m == 0] = np.nan
     return out
@@ -413,7 +414,7 @@ def normals_from_depth(depth, intrinsics: CameraIntrinsics) -> np.ndarray:
     """
     depth = np.asarray(depth, dtype=float)
     if depth.ndim != 2:
-        raise ValueError(f"normals_from_depth needs a single (H, W) image, got {depth.shape}")
+        raise ParameterError(f"normals_from_depth needs a single (H, W) image, got {depth.shape}")
     P = depth_to_points(depth, intrinsics)
 
     def diff(axis):

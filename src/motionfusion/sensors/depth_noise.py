@@ -89,6 +89,7 @@ from .depth_camera import (
     SPEED_OF_LIGHT, CameraIntrinsics, depth_to_range, normals_from_depth, incidence_cosine,
     range_to_depth,
 )
+from ..errors import ParameterError
 
 __all__ = [
     "StructuredLightModel", "TofModel", "simulate_depth_sensor",
@@ -289,12 +290,12 @@ def simulate_structured_light(depth, intrinsics: CameraIntrinsics, rng: np.rando
     """
     z = np.asarray(depth, dtype=float)
     if z.shape != intrinsics.shape:
-        raise ValueError(f"depth shape {z.shape} does not match camera {intrinsics.shape}")
+        raise ParameterError(f"depth shape {z.shape} does not match camera {intrinsics.shape}")
     m = model
     random = m.sigma_disparity > 0 or m.angle_noise or m.edge_dropout > 0 \
         or m.grazing_start_deg < 90.0
     if random and rng is None:
-        raise ValueError("this StructuredLightModel has random effects: pass a "
+        raise ParameterError("this StructuredLightModel has random effects: pass a "
                          "numpy.random.Generator (or use model.ideal())")
     scale = intrinsics.fx / m.focal_px
     valid = np.isfinite(z) & (z > 0)
@@ -495,11 +496,11 @@ def simulate_tof(depth, intrinsics: CameraIntrinsics, rng: np.random.Generator,
     """
     k = int(supersample)
     if k < 1:
-        raise ValueError("supersample must be a positive integer")
+        raise ParameterError("supersample must be a positive integer")
     fine = intrinsics.scaled(k) if k > 1 else intrinsics
     z = np.asarray(depth, dtype=float)
     if z.shape != fine.shape:
-        raise ValueError(f"depth shape {z.shape} does not match the {k}× supersampled camera "
+        raise ParameterError(f"depth shape {z.shape} does not match the {k}× supersampled camera "
                          f"{fine.shape}")
     r = depth_to_range(z, fine)
     cos = 1.0
@@ -520,7 +521,7 @@ def simulate_tof(depth, intrinsics: CameraIntrinsics, rng: np.random.Generator,
         Boff = ndimage.gaussian_filter(Boff, model.mixing_sigma_px)
     noisy = model.shot_noise or model.read_noise > 0
     if noisy and rng is None:
-        raise ValueError("this TofModel has noise: pass a numpy.random.Generator (or use "
+        raise ParameterError("this TofModel has noise: pass a numpy.random.Generator (or use "
                          "model.ideal())")
     samples = tof_samples(np.angle(P), np.abs(P), Boff, rng if noisy else None,
                           model.read_noise, model.shot_noise)

@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from ..errors import ParameterError, UnknownNameError
 
 FIELDS = ("q", "acc", "gyr", "mag", "pos")
 UNITS = {"q": "1", "acc": "m/s^2", "gyr": "rad/s", "mag": "uT", "pos": "m"}
@@ -65,7 +66,7 @@ class ImuStream:
     def __post_init__(self):
         self.names = [str(n) for n in self.names]
         if not self.rate > 0:
-            raise ValueError(f"ImuStream: rate must be positive, got {self.rate!r}")
+            raise ParameterError(f"ImuStream: rate must be positive, got {self.rate!r}")
         self.rate = float(self.rate)
         n = None
         for f in FIELDS:
@@ -76,23 +77,23 @@ class ImuStream:
             if a.ndim == 2 and len(self.names) == 1:
                 a = a[:, None, :]
             if a.ndim != 3 or a.shape[1] != len(self.names) or a.shape[2] != WIDTH[f]:
-                raise ValueError(
+                raise ParameterError(
                     f"ImuStream.{f}: expected shape (samples, {len(self.names)}, {WIDTH[f]}), got {a.shape}"
                 )
             if n is None:
                 n = a.shape[0]
             elif a.shape[0] != n:
-                raise ValueError(f"ImuStream.{f}: {a.shape[0]} samples, other fields have {n}")
+                raise ParameterError(f"ImuStream.{f}: {a.shape[0]} samples, other fields have {n}")
             setattr(self, f, a)
         if n is None:
-            raise ValueError("ImuStream: at least one of q, acc, gyr, mag, pos is required")
+            raise ParameterError("ImuStream: at least one of q, acc, gyr, mag, pos is required")
         if self.t is not None:
             t = np.asarray(self.t, dtype=float).reshape(-1)
             if t.shape[0] != n:
-                raise ValueError(f"ImuStream.t: {t.shape[0]} time stamps for {n} samples")
+                raise ParameterError(f"ImuStream.t: {t.shape[0]} time stamps for {n} samples")
             if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
                 k = int(np.argmax(~np.isfinite(t))) if not np.all(np.isfinite(t)) else int(np.argmax(np.diff(t) <= 0)) + 1
-                raise ValueError(f"ImuStream.t: time stamps must be finite and strictly increasing (sample {k})")
+                raise ParameterError(f"ImuStream.t: time stamps must be finite and strictly increasing (sample {k})")
             self.t = t
 
     @property
@@ -122,7 +123,7 @@ class ImuStream:
         names = [names] if isinstance(names, str) else list(names)
         missing = [n for n in names if n not in self.names]
         if missing:
-            raise KeyError(f"sensor(s) {missing} not in stream (has {self.names})")
+            raise UnknownNameError(f"sensor(s) {missing} not in stream (has {self.names})")
         idx = [self.names.index(n) for n in names]
         kw = {f: (getattr(self, f)[:, idx] if getattr(self, f) is not None else None) for f in FIELDS}
         bones = [self.bones[i] for i in idx] if self.bones else None

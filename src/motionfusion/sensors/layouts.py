@@ -40,6 +40,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..skeleton import Skeleton
+from ..errors import ParameterError, UnknownNameError
 
 #: body part → bone-name aliases (ASF first, then common BVH spellings)
 PARTS = {
@@ -121,7 +122,7 @@ def match_sensor_names(available, wanted) -> list[str]:
             continue
         hit = next((a for a in SENSOR_ALIASES.get(w, []) if a in available), None)
         if hit is None:
-            raise KeyError(f"no sensor for {w!r} among {', '.join(available)} (aliases tried: "
+            raise UnknownNameError(f"no sensor for {w!r} among {', '.join(available)} (aliases tried: "
                            f"{', '.join(SENSOR_ALIASES.get(w, [w]))})")
         out.append(hit)
     return out
@@ -151,7 +152,7 @@ def marker_groups(spec) -> dict:
         return MARKER_PRESETS[spec]
     path = Path(spec)
     if not path.is_file():
-        raise ValueError(f"unknown marker groups {spec!r}: not a preset ({', '.join(MARKER_PRESETS)}) and no such file")
+        raise ParameterError(f"unknown marker groups {spec!r}: not a preset ({', '.join(MARKER_PRESETS)}) and no such file")
     from ..errors import FormatError
 
     try:
@@ -181,7 +182,7 @@ def resolve_bone(skeleton: Skeleton, part_or_bone: str) -> int:
     for alias in PARTS.get(part_or_bone, []):
         if alias in skeleton.names:
             return skeleton.index(alias)
-    raise KeyError(f"no bone for {part_or_bone!r} in skeleton "
+    raise UnknownNameError(f"no bone for {part_or_bone!r} in skeleton "
                    f"(tried {PARTS.get(part_or_bone, [part_or_bone])}; bones: {', '.join(skeleton.names)})")
 
 
@@ -211,7 +212,7 @@ def make_sensor(skeleton: Skeleton, name: str, bone: str, along: float = 0.5, x=
     tip = skeleton.tips[b]
     if isinstance(x, str) and x == "bone":
         if np.linalg.norm(tip) < 1e-9:
-            raise ValueError(f"sensor {name!r}: bone {skeleton.names[b]!r} has no length; use x='up' or a vector")
+            raise ParameterError(f"sensor {name!r}: bone {skeleton.names[b]!r} has no length; use x='up' or a vector")
         X = rot.rotate(q0[b], tip)
     elif isinstance(x, str) and x == "up":
         X = up.copy()
@@ -239,7 +240,7 @@ def layout(skeleton: Skeleton, spec) -> list[SensorSpec]:
     elif isinstance(spec, (str, Path)):
         path = Path(spec)
         if not path.is_file():
-            raise ValueError(f"unknown sensor layout {str(spec)!r}: not a preset ({', '.join(PRESETS)}) "
+            raise ParameterError(f"unknown sensor layout {str(spec)!r}: not a preset ({', '.join(PRESETS)}) "
                              f"and no such file")
         try:
             doc = json.loads(path.read_text())
@@ -254,7 +255,7 @@ def layout(skeleton: Skeleton, spec) -> list[SensorSpec]:
     out = []
     for i, e in enumerate(entries):
         if "bone" not in e:
-            raise ValueError(f"layout entry {i} has no 'bone'")
+            raise ParameterError(f"layout entry {i} has no 'bone'")
         out.append(make_sensor(skeleton, e.get("name", f"s{i}"), e["bone"], float(e.get("along", 0.5)),
                                e.get("x", "bone"), e.get("offset"), _rest=rest))
     return out

@@ -65,6 +65,7 @@ import numpy as np
 from numba import njit
 
 from .depth_camera import CameraIntrinsics, as_pose
+from ..errors import ParameterError
 
 __all__ = [
     "render_depth", "visible_vertices", "visible_faces", "face_pixel_counts",
@@ -337,13 +338,13 @@ def render_depth(vertices, faces, intrinsics: CameraIntrinsics, pose=None, *,
     V = np.ascontiguousarray(vertices, dtype=np.float64)
     Fr = np.asarray(faces)
     if V.ndim != 2 or V.shape[1] != 3:
-        raise ValueError(f"vertices must be (V, 3), got {V.shape}")
+        raise ParameterError(f"vertices must be (V, 3), got {V.shape}")
     if Fr.ndim != 2 or Fr.shape[1] != 3:
-        raise ValueError(f"faces must be (F, 3), got {Fr.shape}")
+        raise ParameterError(f"faces must be (F, 3), got {Fr.shape}")
     if Fr.size and not np.issubdtype(Fr.dtype, np.integer):
         Ff = np.asarray(Fr, dtype=np.float64)
         if not np.all(np.isfinite(Ff)) or np.any(Ff != np.round(Ff)):
-            raise ValueError("faces must hold integer vertex indices")
+            raise ParameterError("faces must hold integer vertex indices")
     Fc = np.ascontiguousarray(Fr, dtype=np.int64)
     pose = as_pose(pose)
     if pose is None:
@@ -360,13 +361,13 @@ def render_depth(vertices, faces, intrinsics: CameraIntrinsics, pose=None, *,
         depth, index = out
         if depth.shape != (H, W) or index.shape != (H, W) or depth.dtype != np.float64 \
                 or index.dtype != np.int32:
-            raise ValueError("out must be (float64 (H, W), int32 (H, W)) arrays")
+            raise ParameterError("out must be (float64 (H, W), int32 (H, W)) arrays")
     ok = _render_kernel(V, Fc, R, t, float(intrinsics.fx), float(intrinsics.fy),
                    float(intrinsics.cx), float(intrinsics.cy), float(z_clip),
                    float(intrinsics.near), float(intrinsics.far), bool(cull_backfaces),
                    bool(clip_range), depth, index)
     if not ok:
-        raise ValueError("faces index outside the vertex array")
+        raise ParameterError("faces index outside the vertex array")
     return depth, index
 
 
@@ -420,7 +421,7 @@ def label_visibility(tri_index, faces, labels, n_labels: int | None = None) -> n
     """
     labels = np.asarray(labels)
     if labels.ndim != 1:
-        raise ValueError("labels must be one integer per vertex")
+        raise ParameterError("labels must be one integer per vertex")
     if n_labels is None:
         L = int(labels.max()) + 1 if labels.size else 0
     else:

@@ -28,6 +28,7 @@ from .. import rotations as rot
 from ..motion import Motion
 from .imu import ImuStream
 from .layouts import SensorSpec, layout
+from ..errors import ParameterError
 
 GRAVITY = 9.81
 #: Earth field in the world frame (µT): north along +y, pointing down — BROAD's Berlin value
@@ -39,7 +40,7 @@ def _second_derivative(x: np.ndarray, dt: float) -> np.ndarray:
     d = np.empty_like(x)
     n = x.shape[0]
     if n < 4:
-        raise ValueError(f"need at least 4 samples to differentiate twice, got {n}")
+        raise ParameterError(f"need at least 4 samples to differentiate twice, got {n}")
     d[1:-1] = (x[2:] - 2 * x[1:-1] + x[:-2]) / dt**2
     d[0] = d[1]  # one-sided stencils amplify noise ~5x; the ends repeat their neighbour
     d[-1] = d[-2]
@@ -52,9 +53,9 @@ def _first_derivative(x: np.ndarray, dt: float) -> np.ndarray:
 
 def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     if not 0 < cutoff < rate / 2:
-        raise ValueError(f"smooth_hz must lie in (0, {rate / 2}) for a {rate} Hz stream, got {cutoff}")
+        raise ParameterError(f"smooth_hz must lie in (0, {rate / 2}) for a {rate} Hz stream, got {cutoff}")
     if not np.all(np.isfinite(x)):
-        raise ValueError("smoothing needs NaN-free trajectories; fill or cut the gaps first")
+        raise ParameterError("smoothing needs NaN-free trajectories; fill or cut the gaps first")
     b, a = signal.butter(4, cutoff / (rate / 2))
     padlen = min(3 * max(len(a), len(b)), x.shape[0] - 1)
     return signal.filtfilt(b, a, x, axis=0, padlen=padlen)
@@ -140,11 +141,11 @@ def marker_frame(markers, reference=None) -> tuple[np.ndarray, np.ndarray]:
     """
     M = np.asarray(markers, dtype=float)
     if M.ndim != 3 or M.shape[1] < 3 or M.shape[2] != 3:
-        raise ValueError(f"marker_frame: expected markers of shape (frames, K≥3, 3), got {M.shape}")
+        raise ParameterError(f"marker_frame: expected markers of shape (frames, K≥3, 3), got {M.shape}")
     ok = np.all(np.isfinite(M), axis=(1, 2))
     if reference is None:
         if not ok.any():
-            raise ValueError("marker_frame: no frame has all markers present")
+            raise ParameterError("marker_frame: no frame has all markers present")
         reference = M[np.argmax(ok)]
     ref = np.asarray(reference, dtype=float)
     c0 = ref.mean(axis=0)
@@ -152,7 +153,7 @@ def marker_frame(markers, reference=None) -> tuple[np.ndarray, np.ndarray]:
     X /= np.linalg.norm(X)
     Z = np.cross(X, ref[2] - ref[0])
     if np.linalg.norm(Z) < 1e-9:
-        raise ValueError("marker_frame: the first three markers are collinear")
+        raise ParameterError("marker_frame: the first three markers are collinear")
     Z /= np.linalg.norm(Z)
     R0 = np.stack([X, np.cross(Z, X), Z], axis=1)
     local = (ref - c0) @ R0  # marker coordinates in the sensor frame

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..retrieval.dtw import STEPS_CLASSIC, STEPS_THESIS, dtw
 from .model import TemplateSet
+from ..errors import ParameterError
 
 
 #: Step sets: name → (steps (Δk template, Δℓ segment), multiplicative weights)
@@ -42,7 +43,7 @@ def step_config(steps):
     try:
         return STEP_SETS[steps]
     except KeyError:
-        raise ValueError(f"unknown DTW steps {steps!r}; expected one of {', '.join(STEP_SETS)}") from None
+        raise ParameterError(f"unknown DTW steps {steps!r}; expected one of {', '.join(STEP_SETS)}") from None
 
 
 @dataclass
@@ -127,7 +128,7 @@ def example_distances(Y, tset: TemplateSet, mask: str | None = None, steps: str 
     out = np.full(len(tset.templates), np.inf)
     for i, (t, M) in enumerate(zip(tset.templates, tset.masks(mask))):
         if t.warped is None:
-            raise ValueError(f"template {t.label!r} has no warped examples (learned without them)")
+            raise ParameterError(f"template {t.label!r} has no warped examples (learned without them)")
         out[i] = min(template_distance(MaskedCost(W, M), Y, steps) for W in t.warped)
     return out
 

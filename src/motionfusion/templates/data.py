@@ -21,6 +21,7 @@ from ..retrieval.database import resample_stream
 from ..sensors.imu import FIELDS, ImuStream
 from ..sensors.layouts import PRESETS
 from ..sensors.virtual import simulate_imu
+from ..errors import ParameterError
 
 DEFAULT_RATE = 100.0  # Hz, thesis §4.2
 DEFAULT_SMOOTH_HZ = 10.0  # Hz, as the retrieval database (raw 2nd differences of mocap are noise)
@@ -34,7 +35,7 @@ def layout_spec(sensors) -> str:
     p = Path(str(sensors))
     if p.is_file():
         return p.read_text()
-    raise ValueError(f"unknown sensor layout {sensors!r}: not a preset ({', '.join(PRESETS)}) and no such file")
+    raise ParameterError(f"unknown sensor layout {sensors!r}: not a preset ({', '.join(PRESETS)}) and no such file")
 
 
 def layout_arg(spec: str):
@@ -79,13 +80,13 @@ def concatenate_streams(streams, name: str = "") -> ImuStream:
     no spikes at the joins, unlike simulating sensors on concatenated motions)."""
     streams = list(streams)
     if not streams:
-        raise ValueError("concatenate_streams: no streams")
+        raise ParameterError("concatenate_streams: no streams")
     s0 = streams[0]
     for s in streams[1:]:
         if s.names != s0.names:
-            raise ValueError(f"concatenate_streams: sensors differ ({s.names} vs {s0.names})")
+            raise ParameterError(f"concatenate_streams: sensors differ ({s.names} vs {s0.names})")
         if abs(s.rate - s0.rate) > 1e-9:
-            raise ValueError(f"concatenate_streams: rates differ ({s.rate} vs {s0.rate} Hz)")
+            raise ParameterError(f"concatenate_streams: rates differ ({s.rate} vs {s0.rate} Hz)")
     kw = {}
     for f in FIELDS:
         parts = [getattr(s, f) for s in streams]

@@ -24,6 +24,7 @@ from .data import DEFAULT_LAYOUT, DEFAULT_RATE, DEFAULT_SMOOTH_HZ, clip_features
 from .jobs import evaluate_segments, learn_templates
 from .model import MASKS
 from .search import default_unlabelled_cost, segment_optimal
+from ..errors import ParameterError
 
 
 @dataclass
@@ -57,7 +58,7 @@ def columns(full="I5A3W", subset="I5A3W") -> list[int]:
     try:
         return [names.index(f.name) for f in parse_feature_set(subset)]
     except ValueError:
-        raise ValueError(f"feature set {subset!r} is not contained in {full!r}") from None
+        raise ParameterError(f"feature set {subset!r} is not contained in {full!r}") from None
 
 
 def confusion(y_true, y_pred, classes) -> np.ndarray:

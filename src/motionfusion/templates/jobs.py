@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ..errors import FormatError
+from ..errors import FormatError, ParameterError
 from ..features.motion_features import compute_features, feature_kinds, feature_names, feature_set_name, \
     required_sensors
 from ..features.segmentation import TAU_TRAMPOLINE, TOLERANCE_S, WINDOW_S, match_intervals, segment_jumps
@@ -49,7 +49,7 @@ def learn_templates(examples, features="I5A3W", layout=DEFAULT_LAYOUT, rate: flo
     for lab, F, fl in examples:
         by.setdefault(str(lab), []).append((np.asarray(F, dtype=float), fl))
     if not by:
-        raise ValueError("learn_templates: no examples")
+        raise ParameterError("learn_templates: no examples")
     temps = [learn_template(lab, [F for F, _ in v], rounds=rounds, files=[f for _, f in v])
              for lab, v in sorted(by.items())]
     tset = TemplateSet(temps, fs, feature_names(fs), feature_kinds(fs), float(rate),
@@ -93,7 +93,7 @@ def learn_templates_from_csv(csv_path, label_column: str, sensors=DEFAULT_LAYOUT
     same sensors). Rows: ``label, examples, frames, seconds, mean_variance, self_cost_max``.
     """
     if out is None:
-        raise ValueError("learn_templates_from_csv: give an output path")
+        raise ParameterError("learn_templates_from_csv: give an output path")
     _check_outputs(out, plot_dir, force)
     spec = layout_spec(sensors)
     rows = read_clip_list(csv_path, label_column)
@@ -190,13 +190,13 @@ def classify_stream(stream: ImuStream, tset: TemplateSet, segment: str = "none",
     rate / 50 Hz — 50 Hz is the rate of the thesis's retrieval experiments).
     """
     if segment not in SEGMENT_MODES:
-        raise ValueError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
+        raise ParameterError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
     s = stream_at(stream, tset.rate)
     F = compute_features(s, tset.features)
     bad = ~np.all(np.isfinite(F), axis=1)
     if bad.any():
         i = np.flatnonzero(bad)
-        raise ValueError(f"stream: {i.size} of {len(F)} samples have no valid features (NaN or missing "
+        raise ParameterError(f"stream: {i.size} of {len(F)} samples have no valid features (NaN or missing "
                          f"orientation/acc), the first at {i[0] / tset.rate:.2f} s; cut the stream to its valid part "
                          "or fill the gaps first")
     if segment == "none":
@@ -253,7 +253,7 @@ def classify_file(stream_path, templates_path, asf=None, segment: str = "none", 
     ``plot``: a PNG timeline of the result (and the ground truth).
     """
     if segment not in SEGMENT_MODES:
-        raise ValueError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
+        raise ParameterError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
     if plot is not None and Path(plot).exists() and not force:
         raise OutputExistsError(plot)
     tset = load_templates(templates_path)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from ..errors import ParameterError
 
 
 @numba.njit(cache=True)
@@ -70,11 +71,11 @@ def _prep(X, M, Y):
         Y = Y[:, None]
     Y = np.ascontiguousarray(Y)
     if X.ndim != 2 or M.shape != X.shape:
-        raise ValueError(f"template and mask must both be (K, f); got {X.shape} and {M.shape}")
+        raise ParameterError(f"template and mask must both be (K, f); got {X.shape} and {M.shape}")
     if Y.ndim != 2 or Y.shape[1] != X.shape[1]:
-        raise ValueError(f"features Y must be (L, {X.shape[1]}), got {Y.shape}")
+        raise ParameterError(f"features Y must be (L, {X.shape[1]}), got {Y.shape}")
     if np.any(M < 0) or not np.all(np.isfinite(M)):
-        raise ValueError("mask entries must be finite and >= 0")
+        raise ParameterError("mask entries must be finite and >= 0")
     return X, M, Y
 
 

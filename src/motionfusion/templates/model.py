@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..retrieval.dtw import dtw
+from ..errors import ParameterError
 
 MASKS = ("none", "quantile", "weighted")
 QUANTILE = 0.75
@@ -54,7 +55,7 @@ def warp_to(X, path, K: int) -> np.ndarray:
     np.add.at(acc, path[:, 0], X[path[:, 1]])
     np.add.at(cnt, path[:, 0], 1.0)
     if np.any(cnt == 0):
-        raise ValueError("warping path does not cover every reference frame (use steps that advance "
+        raise ParameterError("warping path does not cover every reference frame (use steps that advance "
                          "the reference by at most one frame)")
     return acc / cnt[:, None]
 
@@ -64,14 +65,14 @@ def _check(mats):
     for n, X in enumerate(mats):
         X = np.asarray(X, dtype=float)
         if X.ndim != 2 or X.shape[0] < 2:
-            raise ValueError(f"example {n}: expected a (frames ≥ 2, f) feature matrix, got shape {X.shape}")
+            raise ParameterError(f"example {n}: expected a (frames ≥ 2, f) feature matrix, got shape {X.shape}")
         if not np.all(np.isfinite(X)):
-            raise ValueError(f"example {n}: NaN/inf features; fill or cut the gaps before learning")
+            raise ParameterError(f"example {n}: NaN/inf features; fill or cut the gaps before learning")
         out.append(X)
     if not out:
-        raise ValueError("no examples")
+        raise ParameterError("no examples")
     if len({X.shape[1] for X in out}) != 1:
-        raise ValueError(f"examples have different feature counts: {[X.shape[1] for X in out]}")
+        raise ParameterError(f"examples have different feature counts: {[X.shape[1] for X in out]}")
     return out
 
 
@@ -134,7 +135,7 @@ class MotionTemplate:
             return quantile_mask(self.variance, q)
         if strategy == "weighted":
             return weighted_mask(quantile_mask(self.variance, q), weight_rows, weight)
-        raise ValueError(f"unknown mask strategy {strategy!r}; expected one of {', '.join(MASKS)}")
+        raise ParameterError(f"unknown mask strategy {strategy!r}; expected one of {', '.join(MASKS)}")
 
 
 def learn_template(label: str, mats, rounds: int = 2, steps="classic", files=()) -> MotionTemplate:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
+from ..errors import ParameterError
 
 __all__ = ["depth_to_rgb", "save_depth_png"]
 
@@ -22,7 +23,7 @@ __all__ = ["depth_to_rgb", "save_depth_png"]
 def _range(z, vmin, vmax):
     for name, v in (("vmin", vmin), ("vmax", vmax)):
         if v is not None and not math.isfinite(float(v)):
-            raise ValueError(f"{name} must be a finite depth in metres, got {v}")
+            raise ParameterError(f"{name} must be a finite depth in metres, got {v}")
     finite = z[np.isfinite(z)]
     lo = float(np.min(finite)) if vmin is None and finite.size else (0.0 if vmin is None else float(vmin))
     hi = float(np.max(finite)) if vmax is None and finite.size else (1.0 if vmax is None else float(vmax))
@@ -55,7 +56,7 @@ def depth_to_rgb(depth, vmin: float | None = None, vmax: float | None = None, *,
 
     z = np.asarray(depth, dtype=float)
     if z.ndim != 2:
-        raise ValueError(f"depth must be (H, W), got {z.shape}")
+        raise ParameterError(f"depth must be (H, W), got {z.shape}")
     lo, hi = _range(z, vmin, vmax)
     t = np.clip((z - lo) / (hi - lo), 0.0, 1.0)
     rgba = colormaps[cmap](np.nan_to_num(t, nan=0.0))
@@ -84,7 +85,7 @@ def save_depth_png(path, depth, vmin: float | None = None, vmax: float | None = 
     lo, hi = _range(z, vmin, vmax)
     rgb = depth_to_rgb(z, lo, hi, cmap=cmap, nan_color=nan_color)
     if rgb.size == 0:
-        raise ValueError(f"{path}: cannot write an empty ({z.shape}) depth image")
+        raise ParameterError(f"{path}: cannot write an empty ({z.shape}) depth image")
     with atomic_path(path, force=overwrite) as tmp:
         if not colorbar and title is None:
             from matplotlib.image import imsave

@@ -1,0 +1,62 @@
+"""Shared pieces of the CLI: the user-error type, table printing, logging, common options."""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+
+__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "FORMATS"]
+
+FORMATS = ("table", "csv", "json")
+
+
+class UserError(Exception):
+    """A problem with the user's arguments or files (exit status 2)."""
+
+
+def print_table(rows: list[dict], fmt: str = "table", file=None) -> None:
+    """Print rows as an aligned table, CSV or JSON."""
+    file = file or sys.stdout
+    if fmt == "json":
+        print(json.dumps(rows, indent=2, default=str), file=file)
+        return
+    if not rows:
+        return
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    if fmt == "csv":
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        file.write(buf.getvalue())
+        return
+
+    def cell(v):
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    widths = {c: max(len(c), *(len(cell(r.get(c, ""))) for r in rows)) for c in cols}
+    print("  ".join(c.ljust(widths[c]) for c in cols), file=file)
+    print("  ".join("-" * widths[c] for c in cols), file=file)
+    for r in rows:
+        print("  ".join(cell(r.get(c, "")).ljust(widths[c]) for c in cols), file=file)
+
+
+def kv_rows(d: dict) -> list[dict]:
+    return [{"field": k, "value": v} for k, v in d.items()]
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr)
+
+
+
+
+def motion_opts(sp: argparse.ArgumentParser) -> None:
+    """The options every verb that reads a motion file takes."""
+    sp.add_argument("--asf", help="ASF skeleton of an AMC file (default: found next to it)")
+    sp.add_argument("--rate", "--fps", dest="rate", type=float,
+                    help="frame rate of an AMC file in Hz (default: from its name, else 120)")
+    sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH length unit (default 0.01: cm)")
+    sp.add_argument("--bvh-up", choices=("y", "z"), default="y", help="up axis of BVH files (default y)")

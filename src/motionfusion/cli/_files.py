@@ -1,0 +1,118 @@
+"""CLI verbs — Files: info, convert, simulate-imu."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ._common import UserError, kv_rows, log, motion_opts, print_table
+
+EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1Reps/HDM_bd_squat1Reps_001_120.amc',
+    'convert': 'motionfusion convert clip.amc clip.bvh --asf HDM_bd.asf\n  motionfusion convert clip.bvh clip.amc --target-asf HDM_bd.asf',
+    'simulate-imu': 'motionfusion simulate-imu clip.amc --asf HDM_bd.asf --sensors thesis-ch3 -o clip_imu.h5 --plot clip_imu.png'}
+
+
+def cmd_info(a) -> int:
+    from ..io.formats import describe
+
+    d = describe(a.file, asf=a.asf)
+    if a.format == "table":
+        print_table(kv_rows(d))
+    else:
+        print_table([d], a.format)
+    return 0
+
+
+def cmd_convert(a) -> int:
+    from ..io.formats import load_motion, save_motion
+
+    m = load_motion(a.input, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    written = save_motion(a.output, m, force=a.force, target_asf=a.target_asf, bvh_unit=a.bvh_unit,
+                          bvh_up=a.bvh_up)
+    for w in written:
+        log(f"wrote {w}")
+    print_table([{"input": a.input, "output": str(written[-1]), "frames": m.n_frames, "rate_hz": m.rate}], a.format)
+    return 0
+
+
+def cmd_simulate_imu(a) -> int:
+    import numpy as np
+
+    from ..io import hdf5
+    from ..io.formats import load_motion
+    from ..sensors.noise import NoiseModel
+    from ..sensors.virtual import simulate_imu
+
+    out = Path(a.output)
+    if out.exists() and not a.force:
+        raise UserError(f"{out}: output exists; pass --force to overwrite it")
+    if a.plot and Path(a.plot).exists() and not a.force:
+        raise UserError(f"{a.plot}: output exists; pass --force to overwrite it")
+    noise = NoiseModel().scaled(a.noise) if a.noise else None
+    from ..io._text import fmt_suffix
+
+    if fmt_suffix(a.motion) == ".c3d":
+        from ..io.c3d import read_c3d
+        from ..sensors.layouts import marker_groups
+        from ..sensors.virtual import simulate_imu_from_markers
+
+        if not a.markers:
+            raise UserError(f"{a.motion}: a C3D file holds markers; name the marker groups of the sensors with "
+                            "--markers hdm05-ch3 (or a JSON file {sensor: [markers…]})")
+        mk = read_c3d(a.motion)
+        groups = marker_groups(a.markers)
+        for sensor, labels in groups.items():
+            for lab in labels:
+                mk.index(lab)  # KeyError names the missing marker and the file
+        m = None
+        s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=a.smooth_hz, noise=noise,
+                                      rng=np.random.default_rng(a.seed))
+        s.bones = [f"markers:{'+'.join(v)}" for v in groups.values()]
+        a.sensors = a.markers
+    else:
+        m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+        s = simulate_imu(m, a.sensors, smooth_hz=a.smooth_hz, noise=noise, rng=np.random.default_rng(a.seed))
+    hdf5.write_h5(out, motion=m, imu=s, force=a.force, sources=[a.motion])
+    log(f"wrote {out}")
+    if a.plot:
+        from ..viz.imu import plot_imu
+
+        plot_imu(s, a.plot, title=f"{Path(a.motion).name}: virtual IMUs ({a.sensors})", force=a.force)
+        log(f"wrote {a.plot}")
+    rows = []
+    for i, n in enumerate(s.names):
+        rows.append({"sensor": n, "bone": s.bones[i], "samples": s.n_samples, "rate_hz": s.rate,
+                     "mean_|acc|_m/s2": float(np.nanmean(np.linalg.norm(s.acc[:, i], axis=-1))),
+                     "max_|gyr|_rad/s": float(np.nanmax(np.linalg.norm(s.gyr[:, i], axis=-1)))})
+    print_table(rows, a.format)
+    return 0
+
+
+def register(sub, verb) -> None:
+    """Add this module's verbs to the ``motionfusion`` sub-parsers (``verb`` adds one verb)."""
+    sp = verb("info", "Show what a file holds: skeleton, markers, sensors; frames, rate, duration, units.", cmd_info)
+    sp.add_argument("file")
+    sp.add_argument("--asf", help="ASF skeleton of an AMC file (default: found next to it)")
+
+    sp = verb("convert", "Convert a motion between AMC, BVH and the HDF5 container.", cmd_convert)
+    sp.add_argument("input")
+    sp.add_argument("output")
+    motion_opts(sp)
+    sp.add_argument("--target-asf", help="ASF skeleton to write AMC for a BVH/HDF5 input (rotations copied by bone)")
+    sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
+
+    sp = verb("simulate-imu", "Simulate virtual IMUs (q, acc, gyr, mag) on a motion (thesis §2.2.5).",
+              cmd_simulate_imu)
+    sp.add_argument("motion")
+    motion_opts(sp)
+    sp.add_argument("--sensors", default="thesis-ch3",
+                    help="layout preset (thesis-ch3, thesis-ch4, thesis-ch6, tautges2011) or a JSON layout file")
+    sp.add_argument("--markers", default=None,
+                    help="for C3D input: marker groups of the sensors (preset hdm05-ch3, or a JSON file)")
+    sp.add_argument("-o", "--output", required=True, help="output HDF5 file")
+    sp.add_argument("--plot", help="also write a PNG figure of the signals")
+    sp.add_argument("--smooth-hz", type=float, default=None, help="low-pass cut-off before differencing (Hz)")
+    sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise, scaled (1 = Xsens-MTx-like)")
+    sp.add_argument("--seed", type=int, default=0, help="random seed of the noise")
+    sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
+

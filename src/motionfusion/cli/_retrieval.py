@@ -1,0 +1,160 @@
+"""CLI verbs — Cross-modal retrieval (thesis ch. 3): db build, retrieve, evaluate-retrieval."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ._common import UserError, kv_rows, log, motion_opts, print_table
+
+EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch3 -o hdm05.h5',
+    'retrieve': 'motionfusion retrieve hdm05.h5 clip.amc --feature ghat --top 10 --plot delta.png',
+    'evaluate-retrieval': 'motionfusion evaluate-retrieval hdm05.h5 --queries ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --out eval/'}
+
+
+def cmd_db_build(a) -> int:
+    from ..retrieval.database import build_database, read_clip_list
+    from ..sensors.noise import NoiseModel
+
+    rows = read_clip_list(a.clips, a.label_column)
+    out = build_database(rows, a.output, a.label_column, sensors=a.sensors, rate=a.rate,
+                         smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz,
+                         noise=NoiseModel().scaled(a.noise) if a.noise else None, seed=a.seed, force=a.force,
+                         sources=[a.clips])
+    from ..retrieval.database import Database
+
+    with Database(out) as db:
+        counts = {}
+        for c in db.clips:
+            counts[c.label] = counts.get(c.label, 0) + 1
+        rows_out = [{"label": k, "clips": v} for k, v in sorted(counts.items())]
+        log(f"wrote {out}: {len(db.clips)} clips, {db.n_frames} frames at {db.rate:g} Hz ({db.layout})")
+    print_table(rows_out, a.format)
+    return 0
+
+
+def _query_features(db, path, asf):
+    """Features of a query file: an IMU stream (HDF5 /imu) or a mocap clip whose sensors are simulated."""
+    from ..io._text import fmt_suffix
+    from ..retrieval.database import resample_stream, stream_features
+    from ..retrieval.experiments import query_features
+
+    if fmt_suffix(path) in (".h5", ".hdf5"):
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            has_imu = "imu" in f
+        if has_imu:
+            from ..io.hdf5 import read_imu_h5
+
+            s = read_imu_h5(path)
+            if db.sensor_names and s.names != db.sensor_names:
+                from ..sensors.layouts import match_sensor_names
+
+                picked = match_sensor_names(s.names, db.sensor_names)
+                log(f"query sensors {', '.join(picked)} stand for the database's {', '.join(db.sensor_names)}")
+                s = s.select(picked)
+            if s.rate != db.rate:
+                s = resample_stream(s, db.rate)
+            return stream_features(s)
+    from ..io.formats import load_motion
+
+    return query_features(db, load_motion(path, asf=asf))
+
+
+def cmd_retrieve(a) -> int:
+    from ..retrieval.database import Database
+    from ..retrieval.search import match_rows, retrieve
+
+    if a.plot and Path(a.plot).exists() and not a.force:
+        raise UserError(f"{a.plot}: output exists; pass --force to overwrite it")
+    if a.top < 1:
+        raise UserError(f"--top must be at least 1, got {a.top}")
+    with Database(a.database) as db:
+        X = _query_features(db, a.query, a.asf)[a.feature]
+        if a.start is not None or a.end is not None:
+            s0 = int(round((a.start or 0.0) * db.rate))
+            s1 = len(X) if a.end is None else int(round(a.end * db.rate))
+            if not 0 <= s0 < s1 <= len(X):
+                raise UserError(f"{a.query}: query window {a.start}–{a.end} s is outside its 0–{len(X) / db.rate:.2f} s")
+            X = X[s0:s1]
+        matches, delta = retrieve(db, X, a.feature, top=a.top, max_cost=a.max_cost)
+        rows = match_rows(db, matches)
+        if a.plot:
+            from ..viz.retrieval import plot_distance_functions
+
+            lab = rows[0]["label"] if rows else ""
+            plot_distance_functions({a.feature: delta}, db, lab, a.plot, title=f"query {Path(a.query).name}")
+            log(f"wrote {a.plot}")
+    print_table(rows, a.format)
+    return 0
+
+
+def cmd_evaluate_retrieval(a) -> int:
+    from ..retrieval.database import Database, read_clip_list
+    from ..retrieval.experiments import evaluate_queries, write_report
+    from ..sensors.noise import NoiseModel
+
+    rows = read_clip_list(a.queries, a.label_column)
+    feats = a.features.split(",")
+    with Database(a.database) as db:
+        res, skipped, deltas = evaluate_queries(db, rows, a.label_column, features=feats,
+                                                exclude_self=a.exclude_self,
+                                                noise=NoiseModel().scaled(a.noise) if a.noise else None,
+                                                seed=a.seed)
+        summary = write_report(a.out, res, skipped, db, deltas, rows, a.label_column)
+    log(f"wrote {a.out}/summary.json, summary.md, queries.csv and figures")
+    if skipped:
+        log(f"{len(skipped)} queries have a class that is not in the database (listed in summary.json)")
+    table = [{"feature": f, "alpha": s["alpha"], "beta": s["beta"], "max_f": s["max_f"], "mu_t": s["mu_t"],
+              "mu_f": s["mu_f"], "queries": s["queries"]} for f, s in summary["features"].items()]
+    print_table(table, a.format)
+    return 0
+
+
+def register(sub, verb) -> None:
+    """Add this module's verbs to the ``motionfusion`` sub-parsers (``verb`` adds one verb)."""
+    dbp = sub.add_parser("db", help="Motion databases for retrieval (thesis ch. 3).",
+                         description="Motion databases for retrieval (thesis ch. 3).")
+    dbp.set_defaults(func=lambda a: dbp.print_help() or 2)
+    dbsub = dbp.add_subparsers(dest="db_verb", metavar="ACTION")
+    sp = dbsub.add_parser("build", help="Build a retrieval database (HDF5) from a clip list.",
+                          description="Simulate virtual IMUs for every clip of CLIPS.csv (columns: file relative to "
+                                      "the CSV, optional asf, a label column) and store all features.",
+                          epilog="example:\n  " + EXAMPLES["db"], formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp.set_defaults(func=cmd_db_build)
+    sp.add_argument("clips")
+    sp.add_argument("-o", "--output", required=True)
+    sp.add_argument("--label-column", required=True)
+    sp.add_argument("--sensors", default="thesis-ch3")
+    sp.add_argument("--rate", type=float, default=50.0, help="retrieval frame rate in Hz (default 50, as the thesis)")
+    sp.add_argument("--smooth-hz", type=float, default=10.0, help="low-pass of virtual sensors (0: off; default 10)")
+    sp.add_argument("--noise", type=float, default=0.0, help="sensor noise scale (0: clean)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--force", action="store_true")
+    sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
+
+    sp = verb("retrieve", "Rank the database's subsequences that match a query (subsequence DTW, eq. 3.10).",
+              cmd_retrieve)
+    sp.add_argument("database")
+    sp.add_argument("query", help="IMU file (HDF5 /imu) or a mocap clip whose sensors are simulated")
+    sp.add_argument("--asf")
+    sp.add_argument("--feature", choices=("a", "ahat", "ghat"), default="ghat")
+    sp.add_argument("--top", type=int, default=10)
+    sp.add_argument("--max-cost", type=float, default=None)
+    sp.add_argument("--start", type=float, default=None, help="use the query from this time on (s)")
+    sp.add_argument("--end", type=float, default=None, help="use the query up to this time (s)")
+    sp.add_argument("--plot", help="write the distance function as PNG")
+    sp.add_argument("--force", action="store_true")
+
+    sp = verb("evaluate-retrieval", "Quality measures α, β and maximum F per feature and class (thesis §3.2–3.4).",
+              cmd_evaluate_retrieval)
+    sp.add_argument("database")
+    sp.add_argument("--queries", required=True, help="clip CSV (same layout as for db build)")
+    sp.add_argument("--label-column", required=True)
+    sp.add_argument("--out", required=True, help="folder for tables, figures and summary.json")
+    sp.add_argument("--features", default="a,ahat,ghat")
+    sp.add_argument("--exclude-self", action="store_true", help="remove each query's own clip from the document")
+    sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise to the queries (scale)")
+    sp.add_argument("--seed", type=int, default=0)
+
