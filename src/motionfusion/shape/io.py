@@ -187,7 +187,7 @@ def load_shape_arg(text, body) -> np.ndarray:
     --------
     >>> from motionfusion.body import load
     >>> body = load()
-    >>> load_shape_arg("1", body)[0] == body.shape_std[0]
+    >>> bool(load_shape_arg("1", body)[0] == body.shape_std[0])
     True
     """
     from ..body.recording import parse_shape
