@@ -1,10 +1,14 @@
 """BVH reader/writer: round trips, a cross-check with bvhio, and bad input."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from motionfusion.errors import FormatError
 from motionfusion.io.asf_amc import read_amc, read_asf, write_amc, write_asf
 from motionfusion.io.bvh import read_bvh, write_bvh
+
+from conftest import SHARED, needs_shared
 
 
 @pytest.fixture
@@ -28,17 +32,89 @@ def test_amc_bvh_amc_roundtrip_within_0_1_mm(tmp_path, hdm05_bd, bvh_file):
     assert err < 1e-4, err  # 0.1 mm
 
 
-def test_joint_positions_agree_with_bvhio(bvh_file):
+DATA = Path(__file__).parent / "data"
+BANDAI = SHARED / "mocap_bandai_namco_1" / "data"
+FIXTURES = ["mixamo_style.bvh", "cmu_pymo_style.bvh", "odd_channels.bvh"]
+# one file per kind of content and style, all three actors' proportions appear
+BANDAI_FILES = ["dataset-1_bow_active_001.bvh", "dataset-1_walk_musical_001.bvh", "dataset-1_dash_proud_001.bvh",
+                "dataset-1_punch_normal_002.bvh", "dataset-1_walk-back_angry_001.bvh"]
+EPS32 = np.finfo(np.float32).eps
+
+
+def _bvhio_positions(path, frames):
+    """bvhio's world joint positions (file units) and its joint order."""
     bvhio = pytest.importorskip("bvhio", reason="bvhio is the peer library (installed by the [peers] extra)")
-    root = bvhio.readAsHierarchy(str(bvh_file))
+    root = bvhio.readAsHierarchy(str(path))
     joints = root.layout()
-    m = read_bvh(bvh_file, unit=1.0, up="z")  # the file's own frame and units, as bvhio reports them
-    idx = [m.skeleton.index(j.Name) for j, _, _ in joints]
-    P = m.joint_positions()
-    for f in (0, 40, m.n_frames - 1):
+    out = []
+    for f in frames:
         root.loadPose(f)
-        theirs = np.array([list(j.PositionWorld) for j, _, _ in joints])
-        np.testing.assert_allclose(P[f, idx], theirs, atol=2e-3)  # bvhio computes in float32 (cm)
+        out.append([list(j.PositionWorld) for j, _, _ in joints])
+    return np.array(out, dtype=float), [j.Name for j, _, _ in joints], max(d for _, _, d in joints) + 1
+
+
+def _check_against_bvhio(path, unit=0.01, every=1):
+    m = read_bvh(path, unit=unit, up="z")  # the file's own axes, as bvhio reports them
+    frames = list(range(0, m.n_frames, every))
+    theirs, names, depth = _bvhio_positions(path, frames)
+    ours = m.joint_positions()[frames][:, [m.skeleton.index(n) for n in names]]
+    # bvhio computes in float32 (glm.vec3) in file units: a few float32 ulps of the largest
+    # coordinate per level of the chain; 1e-6 m is the floor asked for
+    tol = max(1e-6, 2 * depth * EPS32 * np.abs(theirs).max() * unit)
+    err = np.abs(ours - theirs * unit).max()
+    assert err < tol, (path.name, err, tol)
+    return err
+
+
+def test_joint_positions_agree_with_bvhio(bvh_file):
+    _check_against_bvhio(bvh_file, every=40)
+
+
+@pytest.mark.parametrize("name", FIXTURES)
+def test_bvh_families_agree_with_bvhio(name):
+    """Mixamo (non-zero ROOT OFFSET, position channels = absolute hips position), CMU/PyMO and
+    odd channel orders (positions after rotations, one position channel, non-root positions)."""
+    _check_against_bvhio(DATA / name)
+
+
+@needs_shared
+@pytest.mark.parametrize("name", BANDAI_FILES)
+def test_bandai_namco_agrees_with_bvhio(name):
+    _check_against_bvhio(BANDAI / name, every=5)
+
+
+@needs_shared
+def test_bandai_namco_body_is_human_sized():
+    """Six channels per joint: positions replace the offsets (added, every bone doubled: 2.8 m)."""
+    m = read_bvh(BANDAI / "dataset-1_walk_musical_001.bvh")
+    sk, P = m.skeleton, m.joint_positions()
+    toes = P[:, [sk.index("Toes_L"), sk.index("Toes_R")], 2]
+    head = P[:, sk.index("Head"), 2] - toes.min(axis=1)
+    assert 1.2 < head.max() < 1.8, head.max()  # head joint above the toes, an adult
+    assert -0.02 < toes.min() < 0.1, toes.min()  # toes at the floor, not 0.36 m above it
+
+
+def test_mixamo_root_offset_does_not_shift_the_body():
+    """ROOT OFFSET = hips rest height, channels = hips absolute position: the hips are where the
+    channels say (added, the figure floats a metre up)."""
+    path = DATA / "mixamo_style.bvh"
+    m = read_bvh(path, up="z", unit=0.01)
+    lines = path.read_text().splitlines()
+    first = lines.index("MOTION") + 3
+    x, y, z = (float(v) * 0.01 for v in lines[first].split()[:3])
+    np.testing.assert_allclose(m.joint_positions()[0, 0], [x, y, z], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", FIXTURES + [pytest.param(f"bandai:{BANDAI_FILES[0]}", marks=needs_shared)])
+def test_write_what_we_read_round_trip(tmp_path, name):
+    path = BANDAI / name.split(":", 1)[1] if name.startswith("bandai:") else DATA / name
+    m = read_bvh(path)
+    write_bvh(tmp_path / "out.bvh", m)
+    back = read_bvh(tmp_path / "out.bvh")
+    assert back.skeleton.names == m.skeleton.names
+    # printed with 6 decimals: 1e-6 cm and 1e-6 degree over a ≤ 3 m lever
+    np.testing.assert_allclose(back.joint_positions(), m.joint_positions(), atol=1e-7)
+    np.testing.assert_allclose(back.tip_positions(), m.tip_positions(), atol=1e-7)
 
 
 def test_units_and_up_axis(bvh_file, hdm05_bd):

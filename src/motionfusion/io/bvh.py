@@ -1,22 +1,45 @@
 """Biovision BVH files, reading and writing.
 
 A BVH ``JOINT`` becomes one bone of a :class:`~motionfusion.skeleton.Skeleton`: its ``OFFSET``
-is r_b, its ``CHANNELS`` are DOFs in *the listed order as product order* (BVH semantics:
-``Zrotation Xrotation Yrotation`` is R = Rz·Rx·Ry), and position channels are prismatic DOFs
-added to the offset. An ``End Site`` offset is the bone's tip; a joint with one child and no end
-site gets that child's offset as tip.
+is r_b, its rotation ``CHANNELS`` are revolving DOFs in *the listed order as product order* (BVH
+semantics: ``Zrotation Xrotation Yrotation`` is R = Rz·Rx·Ry, intrinsic). An ``End Site``
+offset is the bone's tip; a joint with one child and no end site gets that child's offset as tip.
 
+Position channels
+-----------------
+``Xposition``/``Yposition``/``Zposition`` are the joint's *translation in its parent's frame*:
+a channel value **replaces** the OFFSET component it names, it is not added to it. This holds
+for the ROOT (its OFFSET only matters when it has no position channels) and for any other joint
+that has position channels (Bandai Namco's files give every joint six). The translation acts
+before the joint's rotation whatever the listed order of position and rotation channels. This
+is what bvhio 1.5 does (``_deserializeMotion`` starts from the OFFSET and overwrites the named
+components, for every joint), and what Blender's importer and PyMO do for the root. PyMO adds a
+non-root joint's position channels to its OFFSET, which doubles every bone of a Bandai Namco
+file (a 2.8 m figure; read as replacing, the same files put the head joint 1.3–1.4 m above
+the toes and the toes 4 cm above the floor); Meredith & Maddock's description ("for the root, the sum of the offset and the
+translation data") is contradicted by the files in the wild: Mixamo exports put the hips' rest
+height in the ROOT OFFSET *and* the hips' absolute position in the channels. In the skeleton a position channel is a prismatic DOF
+that precedes the bone's revolving ones; the reader stores ``value − OFFSET component``, so the
+rest pose (all channels zero) is the OFFSET pose, and :func:`write_bvh` writes the full
+translation back (round trip exact to the printed digits).
+
+Units and axes
+--------------
 BVH carries no units and no up axis. ``unit`` (metres per file unit, default 0.01: centimetres)
 and ``up`` (``"y"``, the common case, or ``"z"``) say what the file uses; a y-up file maps to
 our z-up world by ``(x, y, z) → (z, x, y)``, the same permutation as ASF, so a BVH written from
 HDM05/CMU data faces the same way as the ASF it came from.
 
+Errors
+------
 A frame line whose number of values differs from the hierarchy's channel count, a non-numeric
 value, or fewer frame lines than ``Frames:`` announces raise :class:`FormatError` with the line.
 
 We parse BVH ourselves (it is a small text format) so that errors carry line numbers and the
 chain maps one-to-one onto the thesis's kinematic chain; ``bvhio`` is used as the peer in
-``benchmarks/bench_kinematics.py`` and to cross-check joint positions in the tests.
+``benchmarks/bench_kinematics.py`` and to cross-check joint positions in the tests (Bandai
+Namco, Mixamo-, CMU/PyMO- and bvh-python-style files: agreement to bvhio's float32 precision,
+about 1e-6 m).
 """
 from __future__ import annotations
 
@@ -185,18 +208,31 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
             kids = [k for k in range(B) if parents[k] == b]
             if len(kids) == 1:
                 tip_arr[b] = offsets[kids[0]]
-    # product order = listed order; TRANS channels scale to metres, ROT to radians
+    # Position channels are the joint's translation in the parent frame and *replace* the
+    # OFFSET components they name (bvhio, Blender, PyMO): store them as displacements from the
+    # offset, so the rest pose (all channels 0) is the OFFSET pose and FK gives the file's
+    # translation. Within a bone, translations come first in product order whatever the listed
+    # order (they act in the parent frame), rotations follow in listed order.
+    offsets_arr = np.array(offsets)
+    for b, c, k in dofs:
+        if _CH[c][1] == TRANS:
+            data[:, k] -= offsets_arr[b, _CH[c][2]]
+    dofs.sort(key=lambda d: (d[0], _CH[d[1]][1] != TRANS))
+    # TRANS channels scale to metres, ROT to radians
     dof_bone = [d[0] for d in dofs]
     labels = [_CH[d[1]][0] for d in dofs]
     kinds = [_CH[d[1]][1] for d in dofs]
     axes = np.eye(3)[[_CH[d[1]][2] for d in dofs]] if dofs else np.zeros((0, 3))
     chan = [d[2] for d in dofs]
-    order = np.argsort(dof_bone, kind="stable")  # DOFs already grouped by bone in file order
-    ch_names = [f"{names[d[0]]}.{_CH[d[1]][0]}" for d in dofs]
-    kinds_arr = np.asarray(kinds)
-    data[:, kinds_arr == TRANS] *= unit
-    data[:, kinds_arr == ROT] = np.deg2rad(data[:, kinds_arr == ROT])
-    skel = Skeleton(names=names, parents=parents, offsets=np.array(offsets), rest_rotations=rot.identity(B),
+    order = np.arange(len(dofs))  # sorted above: grouped by bone, translations first
+    ch_names = [""] * n_ch
+    for d in dofs:
+        ch_names[d[2]] = f"{names[d[0]]}.{_CH[d[1]][0]}"
+    kinds_arr = np.asarray(kinds, dtype=np.int64)
+    chan_arr = np.asarray(chan, dtype=np.int64)
+    data[:, chan_arr[kinds_arr == TRANS]] *= unit
+    data[:, chan_arr[kinds_arr == ROT]] = np.deg2rad(data[:, chan_arr[kinds_arr == ROT]])
+    skel = Skeleton(names=names, parents=parents, offsets=offsets_arr, rest_rotations=rot.identity(B),
                     tips=tip_arr, dof_bone=np.asarray(dof_bone)[order], dof_kind=kinds_arr[order],
                     dof_axis=axes[order], dof_channel=np.asarray(chan)[order],
                     dof_label=[labels[k] for k in order], channel_names=ch_names,
@@ -249,7 +285,7 @@ def write_bvh(path, motion: Motion, unit: float = 0.01, up: str = "y", rotation_
         names = []
         if has_t[b]:
             names += ["Xposition", "Yposition", "Zposition"]
-            cols.append(r[:, b] - sk.offsets[b])
+            cols.append(r[:, b])  # BVH position channels are the translation, not added to OFFSET
         names += [f"{L}rotation" for L in order]
         cols.append(eul[:, b])
         head.append(f"{ind}  CHANNELS {len(names)} " + " ".join(names))
