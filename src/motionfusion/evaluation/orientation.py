@@ -40,13 +40,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import rotations as rot
+from ..io.formats import load_imu
 from ..errors import FormatError, ParameterError
 from ..sensors.imu import ImuStream
 from ..sensors.orientation import METHODS, estimate_orientation, orient_stream
 
 __all__ = [
     "orientation_errors", "rmse_deg", "orientation_rmse", "load_reference_results",
-    "evaluate_trial", "evaluate_orientation_files", "load_imu", "orient_file",
+    "evaluate_trial", "evaluate_orientation_files", "orient_file",
     "rest_mask", "rest_inclination", "neighbour_rest_drift", "body_sanity",
     "evaluate_body_worn", "format_table",
 ]
@@ -272,36 +273,6 @@ def format_table(rows, methods=None) -> str:
     return "\n".join(lines)
 
 
-def load_imu(path):
-    """Read a raw IMU log of any supported format: ``(stream, t)``.
-
-    ``.hdf5``/``.h5``: a BROAD trial or a motionfusion container with an ``imu`` group;
-    ``.csv``/``.csv.gz``: :mod:`motionfusion.io.imu_csv` (``t`` = its time stamps);
-    ``.mat``: the qmt full-body file. ``t`` is ``None`` for uniformly sampled formats.
-    """
-    from ..io._text import fmt_suffix
-
-    path = Path(path)
-    suf = fmt_suffix(path)
-    if suf in (".hdf5", ".h5"):
-        from ..io.broad import is_broad, read_broad
-
-        if is_broad(path):
-            return read_broad(path).stream, None
-        from ..io.hdf5 import read_imu_h5
-
-        return read_imu_h5(path), None
-    if suf == ".csv":
-        from ..io.imu_csv import read_imu_csv
-
-        return read_imu_csv(path)
-    if suf == ".mat":
-        from ..io.qmt_mat import read_qmt_mat
-
-        return read_qmt_mat(path), None
-    raise FormatError(path, f"unknown IMU file type {suf or '(none)'!r} (use .hdf5/.h5, .csv or .mat)")
-
-
 def orient_file(in_path, out_path, method: str = "ours", force: bool = False, use_mag: bool = True,
                 **params) -> ImuStream:
     """The ``orient`` job: read an IMU log, estimate every sensor's orientation, write HDF5.
@@ -316,7 +287,8 @@ def orient_file(in_path, out_path, method: str = "ours", force: bool = False, us
     from ..io.broad import BROAD_SENSOR_PARAMS, is_broad
     from ..io.hdf5 import write_h5
 
-    stream, t = load_imu(in_path)
+    stream = load_imu(in_path)
+    t = stream.t
     p = dict(params)
     if method == "ours" and str(in_path).lower().endswith((".hdf5", ".h5")) and is_broad(in_path):
         p = {**BROAD_SENSOR_PARAMS, **p}

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import FormatError
 from ..motion import Motion
+from ..sensors.imu import ImuStream
 from . import asf_amc, bvh, c3d, hdf5
 from ._text import fmt_suffix, stem
 
@@ -73,6 +74,32 @@ def load_motion(path, asf=None, rate: float | None = None, bvh_unit: float = 0.0
         return hdf5.read_motion_h5(path)
     raise FormatError(path, f"unknown motion format {ext or '(no extension)'!r}; expected one of "
                             f"{', '.join(MOTION_FORMATS)}")
+
+
+def load_imu(path) -> ImuStream:
+    """Read a raw IMU log of any supported format.
+
+    ``.hdf5``/``.h5``: a BROAD trial or a motionfusion container with an ``imu`` group;
+    ``.csv``/``.csv.gz``: :mod:`motionfusion.io.imu_csv`; ``.mat``: the qmt full-body file.
+    The stream's ``t`` holds the log's time stamps where it has them (CSV), else ``None``.
+    """
+    path = Path(path)
+    suf = fmt_suffix(path)
+    if suf in (".hdf5", ".h5"):
+        from .broad import is_broad, read_broad
+
+        if is_broad(path):
+            return read_broad(path).stream
+        return hdf5.read_imu_h5(path)
+    if suf == ".csv":
+        from .imu_csv import read_imu_csv
+
+        return read_imu_csv(path)[0]
+    if suf == ".mat":
+        from .qmt_mat import read_qmt_mat
+
+        return read_qmt_mat(path)
+    raise FormatError(path, f"unknown IMU file type {suf or '(none)'!r} (use .hdf5/.h5, .csv or .mat)")
 
 
 def load_clip(row: dict, rate: float | None = None) -> Motion:
@@ -171,9 +198,7 @@ def describe(path, asf=None) -> dict:
             info["skeleton"] = m.skeleton.meta.get("source")
         return info
     if ext in (".csv", ".mat"):
-        from ..evaluation.orientation import load_imu
-
-        s, t = load_imu(path)
+        s = load_imu(path)
         info.update(kind="IMU log", sensors=" ".join(s.names), samples=s.n_samples, rate_hz=round(s.rate, 3),
                     duration_s=round(s.duration, 3), fields=" ".join(s.fields()),
                     units="acc m/s^2, gyr rad/s, mag uT")
