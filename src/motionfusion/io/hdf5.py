@@ -1,6 +1,6 @@
 """The project's own container: HDF5 through h5py.
 
-Layout (``format_version`` 1, see ``CONVENTIONS.md``)::
+Layout (``format_version`` 2, see ``CONVENTIONS.md``)::
 
     /                      attrs: format_version, creator, sources (JSON list of source files)
     /motion                attrs: rate (Hz), name, meta (JSON)
@@ -16,8 +16,10 @@ Layout (``format_version`` 1, see ``CONVENTIONS.md``)::
         t (N,) [s] (optional time stamps of an irregular log)
                            each with a ``units`` attribute; absent fields are absent datasets
 
-Other rooms add groups (``depth``, ``database``, ``templates``, ``body``) with the helpers
-:func:`create` (atomic, no silent overwrite) and :func:`open_checked` (version check).
+Other rooms add groups (``depth``, ``database``, ``templates``, ``shape``, ``posedb`` …) with the
+helpers :func:`create` (atomic, no silent overwrite), :func:`open_checked` (version check),
+:data:`STRING_DTYPE` (variable-length UTF-8 strings), :func:`dumps_json` (JSON attributes that
+accept NumPy values) and :func:`read_strings` (a string dataset as a list of ``str``).
 """
 from __future__ import annotations
 
@@ -36,7 +38,9 @@ from .atomic import atomic_path
 from ..errors import FormatError, ParameterError
 
 FORMAT_VERSION = 2  # 2: stream rates are the attribute "rate" (was "fps"); version-1 files still read
-_STR = h5py.string_dtype()
+#: dtype of variable-length UTF-8 string datasets
+STRING_DTYPE = h5py.string_dtype()
+_STR = STRING_DTYPE  # older private name
 
 
 def _json_default(o):
@@ -47,7 +51,8 @@ def _json_default(o):
     return str(o)
 
 
-def _dumps(d) -> str:
+def dumps_json(d) -> str:
+    """JSON text of ``d`` for an HDF5 attribute; NumPy arrays and scalars become lists and numbers."""
     return json.dumps(d, default=_json_default)
 
 
@@ -58,7 +63,7 @@ def create(path, force: bool = False, sources=()):
         with h5py.File(tmp, "w") as f:
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["creator"] = f"motionfusion {__version__}"
-            f.attrs["sources"] = _dumps([str(s) for s in sources])
+            f.attrs["sources"] = dumps_json([str(s) for s in sources])
             yield f
 
 
@@ -101,7 +106,8 @@ def _rate_attr(g: h5py.Group) -> float:
     raise FormatError(g.file.filename, f"{g.name} has no 'rate' attribute")
 
 
-def _strs(ds) -> list[str]:
+def read_strings(ds) -> list[str]:
+    """A string dataset (bytes or str elements) as a list of ``str``."""
     return [s.decode() if isinstance(s, bytes) else str(s) for s in ds[()]]
 
 
@@ -111,37 +117,37 @@ def write_motion_group(f: h5py.Group, motion: Motion, name: str = "motion") -> N
     sk = motion.skeleton
     g.attrs["rate"] = motion.rate
     g.attrs["name"] = motion.name
-    g.attrs["meta"] = _dumps(motion.meta)
+    g.attrs["meta"] = dumps_json(motion.meta)
     units = ["rad"] * sk.n_channels
     for c in sk.dof_channel[sk.dof_kind == TRANS]:
         units[c] = "m"
     d = g.create_dataset("channels", data=motion.channels, compression="gzip", compression_opts=4)
     d.attrs["units"] = "per channel_units"
-    g.create_dataset("channel_names", data=np.array(sk.channel_names, dtype=object), dtype=_STR)
-    g.create_dataset("channel_units", data=np.array(units, dtype=object), dtype=_STR)
+    g.create_dataset("channel_names", data=np.array(sk.channel_names, dtype=object), dtype=STRING_DTYPE)
+    g.create_dataset("channel_units", data=np.array(units, dtype=object), dtype=STRING_DTYPE)
     if motion.labels is not None:
-        g.create_dataset("labels", data=np.array(motion.labels, dtype=object), dtype=_STR)
+        g.create_dataset("labels", data=np.array(motion.labels, dtype=object), dtype=STRING_DTYPE)
     s = g.create_group("skeleton")
-    s.create_dataset("names", data=np.array(sk.names, dtype=object), dtype=_STR)
+    s.create_dataset("names", data=np.array(sk.names, dtype=object), dtype=STRING_DTYPE)
     s.create_dataset("parents", data=sk.parents)
     for k, u in (("offsets", "m"), ("rest_rotations", "1 (w,x,y,z)"), ("tips", "m"), ("dof_axis", "1")):
         s.create_dataset(k, data=getattr(sk, k)).attrs["units"] = u
     for k in ("dof_bone", "dof_kind", "dof_channel"):
         s.create_dataset(k, data=getattr(sk, k))
-    s.create_dataset("dof_label", data=np.array(sk.dof_label, dtype=object), dtype=_STR)
-    s.attrs["meta"] = _dumps(sk.meta)
+    s.create_dataset("dof_label", data=np.array(sk.dof_label, dtype=object), dtype=STRING_DTYPE)
+    s.attrs["meta"] = dumps_json(sk.meta)
 
 
 def read_motion_group(g: h5py.Group) -> Motion:
     s = g["skeleton"]
     sk = Skeleton(
-        names=_strs(s["names"]), parents=s["parents"][()], offsets=s["offsets"][()],
+        names=read_strings(s["names"]), parents=s["parents"][()], offsets=s["offsets"][()],
         rest_rotations=s["rest_rotations"][()], tips=s["tips"][()], dof_bone=s["dof_bone"][()],
         dof_kind=s["dof_kind"][()], dof_axis=s["dof_axis"][()], dof_channel=s["dof_channel"][()],
-        dof_label=_strs(s["dof_label"]), channel_names=_strs(g["channel_names"]),
+        dof_label=read_strings(s["dof_label"]), channel_names=read_strings(g["channel_names"]),
         meta=json.loads(s.attrs.get("meta", "{}")),
     )
-    labels = np.array(_strs(g["labels"])) if "labels" in g else None
+    labels = np.array(read_strings(g["labels"])) if "labels" in g else None
     return Motion(sk, g["channels"][()], _rate_attr(g), labels, str(g.attrs.get("name", "")),
                   json.loads(g.attrs.get("meta", "{}")))
 
@@ -151,10 +157,10 @@ def write_imu_group(f: h5py.Group, stream: ImuStream, name: str = "imu") -> None
     g = f.create_group(name)
     g.attrs["rate"] = stream.rate
     g.attrs["frame"] = stream.frame
-    g.attrs["meta"] = _dumps(stream.meta)
-    g.create_dataset("names", data=np.array(stream.names, dtype=object), dtype=_STR)
+    g.attrs["meta"] = dumps_json(stream.meta)
+    g.create_dataset("names", data=np.array(stream.names, dtype=object), dtype=STRING_DTYPE)
     if stream.bones:
-        g.create_dataset("bones", data=np.array(stream.bones, dtype=object), dtype=_STR)
+        g.create_dataset("bones", data=np.array(stream.bones, dtype=object), dtype=STRING_DTYPE)
     for k in FIELDS:
         a = getattr(stream, k)
         if a is not None:
@@ -178,8 +184,8 @@ def read_imu_group(g: h5py.Group, path="") -> ImuStream:
         if (u.decode() if isinstance(u, bytes) else str(u)) != "s":
             raise FormatError(path, f"/{g.name.strip('/')}/t has units {u!r}; expected 's'")
         t = g["t"][()]
-    return ImuStream(names=_strs(g["names"]), rate=float(g.attrs["rate"]), frame=str(g.attrs.get("frame", "F_GO")), t=t,
-                     bones=_strs(g["bones"]) if "bones" in g else None,
+    return ImuStream(names=read_strings(g["names"]), rate=float(g.attrs["rate"]), frame=str(g.attrs.get("frame", "F_GO")), t=t,
+                     bones=read_strings(g["bones"]) if "bones" in g else None,
                      meta=json.loads(g.attrs.get("meta", "{}")), **kw)
 
 
@@ -219,6 +225,10 @@ def describe_h5(path) -> dict:
         if "imu" in f:
             g = f["imu"]
             n = next(int(g[k].shape[0]) for k in FIELDS if k in g)
-            out["imu"] = {"sensors": _strs(g["names"]), "samples": n, "rate": float(g.attrs["rate"]),
+            out["imu"] = {"sensors": read_strings(g["names"]), "samples": n, "rate": float(g.attrs["rate"]),
                           "fields": [k for k in FIELDS if k in g], "frame": str(g.attrs.get("frame", ""))}
     return out
+
+
+_dumps = dumps_json  # older private names, kept for modules not yet moved to the public ones
+_strs = read_strings

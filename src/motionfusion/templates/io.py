@@ -45,7 +45,7 @@ def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None
     g.attrs["steps"] = tset.steps
     g.attrs["rounds"] = int(tset.rounds)
     g.attrs["label_column"] = tset.label_column
-    g.attrs["meta"] = hdf5._dumps(tset.meta)
+    g.attrs["meta"] = hdf5.dumps_json(tset.meta)
     for i, t in enumerate(tset.templates):
         h = g.create_group(str(i))
         h.attrs["label"] = t.label
@@ -57,7 +57,7 @@ def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None
                              compression="gzip", compression_opts=4).attrs["units"] = "1"
         h.create_dataset("example_lengths", data=np.asarray(t.example_lengths, dtype=np.int64)).attrs["units"] = "frames"
         h.create_dataset("example_files", data=np.array([str(x) for x in t.example_files], dtype=object),
-                         dtype=hdf5._STR)
+                         dtype=hdf5.STRING_DTYPE)
         if t.self_costs is not None:
             h.create_dataset("self_costs", data=np.asarray(t.self_costs, dtype=np.float64)).attrs["units"] = "1"
 
@@ -80,7 +80,7 @@ def read_templates_group(g, path="") -> TemplateSet:
             templates.append(MotionTemplate(
                 label=str(h.attrs["label"]), average=h["average"][()], variance=h["variance"][()],
                 n_examples=int(h.attrs["n_examples"]), example_lengths=h["example_lengths"][()].tolist(),
-                example_files=hdf5._strs(h["example_files"]),
+                example_files=hdf5.read_strings(h["example_files"]),
                 self_costs=h["self_costs"][()] if "self_costs" in h else None,
                 warped=h["warped"][()].astype(np.float64) if "warped" in h else None))
         sm = float(g.attrs["smooth_hz"])
