@@ -197,6 +197,25 @@ def describe(path, asf=None) -> dict:
         if ext == ".amc":
             info["skeleton"] = m.skeleton.meta.get("source")
         return info
+    if ext in (".tsv", ".json"):
+        from .bids import is_bids_motion, read_bids_motion
+
+        if is_bids_motion(path):
+            import warnings
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                rec = read_bids_motion(path)
+            info.update(kind="BIDS motion", rate_hz=round(rec.rate, 3), samples=rec.meta["samples"],
+                        duration_s=round(rec.meta["samples"] / rec.rate, 3),
+                        units_used=", ".join(f"{k} {v}" for k, v in rec.units.items()))
+            if rec.imu is not None:
+                info.update(sensors=" ".join(rec.imu.names), fields=" ".join(rec.imu.fields()))
+            if rec.markers is not None:
+                info.update(markers=len(rec.markers.labels))
+            if caught:
+                info["warnings"] = " | ".join(str(w.message) for w in caught)
+            return info
     if ext in (".csv", ".mat"):
         s = load_imu(path)
         info.update(kind="IMU log", sensors=" ".join(s.names), samples=s.n_samples, rate_hz=round(s.rate, 3),
