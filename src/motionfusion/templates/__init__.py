@@ -11,5 +11,17 @@ label IMU streams (Helten 2013, ch. 4; Müller & Röder 2006; Helten et al. 2011
 * :mod:`.evaluation` — leave-one-actor-out and routine experiments (§4.6.1–4.6.2)
 
 Contact-phase segmentation of jumps (§4.3) and the features (§4.4) live in
-:mod:`motionfusion.features.segmentation` and :mod:`motionfusion.features.motion_features`.
+:mod:`motionfusion.features.segmentation` and :mod:`motionfusion.features.motion_features`. Names are loaded on first use (``lazy_loader``).
 """
+import lazy_loader as _lazy
+
+_SUBMODULES = ["model", "kernels", "classify", "search", "io", "data", "jobs", "evaluation"]
+_ATTRS = {
+    "model": ["MotionTemplate", "TemplateSet", "learn_template", "average_template", "quantile_mask", "weighted_mask"],
+    "classify": ["SegmentResult", "template_distance", "classify", "classify_segments"],
+    "search": ["masked_subsequence_dtw", "segment_optimal", "segment_greedy"],
+    "io": ["save_templates", "load_templates"],
+    "jobs": ["learn_templates", "learn_templates_from_csv", "classify_stream", "classify_file"],
+    "evaluation": ["leave_one_group_out", "routine_experiment"],
+}
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
