@@ -47,6 +47,15 @@ Presets
     fx = (W/2)/tan(hfov/2) ≈ 220.0 px, fy = (H/2)/tan(vfov/2) ≈ 231.2 px. A square-pixel
     pinhole would have them equal; the mismatch is presumably the lens distortion, which this
     model ignores. Range 0.1–5.0 m.
+
+Frame rates (:data:`PRESET_RATES`, what ``motionfusion render`` renders at by default): the
+Kinect v1 streams depth at 30 Hz (640×480 and 320×240; the thesis' tracker runs on it at
+30 fps, §6.1). The SR4000's rate depends on its integration time: the data sheet quotes up to
+about 50 fps; we use 30 Hz, the rate the thesis' evaluation on the Stanford ToF data runs its
+tracker at (§6.6) — override with ``--rate``.
+
+Short names (:data:`CAMERA_ALIASES`): ``kinect1`` (= ``kinect1-640``), ``kinect1-320``,
+``sr4000`` (= ``tof``); :func:`preset` accepts them and the full names.
 """
 from __future__ import annotations
 
@@ -56,11 +65,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .. import rotations
-from ..errors import ParameterError
+from ..errors import ParameterError, UnknownNameError
 
 __all__ = [
     "CameraIntrinsics", "CameraPose", "look_at",
-    "KINECT_V1_640x480", "KINECT_V1_320x240", "SR4000", "PRESETS", "preset",
+    "KINECT_V1_640x480", "KINECT_V1_320x240", "SR4000", "PRESETS", "PRESET_RATES", "CAMERA_ALIASES",
+    "preset", "preset_rate",
     "pixel_rays", "depth_to_points", "points_to_pixels", "points_to_depth",
     "depth_to_range", "range_to_depth", "depth_to_mm", "depth_from_mm",
     "normals_from_depth", "incidence_cosine", "as_pose",
@@ -260,14 +270,42 @@ KINECT_V1_640x480 = CameraIntrinsics(580.0, 580.0, 320.0, 240.0, 640, 480, 0.5, 
 KINECT_V1_320x240 = replace(KINECT_V1_640x480.scaled(0.5), name="kinect_v1_320x240")
 SR4000 = CameraIntrinsics.from_fov(176, 144, 43.6, 34.6, near=0.1, far=5.0, name="sr4000")
 PRESETS = {c.name: c for c in (KINECT_V1_640x480, KINECT_V1_320x240, SR4000)}
+#: depth frame rate of each preset in Hz (see the module docstring for the sources)
+PRESET_RATES = {"kinect_v1_640x480": 30.0, "kinect_v1_320x240": 30.0, "sr4000": 30.0}
+#: short names the CLI takes (``--camera kinect1``)
+CAMERA_ALIASES = {"kinect1": "kinect_v1_640x480", "kinect1-640": "kinect_v1_640x480",
+                  "kinect1-320": "kinect_v1_320x240", "sr4000": "sr4000", "tof": "sr4000"}
+
+
+def _preset_key(name: str) -> str:
+    key = CAMERA_ALIASES.get(str(name).lower(), str(name).lower())
+    if key not in PRESETS:
+        raise UnknownNameError(f"unknown camera preset {name!r}; known: "
+                               f"{', '.join(sorted(set(CAMERA_ALIASES) | set(PRESETS)))}")
+    return key
 
 
 def preset(name: str) -> CameraIntrinsics:
-    """Intrinsics preset by name: ``kinect_v1_640x480``, ``kinect_v1_320x240``, ``sr4000``."""
-    try:
-        return PRESETS[name.lower()]
-    except KeyError:
-        raise ParameterError(f"unknown camera preset {name!r}; known: {sorted(PRESETS)}") from None
+    """Intrinsics preset by name: ``kinect1`` / ``kinect_v1_640x480``, ``kinect1-320`` /
+    ``kinect_v1_320x240``, ``sr4000`` (``tof``).
+
+    Examples
+    --------
+    >>> preset("kinect1-320").shape
+    (240, 320)
+    """
+    return PRESETS[_preset_key(name)]
+
+
+def preset_rate(name: str) -> float:
+    """Depth frame rate (Hz) of a preset (by any name :func:`preset` takes).
+
+    Examples
+    --------
+    >>> preset_rate("kinect1")
+    30.0
+    """
+    return PRESET_RATES[_preset_key(name)]
 
 
 # --------------------------------------------------------------------------- projection
