@@ -12,6 +12,7 @@ import numpy as np
 
 from . import rotations as rot
 from .errors import ParameterError, UnknownNameError
+from .timebase import interpolation_weights, resample_grid, sample_times
 from .skeleton import TRANS, Skeleton
 
 
@@ -31,6 +32,9 @@ class Motion:
     name : str
     meta : dict
         Provenance (source file, format …).
+    t : (N,) array, optional
+        Time stamps in seconds (strictly increasing) of a motion whose frames are not evenly
+        spaced; without it frame i is at i / rate (``CONVENTIONS.md``, Time).
     """
 
     skeleton: Skeleton
@@ -39,6 +43,7 @@ class Motion:
     labels: np.ndarray | None = None
     name: str = ""
     meta: dict = field(default_factory=dict)
+    t: np.ndarray | None = None
 
     def __post_init__(self):
         self.channels = np.atleast_2d(np.asarray(self.channels, dtype=float))
@@ -53,6 +58,12 @@ class Motion:
             self.labels = np.asarray(self.labels, dtype=str)
             if self.labels.shape != (self.n_frames,):
                 raise ParameterError(f"Motion {self.name!r}: {self.labels.shape[0]} labels for {self.n_frames} frames")
+        if self.t is not None:
+            t = np.asarray(self.t, dtype=float).reshape(-1)
+            if t.shape[0] != self.n_frames or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+                raise ParameterError(f"Motion {self.name!r}: t must hold {self.n_frames} finite, strictly "
+                                     "increasing time stamps")
+            self.t = t
         self._fk = None
 
     # ------------------------------------------------------------------ facts
@@ -67,7 +78,8 @@ class Motion:
 
     @property
     def times(self) -> np.ndarray:
-        return np.arange(self.n_frames) / self.rate
+        """Frame times in seconds: the time stamps if the motion has them, else i / rate."""
+        return sample_times(self.n_frames, self.rate, self.t)
 
     def __len__(self) -> int:
         return self.n_frames
@@ -93,43 +105,52 @@ class Motion:
         return self.skeleton.tip_positions(q, p)
 
     # ------------------------------------------------------------------ editing
-    def _replace(self, channels, rate=None, labels=None, name=None) -> "Motion":
+    def _replace(self, channels, rate=None, labels=None, name=None, t=None) -> "Motion":
         return Motion(self.skeleton, channels, self.rate if rate is None else rate, labels,
-                      self.name if name is None else name, dict(self.meta))
+                      self.name if name is None else name, dict(self.meta), t)
 
     def __getitem__(self, sl) -> "Motion":
         """Frames ``sl`` (a slice or index array) as a new motion."""
         lab = None if self.labels is None else self.labels[sl]
-        return self._replace(self.channels[sl], labels=lab)
+        return self._replace(self.channels[sl], labels=lab, t=None if self.t is None else self.t[sl])
 
     def with_labels(self, labels) -> "Motion":
         """A copy with per-frame labels (a single string labels every frame)."""
         if isinstance(labels, str):
             labels = np.full(self.n_frames, labels)
-        return self._replace(self.channels, labels=labels)
+        return self._replace(self.channels, labels=labels, t=self.t)
 
     def local_rotations(self) -> np.ndarray:
         """Joint rotations in the parent frame, (N, B, 4)."""
         return self.skeleton.local_transforms(self.channels)[0]
 
     def resample(self, rate: float) -> "Motion":
-        """The motion at another frame rate.
+        """The motion at another frame rate (the one clock of :mod:`motionfusion.timebase`).
 
-        New frames sit at t = k / rate over the original time span [0, (N-1)/rate₀]. Joint
-        rotations are interpolated by slerp (thesis §2.1.2 quaternions), translations linearly,
-        labels by nearest frame; the result is converted back to the skeleton's channels
-        (projected onto the DOFs, exact for rotations the joints can express).
+        New frames sit at t₀ + k / rate over the original time span (time stamps ``t`` honoured).
+        Joint rotations are interpolated by slerp (thesis §2.1.2 quaternions), translations
+        linearly, labels by nearest frame; frames inside a gap of the time stamps are NaN. The
+        result is converted back to the skeleton's channels (projected onto the DOFs, exact for
+        rotations the joints can express). It keeps ``t`` only if the source had time stamps.
+
+        Parameters
+        ----------
+        rate : float
+            New frame rate in Hz.
+
+        Returns
+        -------
+        Motion
         """
-        if not rate > 0:
-            raise ParameterError(f"resample: rate must be positive, got {rate!r}")
+        if not (np.isfinite(rate) and rate > 0):
+            raise ParameterError(f"resample: rate must be a positive number of Hz, got {rate!r}")
         N = self.n_frames
+        src_t = self.times
         if N < 2:
-            return self._replace(self.channels.copy(), rate=rate, labels=self.labels)
-        t_end = (N - 1) / self.rate
-        M = int(np.floor(t_end * rate + 1e-9)) + 1
-        u = np.arange(M) * (self.rate / rate)
-        i0 = np.minimum(np.floor(u).astype(int), N - 2)
-        w = u - i0
+            return self._replace(self.channels.copy(), rate=rate, labels=self.labels, t=self.t)
+        new_t = resample_grid(src_t, rate)
+        i0, w, ok = interpolation_weights(src_t, new_t)
+        M = new_t.size
         q, r = self.skeleton.local_transforms(self.channels)
         q = rot.canonicalize_sequence(q)
         qi = rot.slerp(q[i0], q[i0 + 1], np.broadcast_to(w[:, None], (M, q.shape[1])))
@@ -140,18 +161,47 @@ class Motion:
         is_rot = np.ones(self.skeleton.n_channels, bool)
         is_rot[self.skeleton.dof_channel[self.skeleton.dof_kind == TRANS]] = False
         ch[:, is_rot] = ref[:, is_rot] + _wrap(ch[:, is_rot] - ref[:, is_rot])
-        lab = None if self.labels is None else self.labels[np.minimum(np.rint(u).astype(int), N - 1)]
-        out = self._replace(ch, rate=rate, labels=lab)
+        ch[~ok] = np.nan
+        lab = None if self.labels is None else self.labels[np.minimum(i0 + (w >= 0.5), N - 1)]
+        out = self._replace(ch, rate=rate, labels=lab, t=None if self.t is None else new_t)
         out.meta["resampled_from_rate"] = self.rate
         return out
 
-    def retarget(self, skeleton: Skeleton) -> "Motion":
-        """The motion on another skeleton with the same bone names and rest frames.
+    def retarget(self, skeleton: Skeleton, *, by: str = "auto", bone_map=None,
+                 target_bone_map=None) -> "Motion":
+        """The motion on another skeleton.
 
-        Joint rotations are copied by bone name and projected onto the target's DOFs; the root
-        translation is copied. This is exact for skeletons that share their rest frames (e.g.
-        an ASF skeleton and a BVH written from it); it is *not* a T-pose/A-pose retargeting.
+        Parameters
+        ----------
+        skeleton : Skeleton
+            The target.
+        by : {"auto", "name", "parts"}
+            ``"name"``: joint rotations are copied by bone name and projected onto the target's
+            DOFs, the root translation is copied — exact for skeletons that share their rest
+            frames (an ASF skeleton and a BVH written from it), *not* a T-pose/A-pose
+            retargeting. ``"parts"``: bones are paired by body part
+            (:mod:`motionfusion.bodyparts`; the ASF ``root`` is the BVH's hips) and each target
+            bone takes its partner's world rotation relative to the partner's rest pose, after
+            turning its own rest direction onto the partner's (shortest arc) and its rest
+            facing onto the source's (yaw); the target's pelvis follows the source's pelvis,
+            scaled by the ratio of leg lengths (thigh + shank). Target bones without a partner
+            keep their rest rotation (a ``UserWarning`` names those with DOFs). ``"auto"``:
+            ``"name"`` when every target bone with DOFs exists in the source, else ``"parts"``.
+        bone_map, target_bone_map : dict or path, optional
+            Part overrides for the source and the target (see :mod:`motionfusion.bodyparts`).
+
+        Returns
+        -------
+        Motion
+            Same frames, rate and labels, channels of ``skeleton``. NaN frames stay NaN.
         """
+        if by not in ("auto", "name", "parts"):
+            raise ParameterError(f"retarget: by must be 'auto', 'name' or 'parts', got {by!r}")
+        if by == "auto":
+            named = all(bn in self.skeleton.names for b, bn in enumerate(skeleton.names) if list(skeleton.bone_dofs(b)))
+            by = "name" if named else "parts"
+        if by == "parts":
+            return _retarget_by_parts(self, skeleton, bone_map, target_bone_map)
         q, r = self.skeleton.local_transforms(self.channels)
         N = self.n_frames
         qt = np.broadcast_to(skeleton.rest_rotations, (N, skeleton.n_bones, 4)).copy()
@@ -166,6 +216,102 @@ class Motion:
                 raise UnknownNameError(f"retarget: bone {bn!r} of the target has DOFs but is not in the source motion")
         ch = skeleton.channels_from_local(qt, rt)
         return Motion(skeleton, ch, self.rate, self.labels, self.name, dict(self.meta))
+
+
+def _rest_direction(sk: Skeleton, q0, p0, b):
+    """World direction of bone ``b`` at rest: its tip, else towards the mean of its children."""
+    d = rot.rotate(q0[b], sk.tips[b])
+    if np.linalg.norm(d) < 1e-9:
+        kids = sk.children(b)
+        d = p0[kids].mean(axis=0) - p0[b] if kids else np.zeros(3)
+    n = np.linalg.norm(d)
+    return d / n if n > 1e-9 else None
+
+
+def _leg_length(sk: Skeleton, parts, p0) -> float | None:
+    total = 0.0
+    for side in "lr":
+        names = [parts.get(f"{x}_{side}") for x in ("thigh", "shank", "foot")]
+        if None in names:
+            return None
+        hip, knee, ankle = (p0[sk.index(n)] for n in names)
+        total += np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
+    return total
+
+
+def _retarget_by_parts(motion: Motion, tgt: Skeleton, bone_map, target_bone_map) -> Motion:
+    import warnings
+
+    from .bodyparts import skeleton_parts
+
+    src = motion.skeleton
+    ps = skeleton_parts(src, bone_map=bone_map)
+    pt = skeleton_parts(tgt, bone_map=target_bone_map)
+    for who, parts, sk in (("source", ps, src), ("target", pt, tgt)):
+        if "pelvis" not in parts:
+            raise UnknownNameError(f"retarget by parts: no pelvis/hips bone in the {who} skeleton (bones: "
+                                   f"{', '.join(sk.names)}); name it in a bone map {{\"pelvis\": \"BONE\"}}")
+    part_of_t = {b: p for p, b in pt.items()}
+    pairs = {}
+    for c, name in enumerate(tgt.names):
+        p = part_of_t.get(name)
+        if p is not None and p in ps:
+            pairs[c] = src.index(ps[p])
+        elif p is None and name in src.names:
+            pairs[c] = src.index(name)
+    q, p = motion.forward_kinematics()
+    N = motion.n_frames
+    q0s, p0s = (a[0] for a in src.forward_kinematics(src.zero_pose()))
+    q0t, p0t = (a[0] for a in tgt.forward_kinematics(tgt.zero_pose()))
+    F = rot.identity()
+    if all(k in ps and k in pt for k in ("thigh_l", "thigh_r")):
+        ls = p0s[src.index(ps["thigh_l"])] - p0s[src.index(ps["thigh_r"])]
+        lt = p0t[tgt.index(pt["thigh_l"])] - p0t[tgt.index(pt["thigh_r"])]
+        yaw = np.arctan2(ls[1], ls[0]) - np.arctan2(lt[1], lt[0])
+        F = rot.from_axis_angle([0.0, 0.0, 1.0], yaw)  # target rest facing → source rest facing
+    pelvis_t = tgt.index(pt["pelvis"])
+    ls, lt = _leg_length(src, ps, p0s), _leg_length(tgt, pt, p0t)
+    scale = lt / ls if ls and lt else 1.0
+    goal = scale * p[:, src.index(ps["pelvis"])]  # where the target's pelvis joint goes
+    ok = np.all(np.isfinite(q.reshape(N, -1)), axis=1) & np.all(np.isfinite(goal), axis=1)
+    q, goal = q[ok], goal[ok]
+    n = int(ok.sum())
+    r_local = np.broadcast_to(tgt.offsets, (n, tgt.n_bones, 3)).copy()
+    r_local[:, 0] = goal
+    ch = np.zeros((n, tgt.n_channels))
+    Qa = np.empty((n, tgt.n_bones, 4))  # achieved world rotations: a child corrects what its parent's DOFs missed
+    for c in range(tgt.n_bones):
+        par = tgt.parents[c]
+        if c in pairs:
+            s = pairs[c]
+            dq = rot.multiply(q[:, s], rot.conjugate(q0s[s]))
+            A = F
+            ds, dt = _rest_direction(src, q0s, p0s, s), _rest_direction(tgt, q0t, p0t, c)
+            if c != pelvis_t and ds is not None and dt is not None:
+                A = rot.multiply(rot.from_two_vectors(rot.rotate(F, dt), ds), F)
+            want = rot.multiply(dq, rot.multiply(A, q0t[c]))
+        elif par < 0:
+            want = np.broadcast_to(rot.multiply(F, q0t[c]), (n, 4))
+        else:
+            want = rot.multiply(Qa[:, par], tgt.rest_rotations[c])
+        local = want if par < 0 else rot.multiply(rot.conjugate(Qa[:, par]), want)
+        tgt._bone_channels(c, local, r_local[:, c], ch)
+        got = tgt._bone_rotation(c, ch)
+        Qa[:, c] = got if par < 0 else rot.multiply(Qa[:, par], got)
+    if pelvis_t != 0 and n:  # the root is above the pelvis (e.g. Bandai's joint_Root): move it so the pelvis lands
+        r_local[:, 0] += goal - tgt.forward_kinematics(ch)[1][:, pelvis_t]
+        tgt._bone_channels(0, Qa[:, 0], r_local[:, 0], ch)
+    out = np.full((N, tgt.n_channels), np.nan)
+    out[ok] = ch
+    ch = out
+    missing = [tgt.names[c] for c in range(tgt.n_bones) if c not in pairs and list(tgt.bone_dofs(c))]
+    if missing:
+        warnings.warn(f"retarget by parts: target bones without a source partner keep their rest pose: "
+                      f"{', '.join(missing)}", UserWarning, stacklevel=3)
+    meta = dict(motion.meta)
+    meta.update(retargeted_from=motion.name, retarget="by parts (motionfusion.bodyparts)",
+                retarget_pairs={tgt.names[c]: src.names[s] for c, s in pairs.items()}, retarget_scale=scale)
+    return Motion(tgt, ch, motion.rate, motion.labels, motion.name, meta)
 
 
 def _wrap(x):

@@ -13,9 +13,11 @@ EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.c
 
 
 def cmd_db_build(a) -> int:
+    from ..io.atomic import check_new
     from ..retrieval.database import build_database, read_clip_list
     from ..sensors.noise import NoiseModel
 
+    check_new([a.output], force=a.force)
     rows = read_clip_list(a.clips, a.label_column)
     out = build_database(rows, a.output, a.label_column, sensors=a.sensors, rate=a.rate,
                          smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz,
@@ -36,7 +38,7 @@ def cmd_db_build(a) -> int:
 def _query_features(db, path, asf):
     """Features of a query file: an IMU stream (HDF5 /imu) or a mocap clip whose sensors are simulated."""
     from ..io._text import fmt_suffix
-    from ..retrieval.database import resample_stream, stream_features
+    from ..retrieval.database import stream_features
     from ..retrieval.experiments import query_features
 
     if fmt_suffix(path) in (".h5", ".hdf5"):
@@ -55,7 +57,7 @@ def _query_features(db, path, asf):
                 log(f"query sensors {', '.join(picked)} stand for the database's {', '.join(db.sensor_names)}")
                 s = s.select(picked)
             if s.rate != db.rate:
-                s = resample_stream(s, db.rate)
+                s = s.resample(db.rate)
             return stream_features(s)
     from ..io.formats import load_motion
 
@@ -66,8 +68,9 @@ def cmd_retrieve(a) -> int:
     from ..retrieval.database import Database
     from ..retrieval.search import match_rows, retrieve
 
-    if a.plot and Path(a.plot).exists() and not a.force:
-        raise UserError(f"{a.plot}: output exists; pass --force to overwrite it")
+    from ..io.atomic import check_new
+
+    check_new([a.plot], force=a.force)
     if a.top < 1:
         raise UserError(f"--top must be at least 1, got {a.top}")
     with Database(a.database) as db:
@@ -92,17 +95,19 @@ def cmd_retrieve(a) -> int:
 
 def cmd_evaluate_retrieval(a) -> int:
     from ..retrieval.database import Database, read_clip_list
-    from ..retrieval.experiments import evaluate_queries, write_report
+    from ..io.atomic import check_new
+    from ..retrieval.experiments import evaluate_queries, report_paths, write_report
     from ..sensors.noise import NoiseModel
 
-    rows = read_clip_list(a.queries, a.label_column)
     feats = a.features.split(",")
+    check_new(report_paths(a.out, feats), force=a.force, make_parents=True)
+    rows = read_clip_list(a.queries, a.label_column)
     with Database(a.database) as db:
         res, skipped, deltas = evaluate_queries(db, rows, a.label_column, features=feats,
                                                 exclude_self=a.exclude_self,
                                                 noise=NoiseModel().scaled(a.noise) if a.noise else None,
                                                 seed=a.seed)
-        summary = write_report(a.out, res, skipped, db, deltas, rows, a.label_column)
+        summary = write_report(a.out, res, skipped, db, deltas, rows, a.label_column, force=a.force)
     log(f"wrote {a.out}/summary.json, summary.md, queries.csv and figures")
     if skipped:
         log(f"{len(skipped)} queries have a class that is not in the database (listed in summary.json)")
@@ -157,4 +162,5 @@ def register(sub, verb) -> None:
     sp.add_argument("--exclude-self", action="store_true", help="remove each query's own clip from the document")
     sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise to the queries (scale)")
     sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--force", action="store_true", help="replace an earlier report in --out")
 

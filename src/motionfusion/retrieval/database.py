@@ -95,28 +95,8 @@ def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: 
 
         s = orient_stream(s, estimate_orientation)
     if abs(rate - src.rate) > 1e-9:
-        s = resample_stream(s, rate)
+        s = s.resample(rate)
     return s
-
-
-def resample_stream(s: ImuStream, rate: float) -> ImuStream:
-    """Linear interpolation of acc/gyr/mag/pos and normalized linear interpolation of q."""
-    from .. import rotations as rot
-
-    n = s.n_samples
-    t_end = (n - 1) / s.rate
-    m = int(np.floor(t_end * rate + 1e-9)) + 1
-    u = np.arange(m) * (s.rate / rate)
-    i0 = np.minimum(np.floor(u).astype(int), n - 2)
-    w = (u - i0)[:, None, None]
-    kw = {}
-    for f in ("acc", "gyr", "mag", "pos"):
-        a = getattr(s, f)
-        kw[f] = None if a is None else a[i0] * (1 - w) + a[i0 + 1] * w
-    if s.q is not None:
-        q = rot.canonicalize_sequence(s.q)
-        kw["q"] = rot.normalize(q[i0] * (1 - w) + q[i0 + 1] * w)
-    return ImuStream(names=s.names, rate=rate, frame=s.frame, bones=s.bones, meta=dict(s.meta), **kw)
 
 
 def stream_features(s: ImuStream, features=FEATURES) -> dict[str, np.ndarray]:
@@ -126,7 +106,14 @@ def stream_features(s: ImuStream, features=FEATURES) -> dict[str, np.ndarray]:
 def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3", rate: float = DEFAULT_RATE,
                    smooth_hz: float | None = DEFAULT_SMOOTH_HZ, noise: NoiseModel | None = None, seed: int = 0,
                    force: bool = False, progress: bool = True, sources=()) -> Path:
-    """Simulate sensors for every clip, compute all features and write the database file."""
+    """Simulate sensors for every clip, compute all features and write the database file.
+
+    ``out`` is checked first (:func:`~motionfusion.io.atomic.check_new`: exists without
+    ``force``, folder missing or read-only), before any clip is simulated.
+    """
+    from ..io.atomic import check_new
+
+    out = check_new([out], force=force)[0]
     rng = np.random.default_rng(seed)
     feats = {f: [] for f in FEATURES}
     clips: list[Clip] = []

@@ -144,6 +144,33 @@ class DepthSequence:
         """All frames as one in-memory (N, H, W) float array in metres."""
         return np.asarray(self.depth[:], dtype=float) if not isinstance(self.depth, np.ndarray) else self.depth
 
+    def resample(self, rate: float) -> "DepthSequence":
+        """The sequence at another rate: each new frame is the source frame nearest in time.
+
+        Depth is not interpolated between frames (that would invent surfaces between a person
+        and the background); times follow :mod:`motionfusion.timebase`. Reads the chosen frames.
+
+        Parameters
+        ----------
+        rate : float
+            New frame rate in Hz.
+
+        Returns
+        -------
+        DepthSequence
+        """
+        from ..timebase import interpolation_weights, resample_grid
+
+        if not (np.isfinite(rate) and rate > 0):
+            raise ParameterError(f"DepthSequence.resample: rate must be a positive number of Hz, got {rate!r}")
+        src_t = self.times
+        new_t = resample_grid(src_t, rate)
+        i0, w, _ = interpolation_weights(src_t, new_t, max_gap=np.inf)
+        idx = np.minimum(i0 + (w >= 0.5), self.n_frames - 1)
+        d = np.stack([self.frame(int(i)) for i in idx]) if len(idx) else np.zeros((0, *self.shape))
+        return replace(self, depth=d, rate=float(rate), t=None if self.t is None else new_t,
+                       meta={**self.meta, "resampled_from_rate": self.rate})
+
     def __getitem__(self, sl) -> "DepthSequence":
         """Slice along time: ``seq[10:20]`` (reads those frames)."""
         if not isinstance(sl, slice):

@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from ..errors import ParameterError, UnknownNameError
+from ..errors import ParameterError, UnknownNameError, check_positive
 
 FIELDS = ("q", "acc", "gyr", "mag", "pos")
 UNITS = {"q": "1", "acc": "m/s^2", "gyr": "rad/s", "mag": "uT", "pos": "m"}
@@ -128,6 +128,45 @@ class ImuStream:
         kw = {f: (getattr(self, f)[:, idx] if getattr(self, f) is not None else None) for f in FIELDS}
         bones = [self.bones[i] for i in idx] if self.bones else None
         return replace(self, names=names, bones=bones, meta=dict(self.meta), **kw)
+
+    def resample(self, rate: float, *, max_gap: float | None = None) -> "ImuStream":
+        """The stream at another rate (the one clock of :mod:`motionfusion.timebase`).
+
+        New samples sit at t₀ + k / rate over the stream's span, time stamps ``t`` honoured:
+        acc, gyr, mag and pos are interpolated linearly, q by slerp; samples inside a gap of the
+        time stamps longer than ``max_gap`` seconds (default 2.5 nominal periods) are NaN, never
+        drawn across the gap. The result keeps ``t`` only if the source had time stamps.
+
+        Parameters
+        ----------
+        rate : float
+            New rate in Hz.
+        max_gap : float, optional
+
+        Returns
+        -------
+        ImuStream
+        """
+        from .. import rotations as rot
+        from ..timebase import interpolation_weights, lerp, resample_grid
+
+        rate = check_positive("rate", rate)
+        src_t = self.times
+        new_t = resample_grid(src_t, rate)
+        i0, w, ok = interpolation_weights(src_t, new_t, max_gap=max_gap)
+        kw = {f: (None if getattr(self, f) is None else lerp(getattr(self, f), i0, w, ok))
+              for f in ("acc", "gyr", "mag", "pos")}
+        if self.q is not None:
+            q = rot.canonicalize_sequence(self.q)
+            if q.shape[0] == 1:
+                qi = np.repeat(q, new_t.size, axis=0)
+            else:
+                ww = np.broadcast_to(w[:, None], (new_t.size, q.shape[1]))
+                qi = rot.slerp(q[i0], q[i0 + 1], ww)
+            qi[~ok] = np.nan
+            kw["q"] = qi
+        return replace(self, rate=rate, meta={**self.meta, "resampled_from_rate": self.rate},
+                       t=None if self.t is None else new_t, **kw)
 
     def __getitem__(self, sl) -> "ImuStream":
         """Slice along time: ``stream[100:200]``."""

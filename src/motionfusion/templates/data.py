@@ -4,7 +4,7 @@ The thesis's Xsens suit ran at 100 Hz (§4.2); mocap clips (HDM05 and CMU: 120 H
 sensors in a layout (default ``thesis-ch4``: trunk, forearms, upper and lower legs), simulated at
 the clip's rate with a low-pass of ``smooth_hz`` on the trajectories
 (:func:`motionfusion.sensors.virtual.simulate_imu`) and then resampled to ``rate``
-(:func:`motionfusion.retrieval.database.resample_stream`: linear for acc/gyr, normalized linear
+(:meth:`motionfusion.sensors.imu.ImuStream.resample`: linear for acc/gyr, slerp
 for q).
 """
 from __future__ import annotations
@@ -17,7 +17,6 @@ import numpy as np
 from ..features.motion_features import compute_features
 from ..io.formats import load_clip
 from ..motion import Motion
-from ..retrieval.database import resample_stream
 from ..sensors.imu import FIELDS, ImuStream
 from ..sensors.layouts import PRESETS
 from ..sensors.virtual import simulate_imu
@@ -54,14 +53,14 @@ def motion_stream(motion: Motion, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_R
     if isinstance(layout, list):
         s.meta["layout"] = "custom"
     if abs(s.rate - rate) > 1e-9:
-        s = resample_stream(s, rate)
+        s = s.resample(rate)
     return s
 
 
 def stream_at(stream: ImuStream, rate: float) -> ImuStream:
     """The stream at ``rate`` (unchanged if it already is)."""
     if abs(stream.rate - rate) > 1e-9:
-        return resample_stream(stream, rate)
+        return stream.resample(rate)
     return stream
 
 

@@ -1,0 +1,139 @@
+"""One clock for every stream: sample times, resampling grids and interpolation weights.
+
+Every stream (``Motion``, ``ImuStream``, ``DepthSequence``) has ``rate`` in Hz and optional time
+stamps ``t`` (``CONVENTIONS.md``). Resampling of all of them goes through the two functions
+here, so they agree on where new samples sit and on what happens at gaps:
+
+* the new samples sit at ``t₀ + k / rate`` from the first source time ``t₀`` up to the last
+  (no extrapolation);
+* each new sample is interpolated between the two source samples around it (weights ``w``);
+* where the source has time stamps with a gap longer than ``max_gap`` seconds, new samples
+  inside the gap are marked invalid (the caller writes NaN there) instead of being drawn across
+  the gap. The default ``max_gap`` is 2.5 nominal sample periods.
+
+Examples
+--------
+>>> import numpy as np
+>>> t = np.array([0.0, 0.1, 0.2, 0.6, 0.7])          # a 10 Hz log with a 0.4 s dropout
+>>> grid = resample_grid(t, rate=20.0)
+>>> grid[:5].tolist()
+[0.0, 0.05, 0.1, 0.15, 0.2]
+>>> i0, w, ok = interpolation_weights(t, grid, max_gap=0.25)
+>>> ok.astype(int).tolist()                           # 0.25 … 0.55 fall into the gap
+[1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1]
+>>> float(w[1])
+0.5
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError, check_positive
+
+__all__ = ["sample_times", "resample_grid", "interpolation_weights", "lerp"]
+
+
+def sample_times(n: int, rate: float, t=None) -> np.ndarray:
+    """Times in seconds of ``n`` samples: the stamps ``t`` if given, else ``k / rate``.
+
+    Parameters
+    ----------
+    n : int
+    rate : float
+        Nominal rate in Hz.
+    t : (n,) array, optional
+
+    Returns
+    -------
+    (n,) float array
+    """
+    if t is not None:
+        t = np.asarray(t, dtype=float)
+        if t.shape != (n,):
+            raise ParameterError(f"sample_times: {t.shape[0] if t.ndim else 0} time stamps for {n} samples")
+        return t.copy()
+    return np.arange(n) / check_positive("rate", rate)
+
+
+def resample_grid(times, rate: float) -> np.ndarray:
+    """New sample times ``t₀ + k / rate`` covering ``[times[0], times[-1]]``.
+
+    Parameters
+    ----------
+    times : (N,) array
+        Source times, increasing.
+    rate : float
+        New rate in Hz.
+
+    Returns
+    -------
+    (M,) float array
+    """
+    rate = check_positive("rate", rate)
+    times = np.asarray(times, dtype=float)
+    if times.size == 0:
+        return times.copy()
+    span = times[-1] - times[0]
+    m = int(np.floor(span * rate + 1e-9)) + 1
+    return times[0] + np.arange(m) / rate
+
+
+def interpolation_weights(times, new_times, *, max_gap: float | None = None):
+    """Source indices and weights to interpolate at ``new_times``.
+
+    Parameters
+    ----------
+    times : (N,) array
+        Source times, strictly increasing, N ≥ 1.
+    new_times : (M,) array
+        Where to interpolate (clipped to the source's span).
+    max_gap : float, optional
+        Source intervals longer than this (seconds) are gaps: new samples strictly inside one are
+        invalid. Default: 2.5 × the median source interval.
+
+    Returns
+    -------
+    i0 : (M,) int array
+        Left source sample; the right one is ``i0 + 1`` (``i0 = N - 2`` at the end).
+    w : (M,) float array
+        Weight of the right sample, in [0, 1].
+    valid : (M,) bool array
+        False inside gaps.
+    """
+    times = np.asarray(times, dtype=float)
+    new_times = np.asarray(new_times, dtype=float)
+    n = times.size
+    if n == 0:
+        raise ParameterError("interpolation_weights: no source samples")
+    if n == 1:
+        return np.zeros(new_times.size, int), np.zeros(new_times.size), np.ones(new_times.size, bool)
+    dt = np.diff(times)
+    if max_gap is None:
+        max_gap = 2.5 * float(np.median(dt))
+    i0 = np.clip(np.searchsorted(times, new_times, side="right") - 1, 0, n - 2)
+    w = np.clip((new_times - times[i0]) / dt[i0], 0.0, 1.0)
+    valid = ~((dt[i0] > max_gap) & (w > 1e-9) & (w < 1 - 1e-9))
+    return i0, w, valid
+
+
+def lerp(a, i0, w, valid=None) -> np.ndarray:
+    """Linear interpolation ``a[i0] (1 − w) + a[i0 + 1] w`` along the first axis; NaN where not valid.
+
+    Parameters
+    ----------
+    a : (N, ...) array
+    i0, w, valid : from :func:`interpolation_weights`
+
+    Returns
+    -------
+    (M, ...) float array
+    """
+    a = np.asarray(a, dtype=float)
+    if a.shape[0] == 1:
+        out = np.repeat(a, len(i0), axis=0)
+    else:
+        ww = np.asarray(w).reshape((-1,) + (1,) * (a.ndim - 1))
+        out = a[i0] * (1 - ww) + a[i0 + 1] * ww
+    if valid is not None and not np.all(valid):
+        out[~np.asarray(valid)] = np.nan
+    return out
