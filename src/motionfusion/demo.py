@@ -114,7 +114,7 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
     build_database(db_rows, db_path, "hdm05_class", force=True, progress=False)
     with Database(db_path) as db:
         res, skipped, deltas = evaluate_queries(db, q_rows, "hdm05_class", progress=False)
-        summary = write_report(out / "retrieval", res, skipped, db, deltas, q_rows, "hdm05_class")
+        summary = write_report(out / "retrieval", res, skipped, db, deltas, q_rows, "hdm05_class", force=True)
         q = next(r for r in q_rows if r["hdm05_class"].startswith("rotateArms"))
         from .retrieval.experiments import load_query_motion, query_features
 

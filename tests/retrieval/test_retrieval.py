@@ -46,6 +46,15 @@ def test_database_layout_and_lazy_features(db_path):
 def test_no_overwrite_and_bad_csv(db_path, tmp_path):
     with pytest.raises(OutputExistsError):
         build_database(read_clip_list(CLIPS, "hdm05_class")[:2], db_path, "hdm05_class", progress=False)
+    # outputs are checked before any clip is simulated (a generator that fails if it is read)
+    def no_work():
+        raise AssertionError("clips were read before the output was checked")
+        yield
+
+    with pytest.raises(FileNotFoundError, match=r"nofolder/x.h5: output folder"):
+        build_database(no_work(), tmp_path / "nofolder" / "x.h5", "hdm05_class", progress=False)
+    with pytest.raises(OutputExistsError):
+        build_database(no_work(), db_path, "hdm05_class", progress=False)
     with pytest.raises(FormatError, match="no column 'kind'"):
         read_clip_list(CLIPS, "kind")
     bad = tmp_path / "c.csv"
@@ -113,6 +122,16 @@ def test_evaluate_retrieval_cli_and_thesis_ordering(db_path, tmp_path, capsys):
     assert {t["feature"] for t in table} == {"a", "ahat", "ghat"}
     for name in ("summary.md", "queries.csv", "confusion_ghat.png", "true_matches_a.png", "distance_function.png"):
         assert (out / name).stat().st_size > 0
+    # an earlier report is not replaced without --force
+    before = (out / "summary.json").read_bytes()
+    argv = ["evaluate-retrieval", str(db_path), "--queries", str(q), "--label-column", "hdm05_class",
+            "--out", str(out), "--features", "ghat"]
+    capsys.readouterr()
+    assert main(argv) == 2
+    assert "queries.csv: output exists; pass --force" in capsys.readouterr().err
+    assert (out / "summary.json").read_bytes() == before
+    assert main(argv + ["--force"]) == 0
+    assert (out / "summary.json").read_bytes() != before
 
 
 def test_retrieve_cli_with_imu_query(db_path, tmp_path, capsys):

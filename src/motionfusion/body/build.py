@@ -402,10 +402,9 @@ def build(out=None, force=False, **overrides) -> dict:
     from .model import DEFAULT_PATH, FORMAT_VERSION, PART_NAMES, BodyModel
 
     out = Path(DEFAULT_PATH if out is None else out)
-    if out.exists() and not force:
-        from ..io.atomic import OutputExistsError
+    from ..io.atomic import check_new
 
-        raise OutputExistsError(out)
+    check_new([out], force=force)
     torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
     t0 = time.time()
     _log("loading anny (first run builds its cache, ~2 min)")

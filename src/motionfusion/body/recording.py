@@ -231,13 +231,10 @@ def save_preview(path, depth: np.ndarray, n: int = 4, force: bool = False, title
 
 
 def _check_new(path, force):
-    """Fail before any drawing if ``path`` exists and ``force`` is not set."""
-    from pathlib import Path
+    """Fail before any drawing if ``path`` exists and ``force`` is not set (or cannot be written)."""
+    from ..io.atomic import check_new
 
-    from ..io.atomic import OutputExistsError
-
-    if Path(path).exists() and not force:
-        raise OutputExistsError(path)
+    check_new([path], force=force)
 
 
 def _agg_figure(figsize):

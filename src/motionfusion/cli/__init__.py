@@ -51,31 +51,24 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _on_sigterm(signum, frame):
-    raise KeyboardInterrupt  # unwinds through the atomic writers: temp files removed, old outputs kept
-
-
 def main(argv=None) -> int:
     parser = _parser()
     a = parser.parse_args(argv)
     if not getattr(a, "func", None):
         parser.print_help()
         return 2
-    old = None
+    from ..io.atomic import interrupt_guard
+
     try:
-        old = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not in the main thread
-        pass
-    try:
-        return int(a.func(a) or 0)
+        # SIGINT/SIGTERM raise Interrupted and unwind through the atomic writers (temp files
+        # removed, old outputs kept); the exit status is the shell's 128 + signal (130, 143)
+        with interrupt_guard():
+            return int(a.func(a) or 0)
     except _user_errors() as e:
         print(f"motionfusion {a.verb}: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         print(f"motionfusion {a.verb}: interrupted; no output was replaced", file=sys.stderr)
-        return 130
+        return 128 + getattr(e, "signum", signal.SIGINT)
     except BrokenPipeError:
         return 0
-    finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)

@@ -18,9 +18,9 @@ def cmd_render(a) -> int:
     from ..body.recording import parse_shape, render_recording, save_preview, write_recording
     from ..io.formats import load_motion
 
-    for p in (a.output, a.preview):
-        if p and Path(p).exists() and not a.force:
-            raise UserError(f"{p}: output exists; pass --force to overwrite it")
+    from ..io.atomic import check_new
+
+    check_new([a.output, a.preview], force=a.force)
     m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     if a.max_frames:
         m = m[: a.max_frames]

@@ -24,8 +24,10 @@ def cmd_info(a) -> int:
 
 
 def cmd_convert(a) -> int:
+    from ..io.atomic import check_new
     from ..io.formats import load_motion, save_motion
 
+    check_new([a.output], force=a.force)
     m = load_motion(a.input, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     written = save_motion(a.output, m, force=a.force, target_asf=a.target_asf, bvh_unit=a.bvh_unit,
                           bvh_up=a.bvh_up)
@@ -39,15 +41,15 @@ def cmd_simulate_imu(a) -> int:
     import numpy as np
 
     from ..io import hdf5
+    from ..io.atomic import atomic_path, check_new
     from ..io.formats import load_motion
     from ..sensors.noise import NoiseModel
     from ..sensors.virtual import simulate_imu
 
-    out = Path(a.output)
-    if out.exists() and not a.force:
-        raise UserError(f"{out}: output exists; pass --force to overwrite it")
-    if a.plot and Path(a.plot).exists() and not a.force:
-        raise UserError(f"{a.plot}: output exists; pass --force to overwrite it")
+    out = check_new([a.output, a.plot], force=a.force)[0]
+    from ..errors import check_positive
+
+    smooth_hz = check_positive("--smooth-hz", a.smooth_hz, allow_zero=True) or None  # 0: raw differences
     noise = NoiseModel().scaled(a.noise) if a.noise else None
     from ..io._text import fmt_suffix
 
@@ -65,20 +67,20 @@ def cmd_simulate_imu(a) -> int:
             for lab in labels:
                 mk.index(lab)  # KeyError names the missing marker and the file
         m = None
-        s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=a.smooth_hz, noise=noise,
+        s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=smooth_hz, noise=noise,
                                       rng=np.random.default_rng(a.seed))
         s.bones = [f"markers:{'+'.join(v)}" for v in groups.values()]
         a.sensors = a.markers
     else:
         m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
-        s = simulate_imu(m, a.sensors, smooth_hz=a.smooth_hz, noise=noise, rng=np.random.default_rng(a.seed))
-    hdf5.write_h5(out, motion=m, imu=s, force=a.force, sources=[a.motion])
-    log(f"wrote {out}")
-    if a.plot:
-        from ..viz.imu import plot_imu
+        s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed))
+    with atomic_path(out, force=a.force) as tmp:  # the container appears only once the figure is drawn too
+        hdf5.write_h5(tmp, motion=m, imu=s, force=True, sources=[a.motion])
+        if a.plot:
+            from ..viz.imu import plot_imu
 
-        plot_imu(s, a.plot, title=f"{Path(a.motion).name}: virtual IMUs ({a.sensors})", force=a.force)
-        log(f"wrote {a.plot}")
+            plot_imu(s, a.plot, title=f"{Path(a.motion).name}: virtual IMUs ({a.sensors})", force=a.force)
+    log(f"wrote {out}" + (f" and {a.plot}" if a.plot else ""))
     rows = []
     for i, n in enumerate(s.names):
         rows.append({"sensor": n, "bone": s.bones[i], "samples": s.n_samples, "rate_hz": s.rate,
@@ -111,7 +113,9 @@ def register(sub, verb) -> None:
                     help="for C3D input: marker groups of the sensors (preset hdm05-ch3, or a JSON file)")
     sp.add_argument("-o", "--output", required=True, help="output HDF5 file")
     sp.add_argument("--plot", help="also write a PNG figure of the signals")
-    sp.add_argument("--smooth-hz", type=float, default=None, help="low-pass cut-off before differencing (Hz)")
+    sp.add_argument("--smooth-hz", type=float, default=10.0,
+                    help="zero-phase low-pass cut-off before differencing, Hz (default 10, as db build and templates "
+                         "learn; 0: off)")
     sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise, scaled (1 = Xsens-MTx-like)")
     sp.add_argument("--seed", type=int, default=0, help="random seed of the noise")
     sp.add_argument("--force", action="store_true", help="overwrite existing outputs")

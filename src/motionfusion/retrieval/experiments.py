@@ -118,12 +118,25 @@ def speed_experiment(db_rows: list[dict], instance_row: dict, label_column: str,
     return out
 
 
-def write_report(out_dir, results, skipped, db: Database, deltas=None, rows=None, label_column="", extra=None) -> dict:
-    """Tables (CSV, Markdown), figures and ``summary.json`` of an evaluation; returns the summary."""
-    from ..io.atomic import atomic_path
+def report_paths(out_dir, features=FEATURES) -> list[Path]:
+    """The files :func:`write_report` writes into ``out_dir`` for ``features`` (to check them first)."""
+    out = Path(out_dir)
+    return ([out / n for n in ("queries.csv", "summary.md", "summary.json", "distance_function.png")]
+            + [out / f"{k}_{f}.png" for f in features for k in ("confusion", "true_matches")])
+
+
+def write_report(out_dir, results, skipped, db: Database, deltas=None, rows=None, label_column="", extra=None,
+                 force: bool = False) -> dict:
+    """Tables (CSV, Markdown), figures and ``summary.json`` of an evaluation; returns the summary.
+
+    An earlier report in ``out_dir`` is replaced only with ``force`` (checked before anything is
+    written, :func:`~motionfusion.io.atomic.check_new`); the folder is created if needed.
+    """
+    from ..io.atomic import atomic_path, check_new
     from ..viz import retrieval as vz
 
     out = Path(out_dir)
+    check_new(report_paths(out, sorted({r.feature for r in results}) or FEATURES), force=force, make_parents=True)
     out.mkdir(parents=True, exist_ok=True)
     summ = summarize(results)
     classes = db.class_names()

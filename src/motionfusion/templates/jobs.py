@@ -21,7 +21,7 @@ from ..errors import FormatError, ParameterError
 from ..features.motion_features import compute_features, feature_kinds, feature_names, feature_set_name, \
     required_sensors
 from ..features.segmentation import TAU_TRAMPOLINE, TOLERANCE_S, WINDOW_S, match_intervals, segment_jumps
-from ..io.atomic import OutputExistsError
+from ..io.atomic import check_new
 from ..retrieval.database import read_clip_list
 from ..sensors.imu import ImuStream
 from .classify import SegmentResult, classify, classify_segments, distances
@@ -64,15 +64,9 @@ def learn_templates(examples, features="I5A3W", layout=DEFAULT_LAYOUT, rate: flo
 def _check_outputs(out, plot_dir, force, labels=()):
     """Refuse existing outputs (the template file and, with ``plot_dir``, the figures for the
     classes ``labels``) before any work is done, unless ``force``."""
-    out = Path(out)
-    if out.exists() and not force:
-        raise OutputExistsError(out)
-    if not out.parent.is_dir() and str(out.parent):
-        raise FileNotFoundError(f"{out}: output folder {out.parent} does not exist")
-    if plot_dir is not None and not force:
-        for p in _plot_paths(plot_dir, labels):
-            if p.exists():
-                raise OutputExistsError(p)
+    check_new([out], force=force)
+    if plot_dir is not None:
+        check_new(_plot_paths(plot_dir, labels), force=force, make_parents=True)  # the folder is created
 
 
 def _plot_paths(plot_dir, labels):
@@ -254,8 +248,7 @@ def classify_file(stream_path, templates_path, asf=None, segment: str = "none", 
     """
     if segment not in SEGMENT_MODES:
         raise ParameterError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
-    if plot is not None and Path(plot).exists() and not force:
-        raise OutputExistsError(plot)
+    check_new([plot], force=force)
     tset = load_templates(templates_path)
     truth = read_truth_csv(truth_csv) if truth_csv is not None else None
     stream = read_stream(stream_path, tset, asf=asf, rate=rate)

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..io.atomic import OutputExistsError, atomic_path  # noqa: E402
+from ..io.atomic import atomic_path, check_new  # noqa: E402
 
 
 def _save(fig, path, dpi=110, force=True):
@@ -117,11 +117,7 @@ def plot_timeline(rows, truth, duration: float, path, classes=None, title: str =
     """A routine: ground truth (red boxes) against the classification (black bars), one row per
     class (thesis Fig. 4.11). ``rows``: dicts with start_s, end_s, label; ``truth``:
     ``(start_s, end_s, label)`` or None."""
-    if path is not None and not force:
-        from pathlib import Path
-
-        if Path(path).exists():
-            raise OutputExistsError(path)
+    check_new([path], force=force)
     labels = list(classes or [])
     for r in rows:
         if r["label"] and r["label"] not in labels:
