@@ -110,3 +110,10 @@ def test_imu_time_stamps_roundtrip_and_validation(tmp_path):
         ImuStream(names=["a"], rate=100.0, acc=np.zeros((3, 1, 3)), t=[0.0, 0.01, 0.01])
     with pytest.raises(ValueError, match="3 time stamps for 5 samples"):
         ImuStream(names=["a"], rate=100.0, acc=np.zeros((5, 1, 3)), t=[0.0, 0.01, 0.02])
+
+
+def test_motion_time_stamps_round_trip(tmp_path, hdm05_bd):
+    _, m = hdm05_bd
+    m = type(m)(m.skeleton, m.channels[:4], m.rate, t=[0.0, 0.01, 0.03, 0.04])
+    write_h5(tmp_path / "t.h5", motion=m)
+    np.testing.assert_array_equal(read_motion_h5(tmp_path / "t.h5").t, m.t)

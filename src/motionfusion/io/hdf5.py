@@ -13,7 +13,7 @@ Layout (``format_version`` 2, see ``CONVENTIONS.md``)::
     /imu                   attrs: rate [Hz], frame, meta (JSON)
         names (S,) str, bones (S,) str (optional)
         q (N,S,4) [1], acc (N,S,3) [m/s^2], gyr (N,S,3) [rad/s], mag (N,S,3) [uT], pos (N,S,3) [m],
-        t (N,) [s] (optional time stamps of an irregular log)
+        t (N,) [s] (optional time stamps of an irregular log; /motion/t likewise)
                            each with a ``units`` attribute; absent fields are absent datasets
 
 Other rooms add groups (``depth``, ``database``, ``templates``, ``shape``, ``posedb`` …) with the
@@ -127,6 +127,8 @@ def write_motion_group(f: h5py.Group, motion: Motion, name: str = "motion") -> N
     g.create_dataset("channel_units", data=np.array(units, dtype=object), dtype=STRING_DTYPE)
     if motion.labels is not None:
         g.create_dataset("labels", data=np.array(motion.labels, dtype=object), dtype=STRING_DTYPE)
+    if motion.t is not None:
+        g.create_dataset("t", data=motion.t).attrs["units"] = "s"
     s = g.create_group("skeleton")
     s.create_dataset("names", data=np.array(sk.names, dtype=object), dtype=STRING_DTYPE)
     s.create_dataset("parents", data=sk.parents)
@@ -149,7 +151,7 @@ def read_motion_group(g: h5py.Group) -> Motion:
     )
     labels = np.array(read_strings(g["labels"])) if "labels" in g else None
     return Motion(sk, g["channels"][()], _rate_attr(g), labels, str(g.attrs.get("name", "")),
-                  json.loads(g.attrs.get("meta", "{}")))
+                  json.loads(g.attrs.get("meta", "{}")), g["t"][()] if "t" in g else None)
 
 
 # ---------------------------------------------------------------------- imu
