@@ -12,7 +12,8 @@ from motionfusion.io.atomic import OutputExistsError
 from motionfusion.templates.classify import classify, distances
 from motionfusion.templates.evaluation import leave_one_group_out, load_clips
 from motionfusion.templates.io import load_templates, save_templates
-from motionfusion.templates.jobs import classify_file, learn_templates, learn_templates_from_csv
+from motionfusion.jobs.templates import classify_file, learn_templates_from_csv
+from motionfusion.templates.jobs import learn_templates
 from motionfusion.templates.search import segment_optimal
 
 
@@ -121,7 +122,7 @@ def _small_csv(tmp_path, classes=("squat1Reps", "hopBothLegs1hops", "grabHighR")
 def test_learn_and_classify_jobs(tmp_path):
     csv_path = _small_csv(tmp_path)
     out = tmp_path / "templates.h5"
-    rows = learn_templates_from_csv(csv_path, "hdm05_class", "thesis-ch4", "I5A3W", out, plot_dir=tmp_path / "fig")
+    rows = learn_templates_from_csv(csv_path, "hdm05_class", sensors="thesis-ch4", features="I5A3W", out=out, plot_dir=tmp_path / "fig")
     assert [r["label"] for r in rows] == ["grabHighR", "hopBothLegs1hops", "squat1Reps"]
     assert all(r["examples"] == 4 and r["frames"] > 30 for r in rows)
     assert (tmp_path / "fig" / "templates_masked.png").stat().st_size > 5000

@@ -1,11 +1,9 @@
 """CLI verbs — The demo."""
 from __future__ import annotations
 
-import argparse
 import json
-from pathlib import Path
 
-from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._common import log, print_table
 
 EXAMPLES = {'demo': 'motionfusion demo --out demo_out'}
 

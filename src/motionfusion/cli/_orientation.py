@@ -1,11 +1,8 @@
 """CLI verbs — IMU orientation (thesis §2.2): orient, evaluate-orientation."""
 from __future__ import annotations
 
-import argparse
-import json
-from pathlib import Path
 
-from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._common import log, print_table
 
 EXAMPLES = {'orient': 'motionfusion orient ../shared/data/imu_broad/02_undisturbed_slow_rotation_B.hdf5 --method ours -o q.h5',
     'evaluate-orientation': 'motionfusion evaluate-orientation ../shared/data/imu_broad/*.hdf5 --methods ours,vqf,fusion --out orientation_eval/'}

@@ -2,17 +2,15 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
-from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._common import log, print_table
 
 EXAMPLES = {'templates': 'motionfusion templates learn ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch4 --features I5A3W -o templates.h5 --plot templates/',
     'classify': 'motionfusion classify routine.h5 --templates templates.h5 --segment templates --truth truth.csv --plot timeline.png'}
 
 
 def cmd_templates_learn(a) -> int:
-    from ..templates.jobs import learn_templates_from_csv
+    from ..jobs.templates import learn_templates_from_csv
 
     rows = learn_templates_from_csv(a.clips, a.label_column, sensors=a.sensors, features=a.features, out=a.output,
                                     plot_dir=a.plot, force=a.force, rate=a.rate,
@@ -23,7 +21,7 @@ def cmd_templates_learn(a) -> int:
 
 
 def cmd_classify(a) -> int:
-    from ..templates.jobs import classify_file
+    from ..jobs.templates import classify_file
 
     tau = 35.0 if a.tau is None else a.tau
     rows, acc = classify_file(a.stream, a.templates, asf=a.asf, segment=a.segment, truth_csv=a.truth, plot=a.plot,

@@ -7,7 +7,8 @@ label IMU streams (Helten 2013, ch. 4; Müller & Röder 2006; Helten et al. 2011
 * :mod:`.search` — segmentation of streams without contact phases (subsequence DTW)
 * :mod:`.io` — the ``/templates`` group of the HDF5 container
 * :mod:`.data` — virtual sensors and features for clips and streams
-* :mod:`.jobs` — whole jobs for the CLI (``learn_templates_from_csv``, ``classify_file``)
+* :mod:`.jobs` — learning from examples, reading and classifying streams, scoring segments
+  (the file-to-file jobs with figures are in :mod:`motionfusion.jobs.templates`)
 * :mod:`.evaluation` — leave-one-actor-out and routine experiments (§4.6.1–4.6.2)
 
 Contact-phase segmentation of jumps (§4.3) and the features (§4.4) live in
@@ -21,7 +22,7 @@ _ATTRS = {
     "classify": ["SegmentResult", "template_distance", "classify", "classify_segments"],
     "search": ["masked_subsequence_dtw", "segment_optimal", "segment_greedy"],
     "io": ["save_templates", "load_templates"],
-    "jobs": ["learn_templates", "learn_templates_from_csv", "classify_stream", "classify_file"],
+    "jobs": ["learn_templates", "read_stream", "classify_stream", "evaluate_segments"],
     "evaluation": ["leave_one_group_out", "routine_experiment"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)

@@ -1,0 +1,14 @@
+"""Whole jobs, file to file: read inputs, run the algorithms, write results and their figures.
+
+The algorithm rooms return data and never draw; a job function here may call :mod:`motionfusion.viz`
+as the CLI does. The CLI verbs are thin wrappers around these.
+
+* :mod:`.templates` — ``templates learn`` and ``classify`` (thesis ch. 4).
+
+Names are loaded on first use (``lazy_loader``).
+"""
+import lazy_loader as _lazy
+
+_SUBMODULES = ["templates"]
+_ATTRS = {"templates": ["learn_templates_from_csv", "classify_file"]}
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
