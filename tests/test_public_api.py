@@ -30,7 +30,8 @@ def test_lower_rooms_do_not_import_higher_ones():
               "sensors": {"evaluation", "retrieval", "templates", "shape", "tracking", "reconstruction", "viz", "cli"},
               "features": {"evaluation", "retrieval", "templates", "shape", "tracking", "reconstruction", "viz", "cli"}}
     for room in ("retrieval", "templates", "body", "shape", "tracking", "reconstruction", "evaluation"):
-        higher[room] = {"viz", "cli"}
+        higher[room] = {"viz", "cli", "jobs"}
+    higher["viz"] = {"cli", "jobs"}
     bad = []
     for room, banned in higher.items():
         for p in (root / room).glob("*.py"):
