@@ -149,11 +149,12 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
 
     # 7. depth rendering on the body model
     from .body import load as load_body
-    from .body.recording import render_recording, save_preview
+    from .body.recording import render_recording
+    from .viz.depth import save_depth_strip
 
     body = load_body()
     rec = render_recording(m[::20], body, camera="kinect1-320", noise="structured-light", progress=False)
-    save_preview(out / "kick_depth.png", rec.depth, force=True,
+    save_depth_strip(out / "kick_depth.png", rec.depth, force=True,
                  title=f"{m.name} on the mean body, simulated Kinect v1 (near red, far blue)")
     log(f"wrote {out / 'kick_depth.png'}")
 

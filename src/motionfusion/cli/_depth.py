@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ._common import UserError, kv_rows, log, motion_opts, print_table
 
-EXAMPLES = {'render': 'motionfusion render clip.amc --asf HDM_bd.asf --camera kinect1 --noise structured-light --imu thesis-ch6 -o seq.h5 --preview seq.png',
+EXAMPLES = {'render': 'motionfusion render clip.amc --asf HDM_bd.asf --camera kinect1 --noise structured-light --imu thesis-ch6 -o seq.h5 --preview seq.png\n  motionfusion render clip.amc --camera-azimuth 90 --camera-distance 2.5 --body subject.obj -o side.h5',
     'body': 'motionfusion body show --shape 2,-1 -o body.png\n  motionfusion body build --force   (needs the [body] extra)'}
 
 
@@ -15,29 +15,34 @@ def cmd_render(a) -> int:
     import numpy as np
 
     from ..body import load
-    from ..body.recording import parse_shape, render_recording, save_preview, write_recording
-    from ..io.formats import load_motion
-
+    from ..body.model import PART_NAMES
+    from ..body.recording import CameraPlacement, parse_shape, read_body, render_to_file
     from ..io.atomic import check_new
+    from ..io.formats import load_motion
+    from ..viz.depth import save_depth_strip
 
     check_new([a.output, a.preview], force=a.force)
-    m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    m = load_motion(a.motion, asf=a.asf, rate=a.motion_rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     if a.max_frames:
         m = m[: a.max_frames]
     body = load()
-    rec = render_recording(m, body, parse_shape(a.shape, body), camera=a.camera, noise=a.noise, imu=a.imu,
-                           seed=a.seed, floor=not a.no_floor)
-    write_recording(a.output, rec, force=a.force, sources=[a.motion])
+    if a.body and a.shape:
+        raise UserError("--body and --shape both give the body's shape; pass one")
+    phi, rest, source = (read_body(a.body, body) if a.body else (parse_shape(a.shape, body), None, ""))
+    placement = CameraPlacement(a.camera_azimuth, a.camera_distance, a.camera_height)
+    rec = render_to_file(a.output, m, body, phi, force=a.force, sources=[a.motion] + ([a.body] if a.body else []),
+                         camera=a.camera, noise=a.noise, placement=placement, imu=a.imu, seed=a.seed,
+                         floor=not a.no_floor, rate=a.rate, mesh=a.mesh, body_vertices=rest, body_source=source,
+                         progress=True)
     log(f"wrote {a.output}")
     if a.preview:
-        save_preview(a.preview, rec.depth, force=a.force, title=f"{Path(a.motion).name}: {a.camera}, {a.noise}")
+        save_depth_strip(a.preview, rec.sequence, force=a.force,
+                         title=f"{Path(a.motion).name}: {a.camera}, {a.noise}, {rec.rate:g} Hz")
         log(f"wrote {a.preview}")
-    vis = np.nanmean(rec.visibility, axis=0)
-    from ..body.model import PART_NAMES
-
-    rows = [{"frames": rec.depth.shape[0], "size": f"{rec.intrinsics.width}x{rec.intrinsics.height}",
-             "camera": rec.intrinsics.name, "noise": a.noise,
-             "valid_pixels": round(float(np.isfinite(rec.depth).mean()), 4),
+    vis = np.nanmean(rec.visibility, axis=0) if np.isfinite(rec.visibility).any() else np.full(len(PART_NAMES), np.nan)
+    rows = [{"frames": len(rec), "rate_hz": rec.rate, "size": f"{rec.intrinsics.width}x{rec.intrinsics.height}",
+             "camera": rec.intrinsics.name, "noise": a.noise, "mesh": rec.meta.get("mesh", ""),
+             "valid_pixels": round(float(rec.meta["valid_fraction"]), 4),
              **{f"visible_{p}": round(float(v), 3) for p, v in zip(PART_NAMES, vis)},
              "imu": ",".join(rec.imu.names) if rec.imu is not None else ""}]
     print_table(rows, a.format)
@@ -45,16 +50,23 @@ def cmd_render(a) -> int:
 
 
 def cmd_body_show(a) -> int:
-    from ..body import load
-    from ..body.recording import parse_shape, show_body
+    import numpy as np
 
+    from ..body import load
+    from ..body.recording import body_views, parse_shape
+    from ..io.atomic import check_new
+    from ..viz.depth import save_body_views
+
+    check_new([a.output], force=a.force)
     body = load()
     phi = parse_shape(a.shape, body)
-    show_body(a.output, body, phi, force=a.force)
-    log(f"wrote {a.output}")
     V = body.shape(phi)
-    print_table([{"vertices": V.shape[0], "height_m": round(float(V[:, 2].max() - V[:, 2].min()), 3),
-                  "shape_sigma": a.shape or "0 (mean body)"}], a.format)
+    h = float(V[:, 2].max() - V[:, 2].min())
+    save_body_views(a.output, body_views(body, phi), force=a.force,
+                    title=f"body model, height {h:.2f} m, φ = {np.round(np.asarray(phi)[:4], 3).tolist()}…")
+    log(f"wrote {a.output}")
+    print_table([{"vertices": V.shape[0], "height_m": round(h, 3), "shape_sigma": a.shape or "0 (mean body)"}],
+                a.format)
     return 0
 
 
@@ -74,9 +86,26 @@ def register(sub, verb) -> None:
     sp = verb("render", "Render a motion on the body model into a depth sequence with ground truth (+ virtual IMUs).",
               cmd_render)
     sp.add_argument("motion")
-    motion_opts(sp)
+    sp.add_argument("--asf", help="ASF skeleton of an AMC file (default: found next to it)")
+    sp.add_argument("--motion-rate", "--fps", dest="motion_rate", type=float,
+                    help="frame rate of an AMC file in Hz (default: from its name, else 120)")
+    sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH length unit (default 0.01: cm)")
+    sp.add_argument("--bvh-up", choices=("y", "z"), default="y", help="up axis of BVH files (default y)")
     sp.add_argument("--shape", default=None, help="body shape: comma-separated σ of the first PCA components, or .npy φ")
-    sp.add_argument("--camera", default="kinect1", help="kinect1 (640x480), kinect1-320, sr4000")
+    sp.add_argument("--body", default=None,
+                    help="a subject's body: rest-pose .obj/.ply mesh in the full mesh's vertex order, or a shape "
+                         ".h5 with /shape/phi")
+    sp.add_argument("--camera", default="kinect1",
+                    help="kinect1 (640x480), kinect1-320, sr4000, or an intrinsics JSON file")
+    sp.add_argument("--rate", type=float, default=None,
+                    help="depth frame rate in Hz (default: the camera's, 30 for the Kinect v1); the motion is "
+                         "resampled to it")
+    sp.add_argument("--camera-azimuth", type=float, default=0.0,
+                    help="degrees around the body, counter-clockwise from above: 0 in front, 90 at its left side")
+    sp.add_argument("--camera-distance", type=float, default=3.2, help="horizontal distance from the body [m]")
+    sp.add_argument("--camera-height", type=float, default=1.1, help="camera height above the floor [m]")
+    sp.add_argument("--mesh", choices=("full", "decimated"), default="full",
+                    help="body mesh rendered (default full; the truth vertices are the decimated mesh's)")
     sp.add_argument("--noise", default="structured-light", choices=("none", "structured-light", "tof"))
     sp.add_argument("--imu", default=None, help="also simulate virtual IMUs with this layout (e.g. thesis-ch6)")
     sp.add_argument("--max-frames", type=int, default=None, help="render only the first N frames")

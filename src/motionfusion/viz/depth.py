@@ -5,7 +5,10 @@ uint8 image with a reversed colour map (default ``jet_r``: the near end of the r
 the far end blue); :func:`save_depth_png` writes it as a PNG through matplotlib's Agg backend
 (no pyplot, no global state), optionally with a colour bar in metres. Writes go through
 :func:`motionfusion.io.atomic.atomic_path` (a temporary file next to the target, renamed into
-place; ``CONVENTIONS.md``).
+place; ``CONVENTIONS.md``). :func:`save_depth_strip` draws a few frames of a sequence (a
+``motionfusion render --preview``), :func:`save_body_views` the front/side views of a body
+(``motionfusion body show``; the depth images come from
+:func:`motionfusion.body.recording.body_views`).
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ import numpy as np
 from ..io.atomic import atomic_path
 from ..errors import ParameterError
 
-__all__ = ["depth_to_rgb", "save_depth_png"]
+__all__ = ["depth_to_rgb", "save_depth_png", "save_depth_strip", "save_body_views"]
 
 
 def _range(z, vmin, vmax):
@@ -110,3 +113,77 @@ def save_depth_png(path, depth, vmin: float | None = None, vmax: float | None = 
                 fig.colorbar(sm, ax=ax, label="depth [m]")
             fig.savefig(tmp, format="png", dpi=dpi)
     return path
+
+
+def _agg_figure(figsize):
+    """A matplotlib Figure on its own Agg canvas (no pyplot state, no backend switch)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_depth_strip(path, depth, n: int = 4, *, force: bool = False, title: str = "") -> Path:
+    """A strip of ``n`` evenly spaced colour-coded frames (near red, far blue, no measurement black).
+
+    Parameters
+    ----------
+    path : str or Path
+        PNG to write (not overwritten without ``force``).
+    depth : DepthSequence, (N, H, W) array or lazy array-like
+        Metres, NaN = none; only the ``n`` drawn frames are read.
+    n : int
+    title : str
+
+    Returns
+    -------
+    Path
+    """
+    from ..io.atomic import check_new
+
+    check_new([path], force=force)
+    frames = getattr(depth, "depth", depth)  # a DepthSequence's frames
+    N = int(np.shape(frames)[0]) if hasattr(frames, "shape") else len(frames)
+    if N == 0 or len(getattr(frames, "shape", (0, 0, 0))) != 3:
+        raise ParameterError(f"save_depth_strip: expected a non-empty (N, H, W) depth sequence, got "
+                             f"{getattr(frames, 'shape', None)}")
+    idx = np.linspace(0, N - 1, min(int(n), N)).astype(int)
+    imgs = [np.asarray(frames[int(k)], dtype=float) for k in idx]
+    finite = np.concatenate([z[np.isfinite(z)] for z in imgs])
+    lo, hi = (np.percentile(finite, 1), np.percentile(finite, 99)) if finite.size else (0.5, 4.5)
+    fig = _agg_figure((3.2 * len(idx), 2.9))
+    axes = np.atleast_1d(fig.subplots(1, len(idx)))
+    for ax, k, z in zip(axes, idx, imgs):
+        ax.imshow(depth_to_rgb(z, lo, hi))
+        ax.set_title(f"frame {k}", fontsize=8)
+        ax.set_axis_off()
+    fig.suptitle(title or f"depth {lo:.2f} m (red) … {hi:.2f} m (blue)", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path, force=force) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    return Path(path)
+
+
+def save_body_views(path, views, *, force: bool = False, title: str = "") -> Path:
+    """Side-by-side colour-coded depth views ``[(name, (H, W) metres), …]`` as a PNG."""
+    from ..io.atomic import check_new
+
+    check_new([path], force=force)
+    if not views:
+        raise ParameterError("save_body_views: no views")
+    fig = _agg_figure((3.0 * len(views), 4.8))
+    axes = np.atleast_1d(fig.subplots(1, len(views)))
+    for ax, (name, z) in zip(axes, views):
+        z = np.asarray(z, dtype=float)
+        fin = z[np.isfinite(z)]
+        ax.imshow(depth_to_rgb(z, fin.min() if fin.size else 0, fin.max() if fin.size else 1))
+        ax.set_title(name, fontsize=9)
+        ax.set_axis_off()
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path, force=force) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    return Path(path)
