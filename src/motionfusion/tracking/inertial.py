@@ -92,12 +92,15 @@ def bone_axes(axes=None) -> np.ndarray:
     """The sensor axes d_b (5, 3) along the bones of (larm, rarm, lleg, rleg, head).
 
     ``axes`` maps a role to ``"x"``, ``"y"``, ``"z"`` or a 3-vector; unspecified roles use X.
+    A (5, 3) array is returned normalized.
 
     Examples
     --------
     >>> bone_axes({"head": "y"})[4].tolist()
     [0.0, 1.0, 0.0]
     """
+    if isinstance(axes, np.ndarray) and axes.shape == (len(ROLES), 3):
+        return axes / np.linalg.norm(axes, axis=1, keepdims=True)
     out = np.tile(_AXES["x"], (len(ROLES), 1))
     for r, a in (axes or {}).items():
         if r not in ROLES:

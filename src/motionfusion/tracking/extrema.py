@@ -1,0 +1,328 @@
+"""Geodesic extrema of a depth frame (Plagemann et al. 2010, Baak et al. 2011; thesis §5.1, §6.4).
+
+Per frame:
+
+1. **Grid**: the foreground depth (a mask from :func:`motionfusion.sensors.depth.segment_foreground`
+   or any other) is averaged over s×s pixel blocks (``s = width // grid_width``; 320×240 → 160×120
+   at the default) and the block centres are back-projected to world points.
+2. **Graph**: 8-neighbour edges between grid points, weighted by their 3-D distance and cut where
+   it exceeds ``max_edge`` (a depth jump: a hand in front of the torso is not connected to it).
+3. **Iterated Dijkstra** (Baak 2011): from the grid point nearest the centroid of the largest blob,
+   geodesic distances to every node; unreached components (the hand in front of the torso) are
+   bridged to the reached graph by their shortest 3-D jump if it is below ``bridge_max``.
+   The farthest node is the first extremum; it becomes a new source at distance 0, the next
+   farthest node is the second extremum, and so on. The first five are expected at the head,
+   the hands and the feet.
+4. **Labels** (:func:`label_extrema`): head, lhand, rhand, lfoot, rfoot from the body frame of the
+   torso (front direction from the horizontal principal axes of the points within a geodesic
+   ball around the centre, see :func:`estimate_heading`) — feet low, head above the centre and
+   near the torso axis, left/right by the side of the body — or, while tracking, by assignment
+   to the end effectors of the predicted pose. Extrema geodesically close to the centre (elbows
+   against the body) or on the image border (a body cut off by the field of view) get no label.
+
+Why our own Dijkstra: ``scipy.sparse.csgraph.dijkstra`` needs the graph as a sparse matrix
+(building it costs more than the search on 2,000 nodes) and cannot resume from an existing
+distance field, which the iterated search does five times per frame; the numba kernel
+(:mod:`._tracking_kernels`) does the whole frame in well under a millisecond
+(``benchmarks/bench_tracking.py`` measures both).
+
+Examples
+--------
+>>> import numpy as np
+>>> from motionfusion.sensors.depth_camera import KINECT_V1_320x240, look_at
+>>> from motionfusion.tracking.extrema import geodesic_extrema
+>>> z = np.full((240, 320), np.nan)
+>>> z[60:200, 150:170] = 2.0          # a vertical bar ...
+>>> z[100:110, 80:240] = 2.0          # ... crossed by a horizontal one
+>>> ex = geodesic_extrema(z, KINECT_V1_320x240, look_at([0, -2, 1], [0, 0, 1]))
+>>> [(int(u), int(v)) for u, v in ex.pixels[:4]]       # the four bar ends come first
+[(81, 101), (239, 101), (151, 199), (151, 61)]
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from scipy import ndimage
+
+from ..errors import ParameterError
+from ..sensors.depth_camera import CameraIntrinsics, as_pose
+from . import _tracking_kernels as K
+
+__all__ = ["LABELS", "ExtremaOptions", "Extrema", "FrameGrid", "frame_grid", "geodesic_extrema", "label_extrema",
+           "estimate_heading"]
+
+#: the five end effectors, in feature order
+LABELS = ("head", "lhand", "rhand", "lfoot", "rfoot")
+
+
+class ExtremaOptions(NamedTuple):
+    """Options of :func:`geodesic_extrema` (lengths in metres)."""
+
+    grid_width: int = 160  #: the depth is averaged over blocks down to about this many columns
+    max_edge: float = 0.08  #: longest graph edge (longer: a depth jump, no edge)
+    bridge_max: float = 0.35  #: unreached components closer than this to the graph are joined to it
+    min_component: int = 6  #: blobs / components with fewer grid nodes are noise
+    n_extrema: int = 8  #: extrema to find at most (the first five are the classic ones) ...
+    max_extrema: int = 7  #: ... stopping when this many lie off the image border
+    min_geodesic: float = 0.25  #: an extremum geodesically nearer the centre is not a limb end
+    border_px: int = 2  #: extrema this close (full-resolution pixels) to the image border are "cut"
+    torso_radius: float = 0.3  #: geodesic ball around the centre used for the heading
+
+
+@dataclass
+class FrameGrid:
+    """The downsampled foreground of one frame: grid points and the geodesic field."""
+
+    points: np.ndarray  # (h*w, 3) world points, NaN where invalid
+    valid: np.ndarray  # (h*w,) bool: in the person (reached from the centre)
+    dist_centre: np.ndarray  # (h*w,) geodesic distance from the centre, inf where unreached
+    width: int
+    height: int
+    step: int
+    centre: np.ndarray  # (3,) centroid of the person's grid points
+    source: int = -1
+
+
+@dataclass
+class Extrema:
+    """Geodesic extrema of one frame, in order of discovery.
+
+    ``points`` (M, 3) world [m]; ``pixels`` (M, 2) full-resolution image coordinates (u, v) of
+    the block centres; ``geodesic`` (M,) distance from the centre along the body [m];
+    ``border`` (M,) bool on the image border; ``labels`` (M,) one of :data:`LABELS` or "".
+    """
+
+    points: np.ndarray
+    pixels: np.ndarray
+    geodesic: np.ndarray
+    border: np.ndarray
+    labels: list = field(default_factory=list)
+    centre: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    n_nodes: int = 0
+    grid: FrameGrid | None = None
+
+    def labelled(self) -> dict:
+        """{label: (3,) point} of the labelled extrema."""
+        return {lb: self.points[i] for i, lb in enumerate(self.labels) if lb}
+
+    def to_json(self) -> list[dict]:
+        return [{"label": lb or None, "u": round(float(self.pixels[i, 0]), 1), "v": round(float(self.pixels[i, 1]), 1),
+                 "xyz": [round(float(x), 4) for x in self.points[i]], "geodesic_m": round(float(self.geodesic[i]), 4),
+                 "border": bool(self.border[i])} for i, lb in enumerate(self.labels)]
+
+
+def _empty(grid=None) -> Extrema:
+    return Extrema(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool), [], np.full(3, np.nan), 0, grid)
+
+
+def frame_grid(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,
+               options: ExtremaOptions = ExtremaOptions()) -> FrameGrid | None:
+    """Downsampled foreground grid with the geodesic distance from its centre (steps 1–3).
+
+    Returns None if the frame holds no blob of ``min_component`` nodes (no person).
+    """
+    z = np.asarray(depth, dtype=float)
+    if z.shape != intrinsics.shape:
+        raise ParameterError(f"depth {z.shape} does not match the camera {intrinsics.shape}")
+    m = np.isfinite(z) if mask is None else (np.asarray(mask, bool) & np.isfinite(z))
+    H, W = z.shape
+    s = max(1, int(round(W / float(options.grid_width))))
+    Z = K.block_mean_depth(z, m, s)
+    h, w = Z.shape
+    ok2 = np.isfinite(Z)
+    if ok2.sum() < options.min_component:
+        return None
+    lab, n = ndimage.label(ok2, structure=np.ones((3, 3), bool))
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    big = int(np.argmax(sizes))
+    if sizes[big] < options.min_component:
+        return None
+    keep = sizes >= options.min_component
+    keep[0] = False
+    valid2 = keep[lab]
+    u = (np.arange(w) * s + 0.5 * s)
+    v = (np.arange(h) * s + 0.5 * s)
+    X = (u[None, :] - intrinsics.cx) / intrinsics.fx * Z
+    Y = (v[:, None] - intrinsics.cy) / intrinsics.fy * Z
+    P = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    pose = as_pose(pose)
+    if pose is not None:
+        P = pose.camera_to_world(P)
+    P = np.where(valid2.reshape(-1, 1), P, np.nan)
+    valid = valid2.ravel()
+    in_big = (lab == big).ravel()
+    c = np.mean(P[in_big], axis=0)
+    cand = np.flatnonzero(in_big)
+    src = int(cand[np.argmin(np.sum((P[cand] - c) ** 2, axis=1))])
+    dist = np.full(h * w, np.inf)
+    Pc = np.ascontiguousarray(np.nan_to_num(P))
+    K.grid_dijkstra(Pc, valid, dist, w, np.array([src], np.int64), np.zeros(1), options.max_edge)
+    K.bridge_components(Pc, valid, dist, w, options.max_edge, options.bridge_max, options.min_component)
+    reached = np.isfinite(dist)
+    centre = np.mean(P[reached], axis=0)
+    return FrameGrid(P, reached, dist, w, h, s, centre, src)
+
+
+def geodesic_extrema(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,
+                     options: ExtremaOptions = ExtremaOptions(), grid: FrameGrid | None = None,
+                     label: bool = True, heading=None, predicted: dict | None = None) -> Extrema:
+    """The first ``options.n_extrema`` geodesic extrema of a depth frame (Baak et al. 2011).
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Depth in metres, NaN = none.
+    intrinsics : CameraIntrinsics
+    pose : CameraPose, optional
+        Camera → world; points are returned in the world frame (z up). Without a pose the
+        camera frame is used and labelling takes −y as up.
+    mask : (H, W) bool, optional
+        Foreground (default: every measured pixel).
+    options : ExtremaOptions
+    grid : FrameGrid, optional
+        A grid already computed by :func:`frame_grid` for this frame.
+    label : bool
+        Label the extrema (:func:`label_extrema`).
+    heading : (3,) array, optional
+        Known front direction of the body (else :func:`estimate_heading`).
+    predicted : dict, optional
+        {label: (3,) point} of the end effectors of a predicted pose, for labelling by assignment.
+
+    Returns
+    -------
+    Extrema
+        Empty (no points) if the frame holds no person.
+    """
+    if grid is None:
+        grid = frame_grid(depth, intrinsics, pose, mask, options=options)
+    if grid is None:
+        return _empty()
+    P, valid, w = grid.points, grid.valid, grid.width
+    dist = grid.dist_centre.copy()
+    Pc = np.ascontiguousarray(np.nan_to_num(P))
+    H, W = intrinsics.shape
+    s = grid.step
+    b = options.border_px + 0.5 * s
+    idx = []
+    inner = 0
+    for _ in range(int(max(options.max_extrema, options.n_extrema))):
+        d = np.where(valid, dist, -1.0)
+        e = int(np.argmax(d))
+        if not d[e] > 0:
+            break
+        idx.append(e)
+        u, v = (e % w) * s + 0.5 * s, (e // w) * s + 0.5 * s
+        inner += not (u < b or u > W - b or v < b or v > H - b)
+        K.grid_dijkstra(Pc, valid, dist, w, np.array([e], np.int64), np.zeros(1), options.max_edge)
+        if inner >= options.max_extrema:
+            break
+    idx = np.asarray(idx, dtype=np.int64)
+    if idx.size == 0:
+        return _empty(grid)
+    gi, gj = idx // w, idx % w
+    pix = np.stack([gj * s + 0.5 * s, gi * s + 0.5 * s], axis=1)
+    border = (pix[:, 0] < b) | (pix[:, 0] > W - b) | (pix[:, 1] < b) | (pix[:, 1] > H - b)
+    ex = Extrema(P[idx].copy(), pix, grid.dist_centre[idx].copy(), border, [""] * len(idx), grid.centre.copy(),
+                 int(valid.sum()), grid)
+    if label:
+        up = np.array([0.0, 0.0, 1.0]) if as_pose(pose) is not None else np.array([0.0, -1.0, 0.0])
+        cam = as_pose(pose).t if as_pose(pose) is not None else np.zeros(3)
+        f = heading if heading is not None else estimate_heading(grid, cam, up, options=options)
+        ex.labels = label_extrema(ex, f, up, options=options, predicted=predicted)
+    return ex
+
+
+def estimate_heading(grid: FrameGrid, camera_centre, up=(0.0, 0.0, 1.0), *, previous=None,
+                     options: ExtremaOptions = ExtremaOptions()) -> np.ndarray:
+    """Front direction (3,) of the body, horizontal unit vector.
+
+    The left–right axis is the major horizontal principal axis of the grid points within
+    ``torso_radius`` (geodesic) of the centre — the shoulders and hips are wider than the body is
+    deep; the front is perpendicular to it, pointing to the camera, or, with ``previous`` (a
+    front direction), to the side nearer the previous one (a person turning away keeps a
+    consistent front while tracked).
+    """
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    sel = grid.valid & (grid.dist_centre < options.torso_radius)
+    P = grid.points[sel]
+    if len(P) < 5:
+        P = grid.points[grid.valid]
+    X = P - P.mean(axis=0)
+    X = X - np.outer(X @ up, up)
+    C = X.T @ X
+    wv, V = np.linalg.eigh(C)
+    lr = V[:, -1]
+    front = np.cross(lr, up)
+    front /= np.linalg.norm(front) or 1.0
+    ref = previous if previous is not None else (np.asarray(camera_centre, float) - grid.centre)
+    ref = np.asarray(ref, float) - np.dot(ref, up) * up
+    if np.dot(front, ref) < 0:
+        front = -front
+    return front
+
+
+def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOptions = ExtremaOptions(),
+                  predicted: dict | None = None, gate: float = 0.25) -> list[str]:
+    """Labels (one of :data:`LABELS` or "") of the extrema of ``ex``.
+
+    With ``predicted`` ({label: point}) the extrema are first assigned to the predicted end
+    effectors (Hungarian assignment, pairs farther than ``gate`` metres rejected); the rest by the
+    body frame: feet = the lowest extrema well below the centre, head = the extremum above the
+    centre nearest the torso axis, hands = the rest; left/right by the side (left = up × front).
+    """
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    f = np.asarray(front, float)
+    f = f - np.dot(f, up) * up
+    f /= np.linalg.norm(f) or 1.0
+    left = np.cross(up, f)
+    M = len(ex.points)
+    labels = [""] * M
+    ok = [i for i in range(M) if ex.geodesic[i] >= options.min_geodesic and not ex.border[i]]
+    rel = ex.points - ex.centre
+    hz = rel @ up
+    lat = rel @ left
+    if predicted:
+        from scipy.optimize import linear_sum_assignment
+
+        names = [n for n in LABELS if n in predicted and np.all(np.isfinite(predicted[n]))]
+        if names and ok:
+            C = np.array([[np.linalg.norm(ex.points[i] - predicted[n]) for n in names] for i in ok])
+            r, c = linear_sum_assignment(C)
+            for a, b in zip(r, c):
+                if C[a, b] < gate:
+                    labels[ok[a]] = names[b]
+    free = [i for i in ok if not labels[i]]
+    used = set(labels)
+    # feet: well below the centre, the lowest first
+    feet = sorted([i for i in free if hz[i] < -0.45], key=lambda i: hz[i])[:2]
+    feet_lab = [n for n in ("lfoot", "rfoot") if n not in used]
+    if len(feet) == 2 and len(feet_lab) == 2:
+        a, b = feet if lat[feet[0]] > lat[feet[1]] else feet[::-1]
+        labels[a], labels[b] = "lfoot", "rfoot"
+    else:
+        for i in feet:
+            want = "lfoot" if lat[i] > 0 else "rfoot"
+            if want in feet_lab and want not in labels:
+                labels[i] = want
+    free = [i for i in free if not labels[i]]
+    if "head" not in labels:
+        heads = [i for i in free if hz[i] > 0.25 and abs(lat[i]) < 0.2]
+        if heads:
+            i = min(heads, key=lambda i: abs(lat[i]) - 0.3 * hz[i])
+            labels[i] = "head"
+    free = [i for i in free if not labels[i]]
+    hands_lab = [n for n in ("lhand", "rhand") if n not in labels]
+    hands = [i for i in free if hz[i] > -0.6]
+    if len(hands) >= 2 and len(hands_lab) == 2:
+        hands = sorted(hands, key=lambda i: -ex.geodesic[i])[:2]
+        a, b = hands if lat[hands[0]] > lat[hands[1]] else hands[::-1]
+        labels[a], labels[b] = "lhand", "rhand"
+    else:
+        for i in hands:
+            want = "lhand" if lat[i] > 0 else "rhand"
+            if want in hands_lab and want not in labels:
+                labels[i] = want
+    return labels

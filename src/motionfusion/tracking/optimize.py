@@ -1,0 +1,290 @@
+"""Generative step: local pose optimization of the body model against a depth point cloud.
+
+Energy (thesis eq. 6.3–6.5, the symmetric distance of Baak 2011 / Helten 2013)::
+
+    d(M_χ, M_I) = 1/M Σ_{v ∈ V_χ^M} min_p ‖p − v‖  +  1/N Σ_{e ∈ E_I^N} min_v ‖e − v‖
+
+with V_χ^M sampled **visible** model vertices (visibility from the z-buffer's triangle ids,
+:func:`motionfusion.sensors.raster.visible_vertices`, at the start pose of the optimization, as
+the thesis takes it from the database pose) and E_I^N the geodesic extrema plus sampled cloud
+points. Each distance is truncated at ``gate`` so that a few wild points cannot dominate.
+
+Minimization: Gauss–Newton with Levenberg–Marquardt damping and iteratively re-weighted robust
+(Cauchy) weights, correspondences recomputed every iteration (articulated ICP). Each
+correspondence contributes a point-to-plane residual along the model normal and a smaller
+point-to-point residual. The Jacobian is analytic (eq. 5.14: a × (x − o) per revolving DOF, the
+same formula as :meth:`motionfusion.body.BodyModel.jacobian_pose`, evaluated only on the sampled
+vertices by :func:`._tracking_kernels.pose_jacobian_subset`). Only the **active** channels χ_act
+move (the fusion tracker of ch. 6 passes a subset); the rest keep their start values. Joint
+limits are the pose database's per-channel range (box constraints, projected after each step).
+
+All geometry in metres; NaN in the start pose is rejected.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import ParameterError
+from ..sensors.raster import render_depth, visible_vertices
+from . import _tracking_kernels as K
+
+__all__ = ["OptimOptions", "BodyRig", "OptimResult", "optimize_pose", "DEFAULT_ACTIVE_BONES", "active_channels",
+           "energy"]
+
+#: bones whose channels the tracker optimizes by default (fingers, toes, clavicles and the neck
+#: chain's upper joints stay at their start values: depth at 320×240 cannot see them)
+DEFAULT_ACTIVE_BONES = ("root", "lowerback", "upperback", "thorax", "lowerneck", "lhumerus", "lradius", "rhumerus",
+                        "rradius", "lfemur", "ltibia", "lfoot", "rfemur", "rtibia", "rfoot")
+
+
+class OptimOptions(NamedTuple):
+    """Options of :func:`optimize_pose` (lengths in metres)."""
+
+    iterations: int = 6
+    n_model: int = 600  #: model vertices sampled (farthest-point) for the correspondences
+    n_data: int = 350  #: cloud points sampled per frame for data → model
+    gate: float = 0.20  #: correspondences longer than this are dropped
+    robust: float = 0.04  #: Cauchy scale of the robust weights
+    w_extrema: float = 3.0  #: weight of an extremum relative to a sampled cloud point
+    point_weight: float = 0.3  #: point-to-point share next to point-to-plane
+    damping: float = 1e-2  #: Levenberg–Marquardt λ (relative to diag JᵀJ)
+    prior: float = 2e-3  #: absolute damping (Tikhonov towards the current pose), per residual
+    visibility_scale: float = 0.5  #: render the visibility at this fraction of the camera resolution
+
+
+def active_channels(channel_names, bones=DEFAULT_ACTIVE_BONES) -> np.ndarray:
+    """Indices of the channels of ``bones`` (χ_act)."""
+    bones = set(bones)
+    return np.array([i for i, n in enumerate(channel_names) if n.split(".")[0] in bones], dtype=np.int64)
+
+
+def _farthest_points(V, n, seed=0):
+    n = min(n, len(V))
+    rng = np.random.default_rng(seed)
+    idx = np.empty(n, dtype=np.int64)
+    idx[0] = int(rng.integers(len(V)))
+    d = np.sum((V - V[idx[0]]) ** 2, axis=1)
+    for k in range(1, n):
+        idx[k] = int(np.argmax(d))
+        d = np.minimum(d, np.sum((V - V[idx[k]]) ** 2, axis=1))
+    return np.sort(idx)
+
+
+@dataclass
+class BodyRig:
+    """The body of shape φ prepared for fast tracking: skeleton arrays, sampled vertices, weights."""
+
+    body: object
+    phi: np.ndarray
+    samples: np.ndarray  # (S,) decimated-mesh vertex ids
+    effectors: np.ndarray  # (5,) vertex ids
+
+    @classmethod
+    def build(cls, body, phi, *, n_model: int = 600, effectors=None):
+        from .posedb import effector_vertices
+
+        phi = body._phi(phi)
+        eff = effector_vertices(body) if effectors is None else np.asarray(effectors, np.int64)
+        samples = _farthest_points(body.shape(phi, "decimated"), n_model)
+        rig = cls(body, phi, samples, eff)
+        rig._prepare()
+        return rig
+
+    def _prepare(self):
+        body, phi = self.body, self.phi
+        sk = body.skeleton(phi)
+        self.channel_names = list(sk.channel_names)
+        self.n_channels = len(self.channel_names)
+        B = body.n_bones
+        order = np.argsort(sk.dof_bone, kind="stable")
+        if not np.all(order == np.arange(len(order))):
+            raise ParameterError("BodyRig: DOFs must be stored bone by bone")
+        self.dof_ptr = np.searchsorted(sk.dof_bone, np.arange(B + 1)).astype(np.int64)
+        self.parents = np.asarray(sk.parents, np.int64)
+        self.offsets = np.ascontiguousarray(sk.offsets, dtype=float)
+        self.dof_kind = np.asarray(sk.dof_kind, np.int64)
+        self.dof_axis = np.ascontiguousarray(sk.dof_axis, dtype=float)
+        self.dof_channel = np.asarray(sk.dof_channel, np.int64)
+        self.dof_bone = np.asarray(sk.dof_bone, np.int64)
+        self.desc = np.ascontiguousarray(body._desc, dtype=float)
+        self.rest_joints = np.ascontiguousarray(body.joints(phi))
+        m = body.decimated
+        Vall = body.shape(phi, "decimated")
+        Nall = body.rest_normals(phi, "decimated")
+        self.mesh = m
+        self.rest_all = np.ascontiguousarray(Vall)
+        self.rest_normals_all = np.ascontiguousarray(Nall)
+        s = self.samples
+        self.V = np.ascontiguousarray(Vall[s])
+        self.N = np.ascontiguousarray(Nall[s])
+        self.idx = np.ascontiguousarray(m.skin_index[s])
+        self.wts = np.ascontiguousarray(m.skin_weight[s])
+        e = self.effectors
+        self.Ve = np.ascontiguousarray(Vall[e])
+        self.Ne = np.ascontiguousarray(Nall[e])
+        self.idx_e = np.ascontiguousarray(m.skin_index[e])
+        self.wts_e = np.ascontiguousarray(m.skin_weight[e])
+        self.parts = np.asarray(m.parts)
+        self.sample_parts = self.parts[s]
+
+    def transforms(self, ch):
+        Q, P, A, O = K.fk_axes(np.ascontiguousarray(ch, dtype=float), self.parents, self.offsets, self.dof_ptr,
+                               self.dof_kind, self.dof_axis, self.dof_channel)
+        R, t = K.bone_matrices(Q, P, self.rest_joints)
+        return Q, P, A, O, R, t
+
+    def skin_samples(self, ch):
+        Q, P, A, O, R, t = self.transforms(ch)
+        V, N = K.skin_subset(self.V, self.N, self.idx, self.wts, R, t)
+        return V, N, (Q, P, A, O, R, t)
+
+    def effector_points(self, ch) -> np.ndarray:
+        *_, R, t = self.transforms(ch)
+        return K.skin_subset(self.Ve, self.Ne, self.idx_e, self.wts_e, R, t)[0]
+
+    def full_vertices(self, ch, mesh: str = "decimated") -> np.ndarray:
+        return self.body.pose(self.phi, ch, mesh=mesh).vertices
+
+    def joints(self, ch) -> np.ndarray:
+        return self.transforms(ch)[1]
+
+    def dof_columns(self, active) -> np.ndarray:
+        """DOF indices of the active channel indices."""
+        act = np.zeros(self.n_channels, bool)
+        act[np.asarray(active, np.int64)] = True
+        return np.flatnonzero(act[self.dof_channel]).astype(np.int64)
+
+
+class OptimResult(NamedTuple):
+    channels: np.ndarray
+    energy: float
+    iterations: int
+    m2d: float
+    d2m: float
+
+
+def visible_samples(rig: BodyRig, ch, intrinsics, pose, scale: float = 0.5):
+    """Boolean (S,) visibility of the sampled vertices at pose ``ch`` (z-buffer triangle ids)."""
+    V = rig.full_vertices(ch)
+    intr = intrinsics.scaled(scale) if scale != 1.0 else intrinsics
+    _, tri = render_depth(V, rig.mesh.faces, intr, pose, cull_backfaces=True)
+    vis = visible_vertices(tri, rig.mesh.faces, rig.mesh.n_vertices)
+    return vis[rig.samples], tri
+
+
+def _corr(rig, ch, cloud_tree, cloud, data, data_w, vis, cam, gate):
+    V, N, tf = rig.skin_samples(ch)
+    # model → data over the visible samples
+    iv = np.flatnonzero(vis)
+    d1, j1 = cloud_tree.query(V[iv], distance_upper_bound=gate)
+    k1 = np.isfinite(d1)
+    iv, j1, d1 = iv[k1], j1[k1], d1[k1]
+    # data → model: samples facing the camera
+    face = np.einsum("ij,ij->i", N, cam[None] - V) > 0
+    fi = np.flatnonzero(face)
+    d2 = np.full(len(data), np.inf)
+    j2 = np.zeros(len(data), np.int64)
+    if len(fi):
+        t = cKDTree(V[fi])
+        d2, jj = t.query(data, distance_upper_bound=gate)
+        ok = np.isfinite(d2)
+        j2[ok] = fi[jj[ok]]
+    return V, N, tf, (iv, cloud[j1], d1), (j2, d2)
+
+
+def energy(rig: BodyRig, ch, cloud_tree, cloud, data, vis, cam, gate: float, data_w=None) -> tuple[float, float, float]:
+    """Eq. 6.3 with distances truncated at ``gate``: (d, d_model→data, d_data→model) in metres."""
+    V, N, _ = rig.skin_samples(ch)
+    iv = np.flatnonzero(vis)
+    m2d = float(np.mean(np.minimum(cloud_tree.query(V[iv])[0], gate))) if len(iv) else gate
+    face = np.einsum("ij,ij->i", N, cam[None] - V) > 0
+    if face.any() and len(data):
+        d = np.minimum(cKDTree(V[face]).query(data)[0], gate)
+        w = np.ones(len(data)) if data_w is None else data_w
+        d2m = float(np.sum(w * d) / np.sum(w))
+    else:
+        d2m = gate
+    return m2d + d2m, m2d, d2m
+
+
+def optimize_pose(rig: BodyRig, ch0, cloud, data, *, cloud_tree=None, data_w=None, intrinsics=None, pose=None,
+                  vis=None, active=None, lo=None, hi=None, options: OptimOptions = OptimOptions()) -> OptimResult:
+    """Local optimization of the pose χ from ``ch0`` (see the module notes).
+
+    Parameters
+    ----------
+    rig : BodyRig
+    ch0 : (C,) start pose (channels of ``rig.body.skeleton(phi)``).
+    cloud : (P, 3) world points of the person (model → data targets).
+    data : (N, 3) data points for data → model (sampled cloud points and extrema).
+    cloud_tree : scipy cKDTree of ``cloud`` (built if None).
+    data_w : (N,) weights of the data points (extrema heavier).
+    intrinsics, pose : the camera (for visibility; ``pose`` camera → world).
+    vis : (S,) bool visibility of the samples (computed at ``ch0`` if None).
+    active : channel indices χ_act (default: :data:`DEFAULT_ACTIVE_BONES`).
+    lo, hi : (C,) joint limits.
+
+    Returns
+    -------
+    OptimResult
+        ``channels`` (C,), the energy of eq. 6.3 at the result, iterations, both halves.
+    """
+    ch = np.array(ch0, dtype=float)
+    if not np.all(np.isfinite(ch)):
+        raise ParameterError("optimize_pose: the start pose has NaN channels")
+    o = options
+    cloud = np.asarray(cloud, float)
+    data = np.asarray(data, float)
+    tree = cloud_tree if cloud_tree is not None else cKDTree(cloud)
+    dw = np.ones(len(data)) if data_w is None else np.asarray(data_w, float)
+    cam = np.zeros(3) if pose is None else np.asarray(pose.t, float)
+    if vis is None:
+        vis = visible_samples(rig, ch, intrinsics, pose, o.visibility_scale)[0]
+    if active is None:
+        active = active_channels(rig.channel_names)
+    active = np.asarray(active, np.int64)
+    cols = rig.dof_columns(active)
+    col_ch = rig.dof_channel[cols]
+    lo_a = None if lo is None else np.asarray(lo, float)[col_ch]
+    hi_a = None if hi is None else np.asarray(hi, float)[col_ch]
+    pw = np.sqrt(o.point_weight)
+    it = 0
+    for it in range(1, o.iterations + 1):
+        V, N, tf, (iv, tgt1, d1), (j2, d2) = _corr(rig, ch, tree, cloud, data, dw, vis, cam, o.gate)
+        Q, P, A, O, R, t = tf
+        J = K.pose_jacobian_subset(rig.V, rig.idx, rig.wts, R, t, A, O, rig.dof_kind, rig.dof_bone, rig.desc, cols)
+        ok2 = np.isfinite(d2)
+        rows_v = np.concatenate([iv, j2[ok2]])
+        tgt = np.concatenate([tgt1, data[ok2]])
+        dist = np.concatenate([d1, d2[ok2]])
+        wgt = np.concatenate([np.ones(len(iv)) / max(len(iv), 1), dw[ok2] / max(dw[ok2].sum(), 1e-9)])
+        if len(rows_v) < 10:
+            break
+        wgt = wgt / (1.0 + (dist / o.robust) ** 2)
+        e = np.ascontiguousarray(V[rows_v] - tgt)  # (M, 3)
+        Js, rs = K.stack_residuals(J, N, e, rows_v.astype(np.int64), wgt, pw)
+        JtJ = Js.T @ Js
+        Jtr = Js.T @ rs
+        Hd = np.diag(JtJ).copy()
+        H = JtJ + np.diag(o.damping * Hd + o.prior * 1e-2)
+        try:
+            delta = -np.linalg.solve(H, Jtr)
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(delta)):
+            break
+        step = np.max(np.abs(delta))
+        if step > 0.5:
+            delta *= 0.5 / step
+        x = ch[col_ch] + delta
+        if lo_a is not None:
+            x = np.clip(x, lo_a, hi_a)
+        ch[col_ch] = x
+        if step < 1e-4:
+            break
+    E, m2d, d2m = energy(rig, ch, tree, cloud, data, vis, cam, o.gate, dw)
+    return OptimResult(ch, E, it, m2d, d2m)

@@ -1,0 +1,351 @@
+"""The personalized hybrid depth tracker (Baak et al. 2011, personalized as in thesis §5.3).
+
+Per frame of a :class:`~motionfusion.sensors.depth_sequence.DepthSequence`:
+
+1. **Foreground**: measured pixels minus the floor plane (RANSAC on the first frame that has a
+   floor, :func:`motionfusion.sensors.depth.fit_plane_ransac`, then reused: the camera is static)
+   and minus an optional background frame; the largest blobs of the downsampled grid.
+2. **Geodesic extrema** on the grid (:mod:`.extrema`), labelled head / hands / feet.
+3. **Discriminative step**: the labelled extrema, relative to the body centre and turned by the
+   body's heading, index the pose database (:mod:`.posedb`): 15-D with all five, 6-D (hands
+   relative to the head) when the feet are not seen. Headings tried: the one estimated from the
+   torso points and, while tracking, the previous frame's; the nearer database pose wins.
+4. **Generative step** (:mod:`.optimize`): local optimization from the previous frame's pose and
+   from the database pose.
+5. **Late fusion**: the hypothesis with the lower energy (eq. 6.3) wins; ``winner`` says which.
+   The database hypothesis in every frame is what recovers the tracker after it lost track; a
+   frame whose energy exceeds ``lost_energy`` is flagged ``lost`` and the next frame does not
+   start from it.
+
+A frame without a person (too few foreground points) is marked ``failed`` (pose NaN) — never a
+copy of the previous pose.
+
+Variants (``TrackerOptions.mode``): ``"fusion"`` (the tracker), ``"db"`` (the database pose only,
+no optimization), ``"opt"`` (optimization from the previous frame only; the database only to
+start and after a failure).
+
+Hooks for the fusion tracker of chapter 6: ``TrackerOptions.active_bones`` (χ_act, the channels
+the generative step may move) and the ``heading`` argument of :meth:`Tracker.step` / :func:`track`
+(an external front direction per frame, e.g. from an IMU, used for the database lookup).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import ParameterError
+from ..progress import track as _progress
+from ..sensors.depth_camera import CameraPose, as_pose, look_at
+from ..sensors.raster import label_visibility, render_depth
+from .extrema import LABELS, ExtremaOptions, estimate_heading, frame_grid, geodesic_extrema
+from .optimize import DEFAULT_ACTIVE_BONES, BodyRig, OptimOptions, active_channels, optimize_pose, visible_samples
+from .posedb import PoseDatabase, _rz, pose_features
+
+__all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "track", "WINNERS", "default_camera_pose"]
+
+WINNERS = ("none", "previous", "database")
+
+
+@dataclass
+class TrackerOptions:
+    """Options of the tracker (see the module notes)."""
+
+    mode: str = "fusion"  #: "fusion" | "db" | "opt"
+    extrema: ExtremaOptions = field(default_factory=ExtremaOptions)
+    optim: OptimOptions = field(default_factory=OptimOptions)
+    active_bones: tuple = DEFAULT_ACTIVE_BONES  #: χ_act
+    floor: object = "fit"  #: "fit", None or a (normal, offset) plane in the world frame
+    floor_distance: float = 0.04  #: points closer to the floor are background [m]
+    background: np.ndarray | None = None  #: depth of the empty scene (H, W) [m]
+    min_nodes: int = 60  #: fewer person grid nodes: failed frame
+    lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame counts as lost
+    visible_threshold: float = 0.10  #: τ₃ of §6.2: a part with more visible vertices is "visible"
+    seed: int = 0
+
+
+@dataclass
+class FrameResult:
+    channels: np.ndarray
+    joints: np.ndarray
+    energy: float
+    winner: str
+    visibility: np.ndarray
+    extrema_labels: list
+    extrema_uv: np.ndarray
+    extrema_xyz: np.ndarray
+    seconds: float
+    failed: bool
+    lost: bool = False
+    energies: dict = field(default_factory=dict)
+    db_index: int = -1
+
+
+@dataclass
+class TrackResult:
+    """Per-frame output of :func:`track` (N frames, C channels, B bones, E extrema slots)."""
+
+    channels: np.ndarray  # (N, C) NaN for failed frames
+    joints: np.ndarray  # (N, B, 3)
+    energy: np.ndarray  # (N,)
+    energy_previous: np.ndarray  # (N,)
+    energy_database: np.ndarray  # (N,)
+    winner: np.ndarray  # (N,) int index into WINNERS
+    visibility: np.ndarray  # (N, 5) fraction of each part's vertices visible
+    extrema_labels: np.ndarray  # (N, E) label index into LABELS, −1 none, −2 slot empty
+    extrema_uv: np.ndarray  # (N, E, 2) pixel (u, v), NaN for empty slots
+    extrema_xyz: np.ndarray  # (N, E, 3) world [m]
+    seconds: np.ndarray  # (N,)
+    failed: np.ndarray  # (N,) bool
+    lost: np.ndarray  # (N,) bool
+    db_index: np.ndarray  # (N,)
+    channel_names: list
+    bone_names: list
+    phi: np.ndarray
+    rate: float
+    mode: str = "fusion"
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.channels.shape[0])
+
+    def visible_parts(self, threshold: float = 0.10) -> list[list[str]]:
+        from ..body.model import PART_NAMES
+
+        return [[p for p, v in zip(PART_NAMES, row) if v > threshold] for row in self.visibility]
+
+
+def default_camera_pose() -> CameraPose:
+    """Camera → world for data without extrinsics: camera at the origin looking along +x, level."""
+    return look_at([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+
+
+class Tracker:
+    """Frame-by-frame tracker state (previous pose, floor plane). Use :func:`track` for a sequence."""
+
+    def __init__(self, body, phi, posedb: PoseDatabase, intrinsics, pose=None, *,
+                 options: TrackerOptions | None = None):
+        self.o = options or TrackerOptions()
+        if self.o.mode not in ("fusion", "db", "opt"):
+            raise ParameterError(f"TrackerOptions.mode must be 'fusion', 'db' or 'opt', got {self.o.mode!r}")
+        self.body = body
+        self.phi = body._phi(phi)
+        self.db = posedb
+        if len(posedb.channel_names) != body.n_channels:
+            raise ParameterError(f"pose database has {len(posedb.channel_names)} channels, the body {body.n_channels}")
+        self.intr = intrinsics
+        self.has_pose = as_pose(pose) is not None
+        self.pose = as_pose(pose) if self.has_pose else default_camera_pose()
+        self.rig = BodyRig.build(body, self.phi, n_model=self.o.optim.n_model, effectors=posedb.effector_ids)
+        self.active = active_channels(self.rig.channel_names, self.o.active_bones)
+        self.rest_root = body.joints(self.phi)[0]
+        self.prev = None  # channels of the last good frame
+        self.prev_front = None
+        self.plane = None if isinstance(self.o.floor, str) or self.o.floor is None else self.o.floor
+        self.rng = np.random.default_rng(self.o.seed)
+        self.lo, self.hi = np.asarray(posedb.lo, float), np.asarray(posedb.hi, float)
+        self.up = np.array([0.0, 0.0, 1.0])
+
+    # -------------------------------------------------------------- segmentation
+    def foreground(self, z):
+        from ..sensors.depth import background_difference_mask, depth_to_points, fit_plane_ransac, plane_distance
+
+        m = np.isfinite(z)
+        if self.o.background is not None:
+            m &= background_difference_mask(z, self.o.background)
+        if self.o.floor == "fit" and self.plane is None and m.sum() > 500:
+            pts = depth_to_points(z[::2, ::2], self.intr.scaled(0.5), self.pose, flat=False).reshape(-1, 3) \
+                if z.shape[0] % 2 == 0 and z.shape[1] % 2 == 0 else depth_to_points(z, self.intr, self.pose).reshape(-1, 3)
+            try:
+                n, d, inl = fit_plane_ransac(pts, self.rng, threshold=0.03, normal_hint=self.up, max_angle_deg=20.0)
+                if inl.sum() > 0.05 * np.isfinite(pts[:, 0]).sum():
+                    self.plane = (n, d)
+                else:
+                    self.plane = False  # no floor in view: do not try again
+            except ParameterError:
+                self.plane = False
+        if self.plane is not None and self.plane is not False:
+            pts = depth_to_points(z, self.intr, self.pose)
+            with np.errstate(invalid="ignore"):
+                m &= plane_distance(pts, self.plane) > self.o.floor_distance
+        return m
+
+    # -------------------------------------------------------------- lookup
+    def lookup(self, ex, grid, front):
+        """(channels, index, distance) of the database hypothesis, or None."""
+        lab = ex.labelled()
+        view = grid.centre - self.pose.t
+        view = view - np.dot(view, self.up) * self.up
+        view /= np.linalg.norm(view) or 1.0
+        c = grid.centre + self.db.centre_offset[0] * view + self.db.centre_offset[1] * self.up
+        fronts = [front] + ([self.prev_front] if self.prev_front is not None else [])
+        best = None
+        for f in fronts:
+            psi = float(np.arctan2(f[1], f[0]))
+            Rn = _rz(-psi)
+            if all(n in lab for n in LABELS):
+                e = np.stack([lab[n] for n in LABELS])
+                feat = (e - c) @ Rn.T
+                d, i = self.db.query(pose_features(feat[None])[0][0], "full")
+                cand = (float(d[0]), int(i[0]), psi, "full")
+            elif all(n in lab for n in ("head", "lhand", "rhand")):
+                e = np.stack([lab[n] for n in ("head", "lhand", "rhand")])
+                feat = (e - e[0]) @ Rn.T
+                d, i = self.db.query(np.concatenate([feat[1], feat[2]]), "upper")
+                cand = (float(d[0]), int(i[0]), psi, "upper")
+            else:
+                continue
+            if best is None or cand[0] < best[0]:
+                best = cand
+        if best is None:
+            return None
+        d, i, psi, which = best
+        if which == "full":
+            ch = self.db.hypothesis(i, psi, centre=c, rest_root=self.rest_root)
+        else:
+            ch = self.db.hypothesis(i, psi, head=lab["head"], rest_root=self.rest_root)
+        return ch, i, d
+
+    # -------------------------------------------------------------- one frame
+    def step(self, z, heading=None) -> FrameResult:
+        """Track one depth frame (H, W) [m]; ``heading`` an optional external front direction (3,)."""
+        t0 = time.perf_counter()
+        o = self.o
+        C, B = self.rig.n_channels, self.body.n_bones
+        z = np.asarray(z, dtype=float)
+        mask = self.foreground(z)
+        grid = frame_grid(z, self.intr, self.pose, mask, options=o.extrema)
+        if grid is None or grid.valid.sum() < o.min_nodes:
+            self.prev = None
+            return self._failed(t0)
+        if heading is not None:
+            front = np.asarray(heading, float)
+        else:
+            front = estimate_heading(grid, self.pose.t, self.up, previous=self.prev_front, options=o.extrema)
+        pred = None
+        if self.prev is not None:
+            pe = self.rig.effector_points(self.prev)
+            pred = {n: pe[k] for k, n in enumerate(LABELS)}
+        ex = geodesic_extrema(z, self.intr, self.pose, options=o.extrema, grid=grid, heading=front, predicted=pred)
+        cloud = grid.points[grid.valid]
+        tree = cKDTree(cloud)
+        nd = min(o.optim.n_data, len(cloud))
+        data = cloud[self.rng.choice(len(cloud), nd, replace=False)]
+        exl = [k for k, lb in enumerate(ex.labels) if not ex.border[k]]
+        data = np.concatenate([data, ex.points[exl]]) if exl else data
+        dw = np.concatenate([np.ones(nd), np.full(len(exl), o.optim.w_extrema)])
+        hyp = {}
+        db_i = -1
+        use_db = o.mode in ("fusion", "db") or self.prev is None
+        if use_db:
+            lk = self.lookup(ex, grid, front)
+            if lk is not None:
+                hyp["database"] = lk[0]
+                db_i = lk[1]
+        if o.mode in ("fusion", "opt") and self.prev is not None:
+            hyp["previous"] = self.prev
+        if not hyp:
+            self.prev = None
+            return self._failed(t0, ex)
+        results = {}
+        for name, ch0 in hyp.items():
+            if o.mode == "db":
+                from .optimize import energy
+
+                vis, _ = visible_samples(self.rig, ch0, self.intr, self.pose, o.optim.visibility_scale)
+                E = energy(self.rig, ch0, tree, cloud, data, vis, self.pose.t, o.optim.gate, dw)[0]
+                results[name] = (ch0, E)
+                continue
+            r = optimize_pose(self.rig, ch0, cloud, data, cloud_tree=tree, data_w=dw, intrinsics=self.intr,
+                              pose=self.pose, active=self.active, lo=self.lo, hi=self.hi, options=o.optim)
+            results[name] = (r.channels, r.energy)
+        win = min(results, key=lambda k: results[k][1])
+        ch, E = results[win]
+        joints = self.rig.joints(ch)
+        V = self.rig.full_vertices(ch)
+        _, tri = render_depth(V, self.rig.mesh.faces, self.intr.scaled(o.optim.visibility_scale), self.pose,
+                              cull_backfaces=True)
+        vis = label_visibility(tri, self.rig.mesh.faces, self.rig.parts, 5)
+        lost = bool(E > o.lost_energy)
+        self.prev = None if lost else ch
+        self.prev_front = None if lost else self._front_of(joints)
+        lab_idx = [LABELS.index(lb) if lb else -1 for lb in ex.labels]
+        return FrameResult(ch, joints, float(E), win, vis, lab_idx, ex.pixels, ex.points, time.perf_counter() - t0,
+                           False, lost, {k: float(v[1]) for k, v in results.items()}, db_i)
+
+    def _front_of(self, joints):
+        left = joints[self.body.bone_index("lfemur")] - joints[self.body.bone_index("rfemur")]
+        f = np.cross(left, self.up)
+        n = np.linalg.norm(f)
+        return f / n if n > 0 else None
+
+    def _failed(self, t0, ex=None):
+        C, B = self.rig.n_channels, self.body.n_bones
+        self.prev_front = None
+        lab = [] if ex is None else [LABELS.index(lb) if lb else -1 for lb in ex.labels]
+        uv = np.zeros((0, 2)) if ex is None else ex.pixels
+        xyz = np.zeros((0, 3)) if ex is None else ex.points
+        return FrameResult(np.full(C, np.nan), np.full((B, 3), np.nan), float("nan"), "none", np.full(5, np.nan),
+                           lab, uv, xyz, time.perf_counter() - t0, True)
+
+
+def track(seq, body, phi, posedb: PoseDatabase, *, options: TrackerOptions | None = None, heading=None,
+          progress=False) -> TrackResult:
+    """Track every frame of a depth sequence with the body of shape ``phi``.
+
+    Parameters
+    ----------
+    seq : DepthSequence
+        Depth frames [m] with intrinsics and (optionally) the camera pose camera → world. Without
+        a pose the camera is taken as level at the origin looking along +x
+        (:func:`default_camera_pose`); the floor, if in view, is still found.
+    body : BodyModel
+    phi : (R,) array or None
+        Shape of the subject (None = the generic mean body).
+    posedb : PoseDatabase
+        Built for the same body and φ (:func:`motionfusion.tracking.posedb.build_posedb`).
+    options : TrackerOptions
+    heading : (N, 3) array, optional
+        External front direction per frame (NaN rows: estimate from depth).
+    progress : bool or callable
+        The project's progress convention.
+
+    Returns
+    -------
+    TrackResult
+    """
+    tr = Tracker(body, phi, posedb, seq.intrinsics, seq.pose, options=options)
+    N = seq.n_frames
+    E = tr.o.extrema.n_extrema
+    C, B = tr.rig.n_channels, body.n_bones
+    out = TrackResult(np.full((N, C), np.nan), np.full((N, B, 3), np.nan), np.full(N, np.nan), np.full(N, np.nan),
+                      np.full(N, np.nan), np.zeros(N, np.int8), np.full((N, 5), np.nan), np.full((N, E), -2, np.int8),
+                      np.full((N, E, 2), np.nan), np.full((N, E, 3), np.nan), np.zeros(N), np.zeros(N, bool),
+                      np.zeros(N, bool), np.full(N, -1, np.int64), list(tr.rig.channel_names), list(body.bone_names),
+                      tr.phi.copy(), float(seq.rate), tr.o.mode,
+                      {"camera_pose_given": tr.has_pose, "posedb_poses": posedb.n_poses})
+    for i in _progress(range(N), progress=progress, total=N, desc="tracking"):
+        h = None
+        if heading is not None and np.all(np.isfinite(heading[i])):
+            h = heading[i]
+        r = tr.step(seq.frame(i), heading=h)
+        out.channels[i] = r.channels
+        out.joints[i] = r.joints
+        out.energy[i] = r.energy
+        out.energy_previous[i] = r.energies.get("previous", np.nan)
+        out.energy_database[i] = r.energies.get("database", np.nan)
+        out.winner[i] = WINNERS.index(r.winner)
+        out.visibility[i] = r.visibility
+        k = min(len(r.extrema_labels), E)
+        out.extrema_labels[i, :k] = r.extrema_labels[:k]
+        out.extrema_uv[i, :k] = r.extrema_uv[:k]
+        out.extrema_xyz[i, :k] = r.extrema_xyz[:k]
+        out.seconds[i] = r.seconds
+        out.failed[i] = r.failed
+        out.lost[i] = r.lost
+        out.db_index[i] = r.db_index
+    out.meta["camera_pose"] = {"q": tr.pose.q.tolist(), "t": tr.pose.t.tolist()}
+    return out
