@@ -122,7 +122,8 @@ HI_OK = 57       # 1 while the hard-iron estimate is trusted
 MCURC_NORM = 58  # current norm/dip of the hard-iron corrected field
 MCURC_DIP = 59
 MCURC_OK = 60
-N_STATE = 61
+HEADING_CONV = 61  # 1 once the heading variance came within 2× its steady state
+N_STATE = 62
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -465,8 +466,10 @@ def hard_iron_update(S, H, C, prm, mx, my, mz, h):
     field norm (MSCALE) so the prior (H = I) does not depend on the unit; the forgetting time
     is ``hard_iron_tau`` (a magnet fixed to the sensor shifts o, and o must follow). The
     estimate is trusted (HI_OK) while the standard deviation of o from the residual variance
-    and the covariance H is below ``hard_iron_max_sigma`` (relative to the field norm), i.e.
-    when the sensor has turned enough and the fit is consistent (a homogeneous field).
+    and the covariance H is below ``hard_iron_max_sigma`` (relative to the field norm) and the
+    residual is small against ``mag_norm_th``: the sensor has turned about enough axes and the
+    fit is consistent (a homogeneous field, an offset that no longer changes). The fit only
+    runs while the sensor turns (``mag_update``).
     """
     sc = S[MSCALE]
     ux, uy, uz = mx / sc, my / sc, mz / sc
@@ -503,10 +506,13 @@ def hard_iron_update(S, H, C, prm, mx, my, mz, h):
                 H[a, b] *= s
                 H[b, a] *= s
     # trusted when the offset is determined in every direction (H ≪ its prior 1: the sensor
-    # turned about enough axes) and its standard deviation from the residual variance is small
+    # turned about enough axes), its standard deviation from the residual variance is small,
+    # and the sphere explains the norm to within half the disturbance threshold (the residual
+    # of |μ|²/|μ₀|² is ≈ 2 × the relative norm error) — not so while the offset changes
     hmax = max(H[0, 0], max(H[1, 1], H[2, 2]))
-    sig = math.sqrt(max(S[HI_VAR], 0.0) * hmax)
-    S[HI_OK] = 1.0 if (sig < prm.hard_iron_max_sigma and hmax < 1e-2) else 0.0
+    var = max(S[HI_VAR], 0.0)
+    S[HI_OK] = 1.0 if (math.sqrt(var * hmax) < prm.hard_iron_max_sigma and hmax < 1e-2
+                       and var < prm.mag_norm_th * prm.mag_norm_th) else 0.0
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -534,7 +540,9 @@ def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
     fl = 0
     # low-passed rate of turn (rest detector's low-pass, bias removed): drives the hard-iron
     # fit (only a turning sensor tells an offset from the field) and new-field acceptance
-    gn = math.sqrt((S[GL] - S[B]) ** 2 + (S[GL + 1] - S[B + 1]) ** 2 + (S[GL + 2] - S[B + 2]) ** 2)
+    gn = 0.0
+    if S[LP_INIT] > 0.0:
+        gn = math.sqrt((S[GL] - S[B]) ** 2 + (S[GL + 1] - S[B + 1]) ** 2 + (S[GL + 2] - S[B + 2]) ** 2)
     if prm.hard_iron_tau > 0.0 and gn >= prm.mag_new_min_gyr:
         hard_iron_update(S, H, C, prm, mx, my, mz, h)
     # μ_E: with a latency, μ_k is rotated with the orientation of k − d (seen with today's
@@ -616,10 +624,12 @@ def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
         r *= prm.mag_reject_factor * prm.mag_reject_factor
     else:
         S[DIST_T] = max(S[DIST_T] - prm.mag_reject_factor * h, 0.0)
-    # the heading never converges faster than mag_tau_min once it is known: after a gyro-only
-    # stretch P[2, 2] is large, and a few samples of a biased field that happen to look
-    # undisturbed must not turn the heading at once
-    if S[HEADING_KNOWN] > 0.0 and prm.mag_tau_min > 0.0:
+    # once acquired (P[2, 2] came within twice its steady state σ_ω σ_μ once — the stationary
+    # variance of a random walk of density σ_ω seen through white noise of density σ_μ), the
+    # heading never converges faster than mag_tau_min: after a gyro-only stretch P[2, 2] is
+    # large again, and a few samples of a biased field that happen to look undisturbed must
+    # not turn the heading at once
+    if S[HEADING_CONV] > 0.0 and prm.mag_tau_min > 0.0:
         kmax = h / prm.mag_tau_min
         if P[2, 2] > kmax * (P[2, 2] + r):
             r = P[2, 2] * (1.0 / kmax - 1.0)
@@ -627,6 +637,8 @@ def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
     psi = math.atan2(ex, ey)
     if scalar_update(P, dx, 2, psi, r, W, 0.0, 1.0, prm.mag_bias_gain):
         S[HEADING_KNOWN] = 1.0
+        if P[2, 2] < 2.0 * prm.gyr_noise * prm.mag_noise:
+            S[HEADING_CONV] = 1.0
         fl |= F_MAG
     return fl
 

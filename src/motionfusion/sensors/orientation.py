@@ -53,12 +53,15 @@ References
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 
 import numba
 import numpy as np
 
 from .. import rotations as rot
+from ..errors import ParameterError
+from . import _orientation_kernels as _kern
 from .imu import ImuStream
 
 __all__ = [
@@ -66,21 +69,40 @@ __all__ = [
     "orientation_from_acc_mag", "orientation_from_acc",
     "convert_earth_frame", "enu_to_ned", "ned_to_enu", "enu_to_nwu", "nwu_to_enu",
     "FLAG_INITIALIZED", "FLAG_REST", "FLAG_ACC_USED", "FLAG_MAG_USED", "FLAG_MAG_DISTURBED",
-    "FLAG_GYR_INVALID",
+    "FLAG_GYR_INVALID", "FLAG_IMPOSSIBLE", "FLAG_HARD_IRON", "PLAUSIBLE_LIMITS",
+    "ImplausibleSampleWarning",
 ]
 
 METHODS = ("ours", "vqf", "vqf_offline", "fusion", "madgwick")
 
 # bits of the ``flags`` array returned with ``return_info=True`` (method "ours")
-FLAG_INITIALIZED = 1   #: the state was initialized at or before this sample
-FLAG_REST = 2          #: rest detected: the zero-rate update of the bias was applied
-FLAG_ACC_USED = 4      #: the accelerometer (inclination) correction was applied
-FLAG_MAG_USED = 8      #: the magnetometer (heading) correction was applied
-FLAG_MAG_DISTURBED = 16  #: the magnetic field was judged disturbed (norm/dip/innovation)
-FLAG_GYR_INVALID = 32  #: no usable gyroscope sample (NaN, time gap or saturation)
+FLAG_INITIALIZED = _kern.F_INIT      #: the state was initialized at or before this sample
+FLAG_REST = _kern.F_REST             #: rest detected: the zero-rate update of the bias was applied
+FLAG_ACC_USED = _kern.F_ACC          #: the accelerometer (inclination) correction was applied
+FLAG_MAG_USED = _kern.F_MAG          #: the magnetometer (heading) correction was applied
+FLAG_MAG_DISTURBED = _kern.F_MAG_DIST  #: the field was judged disturbed (norm/dip vs. the reference)
+FLAG_GYR_INVALID = _kern.F_GYR_INVALID  #: no usable gyroscope sample (NaN, time gap or saturation)
+FLAG_IMPOSSIBLE = _kern.F_IMPOSSIBLE  #: a value beyond the plausible range was treated as missing
+FLAG_HARD_IRON = _kern.F_HARD_IRON   #: the estimated hard-iron offset was subtracted from μ
+
+#: Physically impossible magnitudes, per axis: beyond any MEMS sensor's range (accelerometers
+#: reach ±200 g in high-g parts, gyroscopes ±4000 °/s ≈ 70 rad/s). A value beyond this (or
+#: beyond 1.5 × ``acc_range``/``gyr_range`` when given) is a glitch — a bit flip, a parser or
+#: transmission error — and is treated as a missing sample (NaN) with an
+#: :class:`ImplausibleSampleWarning`. The magnetometer's unit is free, so its limit is relative:
+#: 100 × the median field norm of the recording.
+PLAUSIBLE_LIMITS = {"acc": 2000.0, "gyr": 100.0, "mag_relative": 100.0}
+
+
+class ImplausibleSampleWarning(RuntimeWarning):
+    """Input samples beyond a sensor's physical range were treated as missing (NaN)."""
+
 
 #: Parameters of ``method="ours"`` with their defaults (SI units; densities are per √Hz).
-#: Tuned on BROAD trials 02 and 25 (see ``benchmarks/bench_orientation.py``).
+#: Physical and sensor-data-sheet values where they exist; the few that were tuned are marked
+#: "(CV)": they were chosen by leave-one-trial-out cross-validation over the five BROAD
+#: trials in ``../shared/data/imu_broad`` (``benchmarks/bench_orientation.py`` recomputes it).
+#: The magnetic disturbance rules follow VQF's defaults (Laidig & Seel 2023), not a fit.
 DEFAULT_PARAMS = {
     # process model (predictor, eq. 2.13–2.17)
     "gyr_noise": 0.1,           # rad/s/√Hz   attitude process noise (gyro noise + model errors)
@@ -91,18 +113,25 @@ DEFAULT_PARAMS = {
     "init_sigma": 1.6,          # rad         prior std of the initial inclination/heading
     # accelerometer corrector (eq. 2.8–2.10)
     "gravity": 9.81,            # m/s²        |g|
-    "acc_tau": 3.4,             # s           time constant of each of the two low-pass stages
-    "acc_noise": 0.07,          # rad·√s      inclination measurement noise density
+    "acc_tau": 1.5,             # s           time constant of each of the two low-pass stages (CV)
+    "acc_noise": 0.07,          # rad·√s      inclination measurement noise density (CV)
     "acc_reject": 2.0,          # m/s²        skip the update if |‖ā_E‖ − g| exceeds this
-    # magnetometer corrector (eq. 2.11–2.12)
+    # magnetometer corrector (eq. 2.11–2.12) and magnetic disturbances
     "mag_noise": 0.47,          # rad·√s      heading measurement noise density
-    "mag_norm_th": 0.1,         # 1           disturbed if ||μ|/ref − 1| exceeds this
-    "mag_dip_th": 10.0 * math.pi / 180,  # rad  disturbed if the dip angle differs more
-    "mag_gate": 3.0,            # σ           innovation gate of the heading correction
-    "mag_min_undisturbed": 1.0,  # s          undisturbed time before the field is used again
-    "mag_max_reject": 30.0,     # s           after this long, a gated-out field is trusted again
-    "mag_ref_tau": 30.0,        # s           time constant of the norm/dip reference update
+    "mag_norm_th": 0.1,         # 1           disturbed if |norm/ref − 1| exceeds this
+    "mag_dip_th": 10.0 * math.pi / 180,  # rad  disturbed if the dip differs more from the ref
+    "mag_current_tau": 0.05,    # s           low-pass of the current norm and dip
+    "mag_ref_tau": 20.0,        # s           reference norm/dip adapt with this (undisturbed only)
+    "mag_min_undisturbed": 0.5,  # s          undisturbed this long before the field is used again
+    "mag_max_reject": 60.0,     # s           longest gyro-only heading; then the field is used
+    "mag_reject_factor": 2.0,   # 1           ... with its noise × this factor
+    "mag_new_time": 20.0,       # s           a stable new field is accepted after this much rotation
+    "mag_new_min_gyr": 20.0 * math.pi / 180,  # rad/s  rotation counted for new-field acceptance
+    "mag_tau_min": 9.0,         # s           the heading never converges faster (once known; VQF's tauMag)
+    "mag_bias_gain": 0.0,       # 1           gain of the heading update on the bias (CV)
     "mag_delay": 0.0,           # s           latency of the magnetometer w.r.t. the gyroscope
+    "hard_iron_tau": 10.0,      # s           forgetting time of the online hard-iron fit (0: off) (CV)
+    "hard_iron_max_sigma": 0.01,  # 1         the offset is used while its std < this × |field|
     # rest detection → zero-rate bias update
     "rest_gyr_th": 2.0 * math.pi / 180,  # rad/s  max deviation of ω from its low-pass
     "rest_acc_th": 0.5,         # m/s²        max deviation of a from its low-pass
@@ -111,7 +140,7 @@ DEFAULT_PARAMS = {
     "rest_noise": 1.4e-4,       # rad/s/√Hz   gyro white noise: floor of the zero-rate update noise
     "rest_gate": 5.0,           # σ           innovation gate of the zero-rate update
     "rest_gate_timeout": 5.0,   # s           rest that fails the gate this long is trusted
-    "motion_bias_gain": 1.0,    # 1           gain factor of the bias in acc/mag updates
+    "motion_bias_gain": 1.0,    # 1           gain factor of the bias in the inclination update
     # robustness
     "max_dt": 0.0,              # s           dt above this is a gap (0 → 5 / rate)
     "gap_rate": 1.0,            # rad/s       attitude std growth during gaps/saturation
@@ -119,16 +148,10 @@ DEFAULT_PARAMS = {
     "acc_range": 0.0,           # m/s²        saturation level of the accelerometer (0: unknown)
 }
 _PARAM_ORDER = tuple(DEFAULT_PARAMS)
-# the kernel unpacks the parameter vector by position: keep this list in step with it
-assert _PARAM_ORDER == (
-    "gyr_noise", "gyr_scale_noise", "bias_noise", "bias_init_sigma", "bias_max", "init_sigma",
-    "gravity", "acc_tau", "acc_noise", "acc_reject",
-    "mag_noise", "mag_norm_th", "mag_dip_th", "mag_gate", "mag_min_undisturbed", "mag_max_reject",
-    "mag_ref_tau", "mag_delay",
-    "rest_gyr_th", "rest_acc_th", "rest_min_t", "rest_tau", "rest_noise", "rest_gate",
-    "rest_gate_timeout", "motion_bias_gain",
-    "max_dt", "gap_rate", "gyr_range", "acc_range",
-)
+# every kernel parameter has a user-facing default and vice versa (checked at import: a
+# renamed field would otherwise surface only as a numba typing error)
+if set(_PARAM_ORDER) != set(_kern.Params._fields):
+    raise ImportError(f"DEFAULT_PARAMS and Params differ: {set(_PARAM_ORDER) ^ set(_kern.Params._fields)}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -152,7 +175,7 @@ def _earth_q(src: str, dst: str) -> np.ndarray:
         return rot.conjugate(_EARTH[(dst, src)])
     if "ENU" not in (src, dst):
         return rot.multiply(_earth_q("ENU", dst), _earth_q(src, "ENU"))
-    raise ValueError(f"unknown earth frame {src!r} or {dst!r} (use 'ENU', 'NED' or 'NWU')")
+    raise ParameterError(f"unknown earth frame {src!r} or {dst!r} (use 'ENU', 'NED' or 'NWU')")
 
 
 def convert_earth_frame(q, src: str = "ENU", dst: str = "NED") -> np.ndarray:
@@ -244,508 +267,6 @@ def orientation_from_acc(acc) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# the numba kernel (method "ours")
-# ---------------------------------------------------------------------------------------------
-@numba.njit(cache=True)
-def _init_quat(ax, ay, az, mx, my, mz, use_mag):
-    """q (sensor→ENU) from one acc sample and, if use_mag, one mag sample (eq. 2.8–2.12)."""
-    an = math.sqrt(ax * ax + ay * ay + az * az)
-    ux, uy, uz = ax / an, ay / an, az / an
-    nx, ny, nz = 0.0, 0.0, 0.0
-    if use_mag:
-        d = mx * ux + my * uy + mz * uz
-        nx, ny, nz = mx - d * ux, my - d * uy, mz - d * uz
-    if nx * nx + ny * ny + nz * nz < 1e-12 * (mx * mx + my * my + mz * mz + 1e-300):
-        use_mag = False  # no horizontal field (or none given): 6-D initialization
-    if not use_mag:
-        # 6-D: North = Up × x_s, so that East = North × Up is the horizontal part of the
-        # sensor's x axis; if x_s is (nearly) vertical use y_s instead: North = Up × y_s.
-        nx, ny, nz = 0.0, uz, -uy
-        if ny * ny + nz * nz < 1e-6:
-            nx, ny, nz = -uz, 0.0, ux
-    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-    nx, ny, nz = nx / nn, ny / nn, nz / nn
-    # East = North × Up
-    ex = ny * uz - nz * uy
-    ey = nz * ux - nx * uz
-    ez = nx * uy - ny * ux
-    # rows E, N, U → matrix m (sensor → ENU); Shepperd's method
-    m00, m01, m02 = ex, ey, ez
-    m10, m11, m12 = nx, ny, nz
-    m20, m21, m22 = ux, uy, uz
-    tr = m00 + m11 + m22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        w = 0.25 * s
-        x = (m21 - m12) / s
-        y = (m02 - m20) / s
-        z = (m10 - m01) / s
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        w = (m21 - m12) / s
-        x = 0.25 * s
-        y = (m01 + m10) / s
-        z = (m02 + m20) / s
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        w = (m02 - m20) / s
-        x = (m01 + m10) / s
-        y = 0.25 * s
-        z = (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        w = (m10 - m01) / s
-        x = (m02 + m20) / s
-        y = (m12 + m21) / s
-        z = 0.25 * s
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return w / n, x / n, y / n, z / n
-
-
-@numba.njit(cache=True)
-def _rotate(qw, qx, qy, qz, vx, vy, vz):
-    """q[v] = v + 2w(u×v) + 2u×(u×v)."""
-    tx = 2.0 * (qy * vz - qz * vy)
-    ty = 2.0 * (qz * vx - qx * vz)
-    tz = 2.0 * (qx * vy - qy * vx)
-    return (vx + qw * tx + (qy * tz - qz * ty),
-            vy + qw * ty + (qz * tx - qx * tz),
-            vz + qw * tz + (qx * ty - qy * tx))
-
-
-@numba.njit(cache=True)
-def _qmul(aw, ax, ay, az, bw, bx, by, bz):
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@numba.njit(cache=True)
-def _qexp(rx, ry, rz):
-    """Quaternion of the rotation vector r (exact; Taylor series near zero)."""
-    th2 = rx * rx + ry * ry + rz * rz
-    if th2 < 1e-12:
-        k = 0.5 - th2 / 48.0
-        w = 1.0 - th2 / 8.0
-    else:
-        th = math.sqrt(th2)
-        k = math.sin(0.5 * th) / th
-        w = math.cos(0.5 * th)
-    return w, k * rx, k * ry, k * rz
-
-
-@numba.njit(cache=True)
-def _scalar_update(P, dx, i, z, r, Pi, gam):
-    """Kalman update for the scalar measurement z = δx[i] + noise (variance r), in place.
-
-    ``z`` is measured against the error state, which is zero after the prediction; earlier
-    sequential updates of this sample have moved it to ``dx``, so the innovation is z − dx[i].
-    ``gam`` (6,) scales the gain per state (partial update, Brink 2017): δx_a += γ_a K_a ν and
-    P_ab −= (γ_a + γ_b − γ_a γ_b) K_a S K_b, the exact covariance of that sub-optimal gain
-    (γ ≡ 1 is the ordinary update). ``Pi`` is a work vector of length 6.
-    Returns False if the innovation variance is not positive.
-    """
-    s = P[i, i] + r
-    if not s > 0.0:
-        return False
-    nu = z - dx[i]
-    for a in range(6):
-        Pi[a] = P[a, i]
-    for a in range(6):
-        ka = Pi[a] / s
-        dx[a] += gam[a] * ka * nu
-        for b in range(6):
-            P[a, b] -= (gam[a] + gam[b] - gam[a] * gam[b]) * ka * Pi[b]
-    return True
-
-
-@numba.njit(cache=True)
-def _kernel(acc, gyr, mag, dt, use_mag, prm, q_out, b_out, flags):
-    """The filter loop. See :func:`_ours` for the equations; all arrays are preallocated.
-
-    acc, gyr, mag : (N, 3) float64, NaN = missing sample (mag ignored unless use_mag)
-    dt : (N,) float64, dt[k] = t[k] − t[k−1] (dt[0] unused)
-    prm : parameter vector in the order of ``_PARAM_ORDER``
-    q_out (N,4), b_out (N,3), flags (N,) uint8 : outputs
-    """
-    n = acc.shape[0]
-    gyr_noise, gyr_scale_noise, bias_noise = prm[0], prm[1], prm[2]
-    bias_init_sigma, bias_max, init_sigma = prm[3], prm[4], prm[5]
-    gravity, acc_tau, acc_noise, acc_reject = prm[6], prm[7], prm[8], prm[9]
-    mag_noise, mag_norm_th, mag_dip_th, mag_gate = prm[10], prm[11], prm[12], prm[13]
-    mag_min_undist, mag_max_reject, mag_ref_tau = prm[14], prm[15], prm[16]
-    n_delay = int(prm[17])  # magnetometer latency in samples (converted by _params)
-    rest_gyr_th, rest_acc_th, rest_min_t, rest_tau = prm[18], prm[19], prm[20], prm[21]
-    rest_noise, rest_gate, rest_gate_timeout = prm[22], prm[23], prm[24]
-    motion_bias_gain = prm[25]
-    max_dt, gap_rate, gyr_range, acc_range = prm[26], prm[27], prm[28], prm[29]
-
-    P = np.zeros((6, 6))
-    dx = np.zeros(6)
-    Pi = np.empty(6)
-    gam_1 = np.ones(6)          # ordinary update (zero-rate update at rest)
-    gam_m = np.ones(6)          # acc/mag updates: bias gain scaled by motion_bias_gain
-    for a in range(3, 6):
-        gam_m[a] = motion_bias_gain
-    A = np.empty((3, 3))
-    T = np.empty((3, 3))
-    # ring buffer of the uncorrected gyro integration q_I (for the magnetometer latency):
-    # the orientation at sample k − d, seen with today's corrections, is q_k ∘ q̄_I,k ∘ q_I,k−d
-    ring = np.empty((n_delay + 1, 4))
-    iw, ix, iy, iz = 1.0, 0.0, 0.0, 0.0
-    n_ring = 0
-    qw, qx, qy, qz = 1.0, 0.0, 0.0, 0.0
-    bx, by, bz = 0.0, 0.0, 0.0
-    initialized = False
-    heading_known = False
-    # rest detector state
-    glx, gly, glz = 0.0, 0.0, 0.0
-    alx, aly, alz = 0.0, 0.0, 0.0
-    vgx, vgy, vgz = 0.0, 0.0, 0.0
-    lp_init = False
-    rest_t = 0.0
-    gate_fail_t = 0.0
-    # magnetic reference (norm, dip) and disturbance timers
-    # earth-frame low-pass of the specific force (two first-order stages)
-    l1x, l1y, l1z = 0.0, 0.0, 0.0
-    l2x, l2y, l2z = 0.0, 0.0, 0.0
-    acc_lp_init = False
-    mref_norm, mref_dip = 0.0, 0.0
-    mref_ok = False
-    undist_t = 0.0
-    reject_t = 0.0
-    gap_t = 0.0
-    lwx, lwy, lwz = 0.0, 0.0, 0.0  # last valid gyro sample
-    have_w = False
-    miss_t = 0.0
-
-    for k in range(n):
-        fl = 0
-        h = dt[k]
-        ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
-        wx, wy, wz = gyr[k, 0], gyr[k, 1], gyr[k, 2]
-        acc_ok = not (math.isnan(ax) or math.isnan(ay) or math.isnan(az))
-        an = math.sqrt(ax * ax + ay * ay + az * az) if acc_ok else 0.0
-        if an == 0.0:
-            acc_ok = False
-        gyr_ok = not (math.isnan(wx) or math.isnan(wy) or math.isnan(wz))
-        # a short run of missing gyro samples (≤ max_dt) is bridged by holding the last rate
-        held = False
-        if gyr_ok:
-            lwx, lwy, lwz = wx, wy, wz
-            have_w = True
-            miss_t = 0.0
-        elif h > 0.0:
-            miss_t += h
-            if have_w and miss_t <= max_dt:
-                wx, wy, wz = lwx, lwy, lwz
-                held = True
-        if use_mag:
-            mx, my, mz = mag[k, 0], mag[k, 1], mag[k, 2]
-            mag_ok = not (math.isnan(mx) or math.isnan(my) or math.isnan(mz))
-            mn = math.sqrt(mx * mx + my * my + mz * mz) if mag_ok else 0.0
-            if mn == 0.0:
-                mag_ok = False
-        else:
-            mx, my, mz, mn = 0.0, 0.0, 0.0, 0.0
-            mag_ok = False
-
-        # ---------------- initialization (eq. 2.8–2.12 on the first usable sample)
-        if not initialized:
-            if acc_ok:
-                qw, qx, qy, qz = _init_quat(ax, ay, az, mx, my, mz, mag_ok)
-                for a in range(6):
-                    for b in range(6):
-                        P[a, b] = 0.0
-                P[0, 0] = init_sigma * init_sigma
-                P[1, 1] = init_sigma * init_sigma
-                P[2, 2] = init_sigma * init_sigma if mag_ok else math.pi * math.pi
-                for a in range(3, 6):
-                    P[a, a] = bias_init_sigma * bias_init_sigma
-                heading_known = mag_ok
-                initialized = True
-                if mag_ok:
-                    ex, ey, ez = _rotate(qw, qx, qy, qz, mx, my, mz)
-                    mref_norm = mn
-                    mref_dip = math.asin(max(-1.0, min(1.0, ez / mn)))
-                    mref_ok = True
-            else:
-                for c in range(4):
-                    q_out[k, c] = math.nan
-                for c in range(3):
-                    b_out[k, c] = math.nan
-                flags[k] = fl
-                continue
-            q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
-            b_out[k, 0], b_out[k, 1], b_out[k, 2] = bx, by, bz
-            flags[k] = FLAG_INITIALIZED
-            continue
-
-        # ---------------- prediction (eq. 2.13–2.17)
-        gap = (not (gyr_ok or held)) or h > max_dt or not h > 0.0
-        sat = False
-        if gyr_ok and gyr_range > 0.0:
-            sat = (abs(wx) >= gyr_range) or (abs(wy) >= gyr_range) or (abs(wz) >= gyr_range)
-        if gap:
-            fl |= FLAG_GYR_INVALID
-            hh = h if h > 0.0 else 0.0
-            gap_t += hh
-            var = min((gap_rate * hh) ** 2, math.pi * math.pi)
-            for a in range(3):
-                P[a, a] += var
-        else:
-            if gap_t > max_dt:
-                # after a real gap the low-passed earth-frame acc (and the rest detector)
-                # hold data from before an unknown rotation: restart them
-                acc_lp_init = False
-                lp_init = False
-                rest_t = 0.0
-            gap_t = 0.0
-            cx, cy, cz = wx - bx, wy - by, wz - bz
-            ew, ex_, ey_, ez_ = _qexp(cx * h, cy * h, cz * h)
-            qw, qx, qy, qz = _qmul(qw, qx, qy, qz, ew, ex_, ey_, ez_)
-            iw, ix, iy, iz = _qmul(iw, ix, iy, iz, ew, ex_, ey_, ez_)
-            ni = math.sqrt(iw * iw + ix * ix + iy * iy + iz * iz)
-            iw, ix, iy, iz = iw / ni, ix / ni, iy / ni, iz / ni
-            # Φ = [[I, A], [0, I]], A = −R(q) h : δθ (earth frame) accumulates −R δb h
-            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-            r01 = 2.0 * (qx * qy - qw * qz)
-            r02 = 2.0 * (qx * qz + qw * qy)
-            r10 = 2.0 * (qx * qy + qw * qz)
-            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-            r12 = 2.0 * (qy * qz - qw * qx)
-            r20 = 2.0 * (qx * qz - qw * qy)
-            r21 = 2.0 * (qy * qz + qw * qx)
-            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-            A[0, 0], A[0, 1], A[0, 2] = -r00 * h, -r01 * h, -r02 * h
-            A[1, 0], A[1, 1], A[1, 2] = -r10 * h, -r11 * h, -r12 * h
-            A[2, 0], A[2, 1], A[2, 2] = -r20 * h, -r21 * h, -r22 * h
-            # P12 += A P22 ; P11 += A P21 + P12 Aᵀ + A P22 Aᵀ  (done as: T = P12 + A P22)
-            for a in range(3):
-                for b in range(3):
-                    s = P[a, 3 + b]
-                    for c in range(3):
-                        s += A[a, c] * P[3 + c, 3 + b]
-                    T[a, b] = s
-            # P11' = P11 + A P21 + T Aᵀ   (= P11 + A P21 + P12 Aᵀ + A P22 Aᵀ)
-            for a in range(3):
-                for b in range(a, 3):
-                    s = P[a, b]
-                    for c in range(3):
-                        s += A[a, c] * P[3 + c, b] + T[a, c] * A[b, c]
-                    P[a, b] = s
-                    P[b, a] = s
-            for a in range(3):
-                for b in range(3):
-                    P[a, 3 + b] = T[a, b]
-                    P[3 + b, a] = T[a, b]
-            wn2 = wx * wx + wy * wy + wz * wz
-            var = (gyr_noise * gyr_noise + gyr_scale_noise * gyr_scale_noise * wn2) * h
-            if sat or held:
-                fl |= FLAG_GYR_INVALID
-                var += (gap_rate * h) ** 2
-            for a in range(3):
-                P[a, a] += var
-        hb = h if h > 0.0 else 0.0
-        for a in range(3, 6):
-            P[a, a] += bias_noise * bias_noise * hb
-        if not gap:
-            h_eff = h
-        else:
-            h_eff = 0.0
-
-        for a in range(6):
-            dx[a] = 0.0
-
-        # ---------------- rest detection → zero-rate update of the bias
-        if gyr_ok and acc_ok and not gap:
-            if not lp_init:
-                glx, gly, glz = wx, wy, wz
-                alx, aly, alz = ax, ay, az
-                vgx, vgy, vgz = 0.0, 0.0, 0.0
-                lp_init = True
-            else:
-                al = 1.0 - math.exp(-h_eff / rest_tau)
-                glx += al * (wx - glx)
-                gly += al * (wy - gly)
-                glz += al * (wz - glz)
-                alx += al * (ax - alx)
-                aly += al * (ay - aly)
-                alz += al * (az - alz)
-                # running variance of ω about its low-pass: the noise of a "rest" sample
-                # (sensor noise on a table, sway and tremor on a body)
-                vgx += al * ((wx - glx) ** 2 - vgx)
-                vgy += al * ((wy - gly) ** 2 - vgy)
-                vgz += al * ((wz - glz) ** 2 - vgz)
-            dg = (wx - glx) ** 2 + (wy - gly) ** 2 + (wz - glz) ** 2
-            da = (ax - alx) ** 2 + (ay - aly) ** 2 + (az - alz) ** 2
-            if (dg < rest_gyr_th * rest_gyr_th and da < rest_acc_th * rest_acc_th
-                    and abs(glx) < bias_max and abs(gly) < bias_max and abs(glz) < bias_max):
-                rest_t += h_eff
-            else:
-                rest_t = 0.0
-            rest_ok = rest_t >= rest_min_t
-            if rest_ok:
-                # innovation gate on the low-passed rate: a slow start of a motion can pass the
-                # deviation test, but its rate is then far from the (known) bias. A rest that
-                # fails the gate for rest_gate_timeout s means the bias estimate is wrong:
-                # widen its variance to the innovation and accept.
-                r_lp = rest_noise * rest_noise / (2.0 * rest_tau)
-                kk = h_eff / (2.0 * rest_tau)  # variance of the low-pass relative to a sample
-                g2 = rest_gate * rest_gate
-                if ((glx - bx) ** 2 > g2 * (P[3, 3] + max(r_lp, kk * vgx))
-                        or (gly - by) ** 2 > g2 * (P[4, 4] + max(r_lp, kk * vgy))
-                        or (glz - bz) ** 2 > g2 * (P[5, 5] + max(r_lp, kk * vgz))):
-                    gate_fail_t += h_eff
-                    if gate_fail_t >= rest_gate_timeout:
-                        P[3, 3] += (glx - bx) ** 2
-                        P[4, 4] += (gly - by) ** 2
-                        P[5, 5] += (glz - bz) ** 2
-                        gate_fail_t = 0.0
-                    else:
-                        rest_ok = False
-                else:
-                    gate_fail_t = 0.0
-            else:
-                gate_fail_t = 0.0
-            if rest_ok:
-                fl |= FLAG_REST
-                r = rest_noise * rest_noise / h_eff
-                _scalar_update(P, dx, 3, wx - bx, max(r, vgx), Pi, gam_1)
-                _scalar_update(P, dx, 4, wy - by, max(r, vgy), Pi, gam_1)
-                _scalar_update(P, dx, 5, wz - bz, max(r, vgz), Pi, gam_1)
-        elif gap:
-            rest_t = 0.0  # (a single missing acc/gyr sample neither counts nor resets)
-
-        # ---------------- accelerometer corrector (inclination, eq. 2.8–2.10)
-        # ĝ is taken from the earth-frame specific force a_E = q[a], low-passed by two
-        # cascaded first-order stages (time constant acc_tau each): the motion term m of
-        # a = q̄[m + g] is a derivative of velocity and averages out in the earth frame, so
-        # the low-passed direction ā_E is an (almost) unbiased measurement of "up" even during
-        # fast translation (the same idea as VQF's inertial-frame low-pass). Saturated samples
-        # are not fed in; the update is skipped while ‖ā_E‖ is far from g (sustained
-        # acceleration).
-        if acc_ok and h > 0.0:
-            sat_a = acc_range > 0.0 and ((abs(ax) >= acc_range) or (abs(ay) >= acc_range)
-                                         or (abs(az) >= acc_range))
-            if not sat_a:
-                gx, gy, gz = _rotate(qw, qx, qy, qz, ax, ay, az)
-                if not acc_lp_init:
-                    l1x, l1y, l1z = gx, gy, gz
-                    l2x, l2y, l2z = gx, gy, gz
-                    acc_lp_init = True
-                else:
-                    al = 1.0 - math.exp(-h / acc_tau)
-                    l1x += al * (gx - l1x)
-                    l1y += al * (gy - l1y)
-                    l1z += al * (gz - l1z)
-                    l2x += al * (l1x - l2x)
-                    l2y += al * (l1y - l2y)
-                    l2z += al * (l1z - l2z)
-                ln = math.sqrt(l2x * l2x + l2y * l2y + l2z * l2z)
-                if abs(ln - gravity) <= acc_reject:
-                    # rotation vector taking the measured up direction onto e_z, in the
-                    # earth frame: (ā × e_z)·θ/sin θ = (ā_y, −ā_x, 0)·θ/(‖ā‖ sin θ)
-                    sn = math.sqrt(l2x * l2x + l2y * l2y)
-                    ang = math.atan2(sn, l2z)
-                    f = ang / sn if sn > 1e-12 else 1.0 / ln
-                    r = acc_noise * acc_noise / h
-                    _scalar_update(P, dx, 0, l2y * f, r, Pi, gam_m)
-                    _scalar_update(P, dx, 1, -l2x * f, r, Pi, gam_m)
-                    fl |= FLAG_ACC_USED
-
-        # ---------------- magnetometer corrector (heading, eq. 2.11–2.12)
-        slot = k % (n_delay + 1)
-        ring[slot, 0], ring[slot, 1], ring[slot, 2], ring[slot, 3] = iw, ix, iy, iz
-        n_ring = min(n_ring + 1, n_delay + 1)
-        if mag_ok and h > 0.0:
-            if n_delay > 0 and n_ring == n_delay + 1:
-                # μ_k was measured at sample k − d: rotate it with the orientation of then
-                old = (k + 1) % (n_delay + 1)
-                rw, rx, ry, rz = _qmul(iw, -ix, -iy, -iz, ring[old, 0], ring[old, 1],
-                                       ring[old, 2], ring[old, 3])
-                vx, vy, vz = _rotate(rw, rx, ry, rz, mx, my, mz)
-                ex, ey, ez = _rotate(qw, qx, qy, qz, vx, vy, vz)
-            else:
-                ex, ey, ez = _rotate(qw, qx, qy, qz, mx, my, mz)
-            dip = math.asin(max(-1.0, min(1.0, ez / mn)))
-            if not mref_ok:
-                mref_norm, mref_dip, mref_ok = mn, dip, True
-            disturbed = (abs(mn / mref_norm - 1.0) > mag_norm_th
-                         or abs(dip - mref_dip) > mag_dip_th)
-            if disturbed:
-                undist_t = 0.0
-            else:
-                undist_t += h
-            if (not disturbed) and (undist_t >= mag_min_undist or not heading_known):
-                # heading error: angle of the horizontal field east of North (eq. 2.11–2.12)
-                psi = math.atan2(ex, ey)
-                r = mag_noise * mag_noise / h
-                s = P[2, 2] + r
-                nu = psi - dx[2]
-                if nu * nu > mag_gate * mag_gate * s and heading_known:
-                    reject_t += h
-                    fl |= FLAG_MAG_DISTURBED
-                    if reject_t >= mag_max_reject:
-                        # long consistent disagreement: trust the field, re-acquire heading
-                        P[2, 2] += nu * nu
-                        reject_t = 0.0
-                else:
-                    reject_t = 0.0
-                    _scalar_update(P, dx, 2, psi, r, Pi, gam_m)
-                    heading_known = True
-                    fl |= FLAG_MAG_USED
-                    a_ref = 1.0 - math.exp(-h / mag_ref_tau)
-                    mref_norm += a_ref * (mn - mref_norm)
-                    mref_dip += a_ref * (dip - mref_dip)
-            else:
-                fl |= FLAG_MAG_DISTURBED
-
-        # ---------------- apply the correction: q ← exp(δθ) ∘ q, b ← b + δb
-        if fl & (FLAG_REST | FLAG_ACC_USED | FLAG_MAG_USED):
-            ew, ex_, ey_, ez_ = _qexp(dx[0], dx[1], dx[2])
-            qw, qx, qy, qz = _qmul(ew, ex_, ey_, ez_, qw, qx, qy, qz)
-            if acc_lp_init:
-                # the low-pass state holds earth-frame vectors: re-express them in the
-                # corrected earth frame so the correction is not fed back into the filter
-                l1x, l1y, l1z = _rotate(ew, ex_, ey_, ez_, l1x, l1y, l1z)
-                l2x, l2y, l2z = _rotate(ew, ex_, ey_, ez_, l2x, l2y, l2z)
-            bx += dx[3]
-            by += dx[4]
-            bz += dx[5]
-            bx = min(max(bx, -bias_max), bias_max)
-            by = min(max(by, -bias_max), bias_max)
-            bz = min(max(bz, -bias_max), bias_max)
-        nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
-        # keep P symmetric and its bias block bounded (unobservable vertical bias in 6-D)
-        for a in range(6):
-            for b in range(a + 1, 6):
-                s = 0.5 * (P[a, b] + P[b, a])
-                P[a, b] = s
-                P[b, a] = s
-        bmax2 = bias_init_sigma * bias_init_sigma
-        for a in range(3, 6):
-            if P[a, a] > bmax2:
-                sc = math.sqrt(bmax2 / P[a, a])
-                for b in range(6):
-                    P[a, b] *= sc
-                    P[b, a] *= sc
-        if P[2, 2] > math.pi * math.pi:
-            sc = math.sqrt(math.pi * math.pi / P[2, 2])
-            for b in range(6):
-                P[2, b] *= sc
-                P[b, 2] *= sc
-
-        q_out[k, 0], q_out[k, 1], q_out[k, 2], q_out[k, 3] = qw, qx, qy, qz
-        b_out[k, 0], b_out[k, 1], b_out[k, 2] = bx, by, bz
-        flags[k] = fl | FLAG_INITIALIZED
-
-
-# ---------------------------------------------------------------------------------------------
 # input checking shared by all methods
 # ---------------------------------------------------------------------------------------------
 def _check_vec(name, a, n=None):
@@ -753,36 +274,75 @@ def _check_vec(name, a, n=None):
         return None
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"{name}: expected shape (samples, 3), got {a.shape}")
+        raise ParameterError(f"{name}: expected shape (samples, 3), got {a.shape}")
     if n is not None and a.shape[0] != n:
-        raise ValueError(f"{name}: {a.shape[0]} samples, acc has {n}")
-    inf = np.isinf(a)
-    if inf.any():
-        i, j = np.argwhere(inf)[0]
-        raise ValueError(f"{name}: infinite value at sample {i} (axis {'xyz'[j]}); "
-                         "use NaN for missing samples")
+        raise ParameterError(f"{name}: {a.shape[0]} samples, acc has {n}")
     return np.ascontiguousarray(a)
+
+
+def _screen_impossible(acc, gyr, mag, params):
+    """Rows with a value beyond :data:`PLAUSIBLE_LIMITS` (or ±inf) → NaN, counted and warned.
+
+    Returns ``(acc, gyr, mag, bad)`` with copies where something was replaced and ``bad`` (N,)
+    bool marking the affected samples.
+    """
+    lim = {"acc": PLAUSIBLE_LIMITS["acc"], "gyr": PLAUSIBLE_LIMITS["gyr"]}
+    for f, key in (("acc", "acc_range"), ("gyr", "gyr_range")):
+        r = params.get(key, 0.0)
+        try:
+            r = float(r)
+        except (TypeError, ValueError):
+            r = 0.0
+        if r > 0 and np.isfinite(r):
+            lim[f] = min(lim[f], 1.5 * r)
+    if mag is not None:
+        # the median field norm (of ≤ 2000 evenly spaced samples: a robust scale, cheaply)
+        sub = mag[:: max(1, mag.shape[0] // 2000)]
+        sub = sub[np.isfinite(sub).all(axis=1)]
+        nm = np.sqrt(np.einsum("ij,ij->i", sub, sub)) if sub.size else np.zeros(0)
+        nm = nm[nm > 0]
+        lim["mag"] = PLAUSIBLE_LIMITS["mag_relative"] * float(np.median(nm)) if nm.size else np.inf
+    out, bad_any, counts = {}, np.zeros(acc.shape[0], bool), {}
+    for f, x in (("acc", acc), ("gyr", gyr), ("mag", mag)):
+        if x is None:
+            out[f] = None
+            continue
+        with np.errstate(invalid="ignore"):
+            # ±inf included; NaN is a missing sample, not an impossible one (max → NaN → False)
+            bad = np.abs(x).max(axis=1) > lim[f]
+        if bad.any():
+            x = x.copy()
+            x[bad] = np.nan
+            counts[f] = int(bad.sum())
+            bad_any |= bad
+        out[f] = x
+    if counts:
+        units = {"acc": "m/s²", "gyr": "rad/s", "mag": "(100 × the median field norm)"}
+        what = "; ".join(f"{f}: {c} sample(s) beyond ±{lim[f]:.4g} {units[f]}" for f, c in counts.items())
+        warnings.warn(f"physically impossible samples treated as missing (NaN) — {what}",
+                      ImplausibleSampleWarning, stacklevel=4)
+    return out["acc"], out["gyr"], out["mag"], bad_any, counts
 
 
 def _time_steps(n, rate, t):
     """dt per sample (dt[0] = 1/rate) and the nominal rate, from ``rate`` or stamps ``t``."""
     if t is None:
         if rate is None or not (np.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate: a positive sampling rate in Hz is required (got {rate!r}), "
+            raise ParameterError(f"rate: a positive sampling rate in Hz is required (got {rate!r}), "
                              "or give the time stamps t")
         return np.full(n, 1.0 / float(rate)), float(rate)
     t = np.asarray(t, dtype=float)
     if t.shape != (n,):
-        raise ValueError(f"t: expected shape ({n},) like acc, got {t.shape}")
+        raise ParameterError(f"t: expected shape ({n},) like acc, got {t.shape}")
     bad = ~np.isfinite(t)
     if bad.any():
-        raise ValueError(f"t: time stamp at sample {int(np.argmax(bad))} is not finite")
+        raise ParameterError(f"t: time stamp at sample {int(np.argmax(bad))} is not finite")
     dt = np.empty(n)
     dt[1:] = np.diff(t)
     nonpos = np.flatnonzero(dt[1:] <= 0)
     if nonpos.size:
         i = int(nonpos[0]) + 1
-        raise ValueError(f"t: time stamps must increase; t[{i}] = {t[i]!r} <= t[{i - 1}] = {t[i - 1]!r}")
+        raise ParameterError(f"t: time stamps must increase; t[{i}] = {t[i]!r} <= t[{i - 1}] = {t[i - 1]!r}")
     med = float(np.median(dt[1:])) if n > 1 else (1.0 / rate if rate else 0.01)
     if rate is None:
         rate = 1.0 / med
@@ -790,43 +350,52 @@ def _time_steps(n, rate, t):
     return dt, float(rate)
 
 
-def _params(params, rate):
+def _params(params, rate) -> _kern.Params:
+    """User parameters (dict, SI) → the kernel's NamedTuple (``mag_delay`` in samples)."""
     unknown = set(params) - set(DEFAULT_PARAMS)
     if unknown:
-        raise ValueError(f"unknown parameter(s) {sorted(unknown)} for method 'ours' "
-                         f"(known: {', '.join(_PARAM_ORDER)})")
+        raise ParameterError(f"unknown parameter(s) {sorted(unknown)} for method 'ours' "
+                             f"(known: {', '.join(_PARAM_ORDER)})")
     p = dict(DEFAULT_PARAMS)
-    p.update({k: float(v) for k, v in params.items()})
+    for k, v in params.items():
+        try:
+            p[k] = float(v)
+        except (TypeError, ValueError):
+            raise ParameterError(f"parameter {k}: expected a number, got {v!r}") from None
     if p["max_dt"] <= 0:
         p["max_dt"] = 5.0 / rate
     if not 0 <= p["mag_delay"] * rate <= 1000:
-        raise ValueError(f"parameter mag_delay must be between 0 and 1000 samples, got {p['mag_delay']!r} s")
-    p["mag_delay"] = round(p["mag_delay"] * rate)
+        raise ParameterError(f"parameter mag_delay must be between 0 and 1000 samples, got {p['mag_delay']!r} s")
     for k in ("gyr_noise", "acc_noise", "mag_noise", "rest_tau", "mag_ref_tau", "rest_noise",
-              "gravity", "bias_init_sigma", "init_sigma", "acc_tau"):
+              "gravity", "bias_init_sigma", "init_sigma", "acc_tau", "mag_reject_factor",
+              "hard_iron_max_sigma"):
         if not p[k] > 0:
-            raise ValueError(f"parameter {k} must be positive, got {p[k]!r}")
+            raise ParameterError(f"parameter {k} must be positive, got {p[k]!r}")
     # every other parameter is a noise density, threshold, time or level: ≥ 0 (+inf disables a
     # test); NaN or a negative value would silently disable or invert a step of the filter
     for k in _PARAM_ORDER:
         if not p[k] >= 0:
-            raise ValueError(f"parameter {k} must be >= 0, got {p[k]!r}")
-    return np.array([p[k] for k in _PARAM_ORDER], dtype=float)
+            raise ParameterError(f"parameter {k} must be >= 0, got {p[k]!r}")
+    p["mag_delay"] = int(round(p["mag_delay"] * rate))
+    return _kern.Params(**p)
 
 
 # ---------------------------------------------------------------------------------------------
 # the estimators
 # ---------------------------------------------------------------------------------------------
-def _ours(acc, gyr, mag, dt, rate, params):
+def _ours(acc, gyr, mag, dt, rate, params, impossible=None):
     n = acc.shape[0]
     prm = _params(params, rate)
     q = np.empty((n, 4))
     b = np.empty((n, 3))
     flags = np.zeros(n, dtype=np.uint8)
+    if impossible is not None:
+        flags[impossible] = FLAG_IMPOSSIBLE
     use_mag = mag is not None
     mag_arr = mag if use_mag else np.zeros((1, 3))
-    _kernel(acc, gyr, mag_arr, dt, use_mag, prm, q, b, flags)
-    return q, {"bias": b, "flags": flags}
+    o = np.empty((n, 3))
+    _kern.run_filter(acc, gyr, mag_arr, dt, use_mag, prm, q, b, o, flags)
+    return q, {"bias": b, "flags": flags, "mag_offset": o}
 
 
 def _fill_for_peer(acc, gyr, mag):
@@ -847,7 +416,7 @@ def _fill_for_peer(acc, gyr, mag):
 def _require_uniform(method, dt):
     if dt.size > 1 and (dt[1:].max() - dt[1:].min()) > 1e-3 * dt[1:].mean():
         i = int(np.argmax(np.abs(dt[1:] - np.median(dt[1:])))) + 1
-        raise ValueError(f"t: method {method!r} needs uniformly sampled data, but the step before "
+        raise ParameterError(f"t: method {method!r} needs uniformly sampled data, but the step before "
                          f"sample {i} is {dt[i]:.6g} s (median {np.median(dt[1:]):.6g} s); use "
                          "method='ours' or resample")
 
@@ -880,7 +449,7 @@ def _fusion(acc, gyr, mag, dt, rate, params):
 
     unknown = set(params) - set(_FUSION_DEFAULTS)
     if unknown:
-        raise ValueError(f"unknown parameter(s) {sorted(unknown)} for method 'fusion' "
+        raise ParameterError(f"unknown parameter(s) {sorted(unknown)} for method 'fusion' "
                          f"(known: {', '.join(_FUSION_DEFAULTS)})")
     p = dict(_FUSION_DEFAULTS, **params)
     acc0, gyr0, mag0 = _fill_for_peer(acc, gyr, mag)
@@ -925,7 +494,7 @@ def _madgwick(acc, gyr, mag, dt, rate, params):
 
     unknown = set(params) - {"beta"}
     if unknown:
-        raise ValueError(f"unknown parameter(s) {sorted(unknown)} for method 'madgwick' (known: beta)")
+        raise ParameterError(f"unknown parameter(s) {sorted(unknown)} for method 'madgwick' (known: beta)")
     beta = float(params.get("beta", 0.12))     # BROAD's TAGP value
     acc0, gyr0, mag0 = _fill_for_peer(acc, gyr, mag)
     n = acc.shape[0]
@@ -1079,20 +648,23 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
     """
     acc = _check_vec("acc", acc)
     if acc is None:
-        raise ValueError("acc: accelerometer samples are required")
+        raise ParameterError("acc: accelerometer samples are required")
     n = acc.shape[0]
     gyr = _check_vec("gyr", gyr, n)
     if gyr is None:
-        raise ValueError("gyr: gyroscope samples are required")
+        raise ParameterError("gyr: gyroscope samples are required")
     mag = _check_vec("mag", mag, n)
-    if mag is not None and np.isnan(mag).all():
-        mag = None
+    if method not in METHODS:
+        raise ParameterError(f"method: unknown orientation estimator {method!r} (choose from {METHODS})")
     dt, rate = _time_steps(n, rate, t)
     if n == 0:
         q = np.empty((0, 4))
         return (q, {}) if return_info else q
+    acc, gyr, mag, impossible, counts = _screen_impossible(acc, gyr, mag, params)
+    if mag is not None and np.isnan(mag).all():
+        mag = None
     if method == "ours":
-        q, info = _ours(acc, gyr, mag, dt, rate, params)
+        q, info = _ours(acc, gyr, mag, dt, rate, params, impossible)
     elif method == "vqf":
         q, info = _vqf(acc, gyr, mag, dt, rate, params)
     elif method == "vqf_offline":
@@ -1101,8 +673,7 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
         q, info = _fusion(acc, gyr, mag, dt, rate, params)
     elif method == "madgwick":
         q, info = _madgwick(acc, gyr, mag, dt, rate, params)
-    else:
-        raise ValueError(f"method: unknown orientation estimator {method!r} (choose from {METHODS})")
+    info["impossible"] = counts
     return (q, info) if return_info else q
 
 
@@ -1127,7 +698,7 @@ def orient_stream(stream: ImuStream, method: str = "ours", *, t=None, use_mag: b
         ``meta["orientation_method"]`` set. Other fields are shared, not copied.
     """
     if stream.acc is None or stream.gyr is None:
-        raise ValueError(f"stream: orientation estimation needs acc and gyr (stream has {stream.fields()})")
+        raise ParameterError(f"stream: orientation estimation needs acc and gyr (stream has {stream.fields()})")
     n, s = stream.n_samples, stream.n_sensors
     if t is None:
         t = stream.t
@@ -1135,10 +706,18 @@ def orient_stream(stream: ImuStream, method: str = "ours", *, t=None, use_mag: b
     for j in range(s):
         mag = stream.mag[:, j] if (use_mag and stream.mag is not None) else None
         try:
-            q[:, j] = estimate_orientation(stream.acc[:, j], stream.gyr[:, j], mag, rate=stream.rate,
-                                           t=t, method=method, **params)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", ImplausibleSampleWarning)
+                q[:, j] = estimate_orientation(stream.acc[:, j], stream.gyr[:, j], mag, rate=stream.rate,
+                                               t=t, method=method, **params)
         except ValueError as e:
-            raise ValueError(f"sensor {stream.names[j]!r}: {e}") from None
+            raise type(e)(f"sensor {stream.names[j]!r}: {e}") from None
+        for w in caught:  # name the sensor in the warning (others pass through unchanged)
+            if issubclass(w.category, ImplausibleSampleWarning):
+                warnings.warn(f"sensor {stream.names[j]!r}: {w.message}", ImplausibleSampleWarning,
+                              stacklevel=2)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     meta = dict(stream.meta)
     meta["orientation_method"] = method
     meta["orientation_6d"] = bool(not use_mag or stream.mag is None)
