@@ -13,7 +13,7 @@ import numpy as np
 from . import rotations as rot
 from .errors import ParameterError, UnknownNameError
 from .timebase import interpolation_weights, resample_grid, sample_times
-from .skeleton import TRANS, Skeleton
+from .skeleton import ROT, TRANS, Skeleton
 
 
 @dataclass
@@ -183,7 +183,8 @@ class Motion:
             (:mod:`motionfusion.bodyparts`; the ASF ``root`` is the BVH's hips) and each target
             bone takes its partner's world rotation relative to the partner's rest pose, after
             turning its own rest direction onto the partner's (shortest arc) and its rest
-            facing onto the source's (yaw); the target's pelvis follows the source's pelvis,
+            facing onto the source's (yaw); "rest" is ``skeleton.meta["reference_pose"]`` where
+            a reader found the all-zero pose not to be a standing human (Bandai); the target's pelvis follows the source's pelvis,
             scaled by the ratio of leg lengths (thigh + shank). Target bones without a partner
             keep their rest rotation (a ``UserWarning`` names those with DOFs). ``"auto"``:
             ``"name"`` when every target bone with DOFs exists in the source, else ``"parts"``.
@@ -218,6 +219,11 @@ class Motion:
         return Motion(skeleton, ch, self.rate, self.labels, self.name, dict(self.meta))
 
 
+def _reference(sk: Skeleton) -> np.ndarray:
+    ref = sk.meta.get("reference_pose")
+    return sk.zero_pose() if ref is None else np.asarray(ref, dtype=float)[None]
+
+
 def _rest_direction(sk: Skeleton, q0, p0, b):
     """World direction of bone ``b`` at rest: its tip, else towards the mean of its children."""
     d = rot.rotate(q0[b], sk.tips[b])
@@ -226,6 +232,42 @@ def _rest_direction(sk: Skeleton, q0, p0, b):
         d = p0[kids].mean(axis=0) - p0[b] if kids else np.zeros(3)
     n = np.linalg.norm(d)
     return d / n if n > 1e-9 else None
+
+
+def _twist_for_hinge(tgt, c, want, pairs, q, src, q0s, p0s):
+    """Turn bone ``c`` about its own direction so that a 1-DOF child (an ASF elbow or knee) can
+    point where its source partner points: the angle between the child's hinge axis and the
+    source child's direction is made the one the hinge keeps (90° for an axis perpendicular to
+    the bone; the solution with the smaller turn, faded out towards a straight limb, where any
+    twist works)."""
+    kids = [k for k in tgt.children(c) if k in pairs and len(tgt.bone_dofs(k)) == 1
+            and tgt.dof_kind[tgt.dof_ptr[k]] == ROT]
+    if not kids:
+        return want
+    k = kids[0]
+    dk = _rest_direction(src, q0s, p0s, pairs[k])
+    tk = np.linalg.norm(tgt.tips[k])
+    if dk is None or tk < 1e-9 or np.linalg.norm(tgt.offsets[k]) < 1e-9:
+        return want
+    axis = tgt.dof_axis[tgt.dof_ptr[k]]
+    c0 = float(axis @ tgt.tips[k]) / tk  # h · (child direction) is fixed by the hinge: a cone, a plane if 0
+    sk = pairs[k]
+    u = rot.rotate(rot.multiply(q[:, sk], rot.conjugate(q0s[sk])), dk)  # source child direction (N, 3)
+    d = rot.rotate(want, tgt.offsets[k])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    h = rot.rotate(rot.multiply(want, tgt.rest_rotations[k]), axis)
+    hd = np.sum(h * d, axis=1, keepdims=True)
+    hp = h - hd * d
+    w = np.cross(d, h)
+    a, b = np.sum(hp * u, axis=1), np.sum(w * u, axis=1)
+    cc = hd[:, 0] * np.sum(d * u, axis=1)
+    r = np.hypot(a, b)
+    phi = np.arctan2(b, a)
+    delta = np.arccos(np.clip((c0 - cc) / np.maximum(r, 1e-12), -1.0, 1.0))
+    t1, t2 = _wrap(phi + delta), _wrap(phi - delta)
+    theta = np.where(np.abs(t1) <= np.abs(t2), t1, t2) * np.clip(r / 0.2, 0.0, 1.0)
+    theta[np.abs(np.sum(h * u, axis=1) - c0) < 1e-9] = 0.0  # the hinge reaches already (same rest frames)
+    return rot.multiply(rot.from_axis_angle(d, theta), want)
 
 
 def _leg_length(sk: Skeleton, parts, p0) -> float | None:
@@ -261,8 +303,9 @@ def _retarget_by_parts(motion: Motion, tgt: Skeleton, bone_map, target_bone_map)
             pairs[c] = src.index(name)
     q, p = motion.forward_kinematics()
     N = motion.n_frames
-    q0s, p0s = (a[0] for a in src.forward_kinematics(src.zero_pose()))
-    q0t, p0t = (a[0] for a in tgt.forward_kinematics(tgt.zero_pose()))
+    # "rest": the all-zero pose, or a reader's standing reference pose where the rest is none
+    q0s, p0s = (a[0] for a in src.forward_kinematics(_reference(src)))
+    q0t, p0t = (a[0] for a in tgt.forward_kinematics(_reference(tgt)))
     F = rot.identity()
     if all(k in ps and k in pt for k in ("thigh_l", "thigh_r")):
         ls = p0s[src.index(ps["thigh_l"])] - p0s[src.index(ps["thigh_r"])]
@@ -290,6 +333,8 @@ def _retarget_by_parts(motion: Motion, tgt: Skeleton, bone_map, target_bone_map)
             if c != pelvis_t and ds is not None and dt is not None:
                 A = rot.multiply(rot.from_two_vectors(rot.rotate(F, dt), ds), F)
             want = rot.multiply(dq, rot.multiply(A, q0t[c]))
+            if c != pelvis_t:
+                want = _twist_for_hinge(tgt, c, want, pairs, q, src, q0s, p0s)
         elif par < 0:
             want = np.broadcast_to(rot.multiply(F, q0t[c]), (n, 4))
         else:

@@ -203,28 +203,42 @@ class Skeleton:
             return out
         out = np.zeros((N, self.n_channels))
         for b in range(self.n_bones):
-            ks = list(self.bone_dofs(b))
-            if not ks:
-                continue
-            rk = [k for k in ks if self.dof_kind[k] == ROT]
-            tk = [k for k in ks if self.dof_kind[k] == TRANS]
-            if tk and rk and max(ks.index(k) for k in tk) > min(ks.index(k) for k in rk):
-                raise NotImplementedError(f"bone {self.names[b]}: prismatic DOF after a revolving one")
-            if tk:
-                if r_local is None:
-                    raise ParameterError(f"bone {self.names[b]} has prismatic DOFs: r_local is required")
-                # translations act in the frame rotated by q_b only
-                d = rot.rotate(rot.conjugate(self.rest_rotations[b]), np.asarray(r_local)[:, b] - self.offsets[b])
-                A = self.dof_axis[tk]
-                sol = np.linalg.lstsq(A.T, d.T, rcond=None)[0]  # (len(tk), N)
-                for i, k in enumerate(tk):
-                    out[:, self.dof_channel[k]] = sol[i]
-            if rk:
-                m = rot.multiply(rot.conjugate(self.rest_rotations[b]), q_local[:, b])
-                angles = _decompose(m, self.dof_axis[rk], [self.dof_label[k] for k in rk], self.names[b])
-                for i, k in enumerate(rk):
-                    out[:, self.dof_channel[k]] = angles[:, i]
+            self._bone_channels(b, q_local[:, b], None if r_local is None else np.asarray(r_local)[:, b], out)
         return out
+
+    def _bone_channels(self, b: int, q_b, r_b, out) -> None:
+        """Channels of bone ``b``'s DOFs (written into ``out`` (N, C)) for its local rotation
+        ``q_b`` (N, 4) and translation ``r_b`` (N, 3) or None; see :meth:`channels_from_local`."""
+        ks = list(self.bone_dofs(b))
+        if not ks:
+            return
+        rk = [k for k in ks if self.dof_kind[k] == ROT]
+        tk = [k for k in ks if self.dof_kind[k] == TRANS]
+        if tk and rk and max(ks.index(k) for k in tk) > min(ks.index(k) for k in rk):
+            raise NotImplementedError(f"bone {self.names[b]}: prismatic DOF after a revolving one")
+        if tk:
+            if r_b is None:
+                raise ParameterError(f"bone {self.names[b]} has prismatic DOFs: r_local is required")
+            # translations act in the frame rotated by q_b only
+            d = rot.rotate(rot.conjugate(self.rest_rotations[b]), np.asarray(r_b) - self.offsets[b])
+            A = self.dof_axis[tk]
+            sol = np.linalg.lstsq(A.T, d.T, rcond=None)[0]  # (len(tk), N)
+            for i, k in enumerate(tk):
+                out[:, self.dof_channel[k]] = sol[i]
+        if rk:
+            m = rot.multiply(rot.conjugate(self.rest_rotations[b]), q_b)
+            angles = _decompose(m, self.dof_axis[rk], [self.dof_label[k] for k in rk], self.names[b])
+            for i, k in enumerate(rk):
+                out[:, self.dof_channel[k]] = angles[:, i]
+
+    def _bone_rotation(self, b: int, channels) -> np.ndarray:
+        """Local rotation (N, 4) of bone ``b`` alone for channels (N, C): q_b · Π revolving DOFs."""
+        ch = np.atleast_2d(channels)
+        q = np.broadcast_to(self.rest_rotations[b], (ch.shape[0], 4)).copy()
+        for k in self.bone_dofs(b):
+            if self.dof_kind[k] == ROT:
+                q = rot.multiply(q, rot.from_axis_angle(self.dof_axis[k], ch[:, self.dof_channel[k]]))
+        return q
 
     # ------------------------------------------------------------------ editing
     def transformed(self, q=None, scale: float = 1.0) -> "Skeleton":

@@ -30,8 +30,8 @@ Special cases:
   whole clip touches z = 0 — i.e. the clip is assumed to have a foot on the floor at some
   frame, and the source's floor height does not matter. There is no foot-contact IK: within a clip feet can float or sink by a few cm.
 
-Source bones are found by ASF name (``lfemur``) or, for CMU BVH files, by the cmu_mb rig name
-(``LeftUpLeg``). NaN frames stay NaN.
+Source bones are found by ASF name (``lfemur``), for CMU BVH files by the cmu_mb rig name
+(``LeftUpLeg``), else by body part (:mod:`motionfusion.bodyparts`: Mixamo, Bandai … names). NaN frames stay NaN.
 """
 from __future__ import annotations
 
@@ -53,6 +53,7 @@ SOURCE_OF = {
 }
 
 from .build import RIG_TO_ASF  # noqa: E402  (build imports anny lazily; the table is plain data)
+from ..bodyparts import ASF_PARTS, bone_for
 from ..errors import UnknownNameError
 
 _ASF_TO_RIG = {asf: rig for rig, asf in RIG_TO_ASF.items()}
@@ -62,6 +63,11 @@ def _src_index(skeleton, asf_name):
     for n in (asf_name, _ASF_TO_RIG.get(asf_name)):
         if n is not None and n in skeleton.names:
             return skeleton.index(n)
+    for part in ASF_PARTS.get(asf_name, ()):  # other naming schemes (Mixamo, Bandai, …): by body part
+        try:
+            return bone_for(skeleton, part)
+        except UnknownNameError:
+            pass
     raise UnknownNameError(f"retarget: the source skeleton has no bone {asf_name!r} "
                    f"(nor {_ASF_TO_RIG.get(asf_name)!r}); bones: {', '.join(skeleton.names)}")
 

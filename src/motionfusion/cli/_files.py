@@ -1,8 +1,6 @@
 """CLI verbs — Files: info, convert, simulate-imu."""
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 from ._common import UserError, kv_rows, log, motion_opts, print_table
@@ -10,6 +8,23 @@ from ._common import UserError, kv_rows, log, motion_opts, print_table
 EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1Reps/HDM_bd_squat1Reps_001_120.amc',
     'convert': 'motionfusion convert clip.amc clip.bvh --asf HDM_bd.asf\n  motionfusion convert clip.bvh clip.amc --target-asf HDM_bd.asf',
     'simulate-imu': 'motionfusion simulate-imu clip.amc --asf HDM_bd.asf --sensors thesis-ch3 -o clip_imu.h5 --plot clip_imu.png'}
+
+
+def _apply_bone_map(motion, path) -> None:
+    """``--bone-map MAP.json``: part → bone overrides, kept in the skeleton's meta where
+    :mod:`motionfusion.bodyparts` (sensor presets, retargeting by part) finds them."""
+    if path:
+        from ..bodyparts import load_bone_map, skeleton_parts
+
+        motion.skeleton.meta["bone_map"] = load_bone_map(path)
+        skeleton_parts(motion.skeleton)  # a bone the skeleton lacks is an error now, naming the bones
+
+
+def _bone_map_opt(sp) -> None:
+    sp.add_argument("--bone-map", metavar="MAP.json",
+                    help='JSON {"part": "bone"} naming the bones of body parts the name rules miss '
+                         '(parts: pelvis, lower_back, mid_back, upper_back, neck, head, clavicle_l, upper_arm_l, '
+                         'forearm_l, hand_l, thigh_l, shank_l, foot_l, toes_l, … _r)')
 
 
 def cmd_info(a) -> int:
@@ -29,6 +44,7 @@ def cmd_convert(a) -> int:
 
     check_new([a.output], force=a.force)
     m = load_motion(a.input, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    _apply_bone_map(m, a.bone_map)
     written = save_motion(a.output, m, force=a.force, target_asf=a.target_asf, bvh_unit=a.bvh_unit,
                           bvh_up=a.bvh_up)
     for w in written:
@@ -73,6 +89,7 @@ def cmd_simulate_imu(a) -> int:
         a.sensors = a.markers
     else:
         m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+        _apply_bone_map(m, a.bone_map)
         s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed))
     with atomic_path(out, force=a.force) as tmp:  # the container appears only once the figure is drawn too
         hdf5.write_h5(tmp, motion=m, imu=s, force=True, sources=[a.motion])
@@ -100,7 +117,9 @@ def register(sub, verb) -> None:
     sp.add_argument("input")
     sp.add_argument("output")
     motion_opts(sp)
-    sp.add_argument("--target-asf", help="ASF skeleton to write AMC for a BVH/HDF5 input (rotations copied by bone)")
+    sp.add_argument("--target-asf", help="ASF skeleton to write AMC for a BVH/HDF5 input (rotations copied by bone "
+                                         "name, else by body part: the ASF root is the BVH's hips)")
+    _bone_map_opt(sp)
     sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
 
     sp = verb("simulate-imu", "Simulate virtual IMUs (q, acc, gyr, mag) on a motion (thesis §2.2.5).",
@@ -109,6 +128,7 @@ def register(sub, verb) -> None:
     motion_opts(sp)
     sp.add_argument("--sensors", default="thesis-ch3",
                     help="layout preset (thesis-ch3, thesis-ch4, thesis-ch6, tautges2011) or a JSON layout file")
+    _bone_map_opt(sp)
     sp.add_argument("--markers", default=None,
                     help="for C3D input: marker groups of the sensors (preset hdm05-ch3, or a JSON file)")
     sp.add_argument("-o", "--output", required=True, help="output HDF5 file")

@@ -30,6 +30,13 @@ and ``up`` (``"y"``, the common case, or ``"z"``) say what the file uses; a y-up
 our z-up world by ``(x, y, z) → (z, x, y)``, the same permutation as ASF, so a BVH written from
 HDM05/CMU data faces the same way as the ASF it came from.
 
+Rest pose
+---------
+The all-zero pose is the OFFSET pose. Where it is not a standing human (Bandai Namco's rig puts
+every bone along its parent's x axis), the most upright of up to 200 evenly spaced frames is
+stored as ``skeleton.meta["reference_pose"]`` for the rules that need "up" and "forward" at rest
+(:mod:`motionfusion.bodyparts`).
+
 Errors
 ------
 A frame line whose number of values differs from the hierarchy's channel count, a non-numeric
@@ -48,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import rotations as rot
+from ..bodyparts import reference_pose
 from ..motion import Motion
 from ..skeleton import ROT, TRANS, Skeleton
 from .asf_amc import Q_ASF_TO_WORLD
@@ -238,6 +246,9 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
                     dof_label=[labels[k] for k in order], channel_names=ch_names,
                     meta={"format": "bvh", "source": str(path), "unit_m": unit, "up": up})
     skel = skel.transformed(_up_quat(up), unit)
+    ref = reference_pose(skel, data[:: max(1, n_frames // 200)])  # rigs whose rest is no standing pose
+    if ref is not None:
+        skel.meta["reference_pose"] = ref
     return Motion(skel, data, rate=1.0 / frame_time, name=stem(path),
                   meta={"source": str(path), "format": "bvh", "frame_time": frame_time})
 

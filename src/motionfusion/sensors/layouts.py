@@ -1,9 +1,10 @@
 """Sensor layouts: where virtual IMUs sit on a skeleton (thesis §2.2.5, §3.1, §4.2, §6.2).
 
 A layout is a list of :class:`SensorSpec` — a bone, a position in the bone's frame, and the
-sensor's orientation relative to the bone (sensor → bone). Presets name body parts, which are
-resolved against the skeleton through aliases, so they work on ASF/AMC (HDM05, CMU) and on the
-usual BVH names (``LeftForeArm``, ``LeftLeg`` …).
+sensor's orientation relative to the bone (sensor → bone). Presets name body parts, which
+:mod:`motionfusion.bodyparts` finds on the skeleton, so they work on ASF/AMC (HDM05, CMU) and
+on BVH skeletons (``LeftForeArm``, ``mixamorig:LeftForeArm``, ``LowerArm_L`` …); a
+``--bone-map`` JSON file names the bones the rules miss.
 
 Sensor axes (``CONVENTIONS.md``): the local X axis runs along the bone, pointing away from the
 body centre (distally on limbs, upwards on trunk and head). Z is the outward surface normal in
@@ -11,7 +12,11 @@ the rest pose: *up* for a bone that is horizontal at rest (forearms in the T-pos
 for a bone pointing down (legs, sensor on the front of the shin/thigh) and *backward* for a bone
 pointing up (trunk and hip sensors sit on the back, as in thesis Fig. 3.1). Y = Z × X.
 "Forward" is derived from the rest pose: ``left × up`` with ``left`` from the right to the left
-hip. Positions: the middle of the bone (``along = 0.5``) unless a preset says otherwise.
+hip. "At rest" means the all-zero pose, or ``skeleton.meta["reference_pose"]`` where a reader
+found the rest not to be a standing human (Bandai Namco's BVH rig;
+:func:`motionfusion.bodyparts.reference_pose`). Positions: the middle of the bone (``along = 0.5``) unless a preset says otherwise. A bone
+without length (a BVH ``End Site`` at the joint, as Bandai's ``Head``) takes its X axis from the
+parent bone's direction and its sensor sits at the joint.
 
 Presets
 -------
@@ -26,9 +31,9 @@ Custom layouts are JSON files::
                  {"name": "back", "bone": "thorax", "along": 0.0, "x": "up",
                   "offset": [0.0, 0.0, 0.0]}]}
 
-``bone`` may be a bone name or a part name from :data:`PARTS`; ``x`` is ``"bone"`` (tip
-direction), ``"up"`` (world up at rest) or a 3-vector in the bone frame; ``offset`` (metres,
-bone frame) is added to the point ``along × tip``.
+``bone`` may be a bone name or a part name of :data:`motionfusion.bodyparts.PARTS`; ``x`` is
+``"bone"`` (tip direction), ``"up"`` (world up at rest) or a 3-vector in the bone frame;
+``offset`` (metres, bone frame) is added to the point ``along × tip``.
 """
 from __future__ import annotations
 
@@ -39,23 +44,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import rotations as rot
+from ..bodyparts import bone_for
 from ..skeleton import Skeleton
 from ..errors import ParameterError, UnknownNameError
-
-#: body part → bone-name aliases (ASF first, then common BVH spellings)
-PARTS = {
-    "pelvis": ["root", "Hips", "hips", "pelvis", "Pelvis", "hip"],
-    "trunk": ["thorax", "Spine1", "spine1", "Chest", "chest", "Spine2", "upperback", "Spine"],
-    "head": ["head", "Head"],
-    "upper_arm_l": ["lhumerus", "LeftArm", "LeftUpArm", "l_upperarm", "LeftShoulder"],
-    "upper_arm_r": ["rhumerus", "RightArm", "RightUpArm", "r_upperarm", "RightShoulder"],
-    "forearm_l": ["lradius", "LeftForeArm", "LeftLowArm", "l_forearm", "LeftElbow"],
-    "forearm_r": ["rradius", "RightForeArm", "RightLowArm", "r_forearm", "RightElbow"],
-    "thigh_l": ["lfemur", "LeftUpLeg", "LeftHip", "l_thigh", "LeftThigh"],
-    "thigh_r": ["rfemur", "RightUpLeg", "RightHip", "r_thigh", "RightThigh"],
-    "shank_l": ["ltibia", "LeftLeg", "LeftLowLeg", "l_shin", "LeftKnee", "LeftShin"],
-    "shank_r": ["rtibia", "RightLeg", "RightLowLeg", "r_shin", "RightKnee", "RightShin"],
-}
 
 # (sensor name, part, along, x-rule)
 PRESETS = {
@@ -176,18 +167,18 @@ class SensorSpec:
 
 
 def resolve_bone(skeleton: Skeleton, part_or_bone: str) -> int:
-    """Bone index for a bone name or a body-part name of :data:`PARTS`."""
-    if part_or_bone in skeleton.names:
-        return skeleton.index(part_or_bone)
-    for alias in PARTS.get(part_or_bone, []):
-        if alias in skeleton.names:
-            return skeleton.index(alias)
-    raise UnknownNameError(f"no bone for {part_or_bone!r} in skeleton "
-                   f"(tried {PARTS.get(part_or_bone, [part_or_bone])}; bones: {', '.join(skeleton.names)})")
+    """Bone index for a bone name or a body-part name (:data:`motionfusion.bodyparts.PARTS`,
+    ``trunk``, ``hip``), found by :func:`motionfusion.bodyparts.bone_for` — name rules for ASF,
+    Mixamo, CMU, Bandai, Blender, Biped, Kinect/SMPL skeletons, overridden by
+    ``skeleton.meta["bone_map"]`` (the CLI's ``--bone-map``)."""
+    return bone_for(skeleton, part_or_bone)
 
 
 def _rest_frame(skeleton: Skeleton):
-    q, p = skeleton.forward_kinematics(skeleton.zero_pose())
+    """Bone frames of the pose the axis rules read: the rest pose, or the skeleton's reference
+    pose where the rest is not a standing human (:func:`motionfusion.bodyparts.reference_pose`)."""
+    ref = skeleton.meta.get("reference_pose")
+    q, p = skeleton.forward_kinematics(skeleton.zero_pose() if ref is None else np.asarray(ref)[None])
     return q[0], p[0]
 
 
@@ -211,9 +202,14 @@ def make_sensor(skeleton: Skeleton, name: str, bone: str, along: float = 0.5, x=
     fwd = _forward(skeleton, p0)
     tip = skeleton.tips[b]
     if isinstance(x, str) and x == "bone":
-        if np.linalg.norm(tip) < 1e-9:
-            raise ParameterError(f"sensor {name!r}: bone {skeleton.names[b]!r} has no length; use x='up' or a vector")
-        X = rot.rotate(q0[b], tip)
+        if np.linalg.norm(tip) >= 1e-9:
+            X = rot.rotate(q0[b], tip)
+        else:  # no tip (a BVH end site at the joint, e.g. Bandai's Head): continue the parent bone
+            pb = skeleton.parents[b]
+            X = p0[b] - p0[pb] if pb >= 0 else np.zeros(3)
+            if np.linalg.norm(X) < 1e-9:
+                raise ParameterError(f"sensor {name!r}: bone {skeleton.names[b]!r} has no length; use x='up' "
+                                     "or a vector")
     elif isinstance(x, str) and x == "up":
         X = up.copy()
     else:
