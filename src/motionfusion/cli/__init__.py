@@ -21,7 +21,7 @@ from ._common import FORMATS, UserError, kv_rows, log, motion_opts, print_table
 __all__ = ["main", "UserError", "print_table", "kv_rows", "log", "motion_opts", "GROUPS"]
 
 #: verb-group modules, in the order their verbs appear in ``motionfusion --help``
-GROUPS = ["_files", "_orientation", "_retrieval", "_templates", "_depth", "_demo"]
+GROUPS = ["_files", "_orientation", "_retrieval", "_templates", "_depth", "_batch", "_demo"]
 
 
 def _user_errors() -> tuple[type, ...]:
@@ -53,7 +53,14 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = _parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    passthrough = []
+    if argv[:1] == ["batch"] and "--" in argv:  # batch VERB … -- VERB_OPTIONS
+        k = argv.index("--")
+        argv, passthrough = argv[:k], argv[k + 1:]
     a = parser.parse_args(argv)
+    if passthrough:
+        a.verb_args = passthrough
     if not getattr(a, "func", None):
         parser.print_help()
         return 2

@@ -1,0 +1,106 @@
+"""The resume manifest of a batch and content digests of its files.
+
+``OUT_DIR/batch_manifest.json`` holds one entry per finished file::
+
+    {"format": "motionfusion-batch", "version": 1,
+     "tasks": {KEY: {"fingerprint": …, "inputs": {PATH: SHA256}, "argv": […],
+                     "outputs": {PATH: SHA256}, "seconds": …}}}
+
+The fingerprint hashes the verb's options and every input's content, so a rerun redoes a file
+when an input or an option changed and skips it only when its outputs are still the ones
+recorded. The manifest is rewritten atomically after every finished file: a batch stopped at
+any point keeps what it finished.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> (d / "a.txt").write_text("x")
+1
+>>> file_digest(d / "a.txt")[:12]
+'2d711642b726'
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from ..errors import FormatError
+
+__all__ = ["Manifest", "file_digest", "content_digest", "MANIFEST_NAME"]
+
+MANIFEST_NAME = "batch_manifest.json"
+
+
+def file_digest(path, *, chunk: int = 1 << 20) -> str:
+    """SHA-256 of a file's bytes (hex).
+
+    Parameters
+    ----------
+    path : path-like
+    chunk : int
+        Read size in bytes.
+
+    Returns
+    -------
+    str
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for b in iter(lambda: f.read(chunk), b""):
+            h.update(b)
+    return h.hexdigest()
+
+
+def content_digest(path) -> str:
+    """Digest of a file or of a folder's files (sorted relative paths and their bytes)."""
+    p = Path(path)
+    if p.is_dir():
+        h = hashlib.sha256()
+        for q in sorted(x for x in p.rglob("*") if x.is_file() and x.name != MANIFEST_NAME):
+            h.update(str(q.relative_to(p)).encode() + b"\0" + file_digest(q).encode())
+        return h.hexdigest()
+    return file_digest(p)
+
+
+class Manifest:
+    """The manifest of one output folder (see the module docstring)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.tasks: dict[str, dict] = {}
+        if self.path.is_file():
+            try:
+                d = json.loads(self.path.read_text())
+            except json.JSONDecodeError as e:
+                raise FormatError(self.path, f"not a batch manifest (bad JSON: {e.msg}); move it away to start over",
+                                  line=e.lineno) from None
+            if d.get("format") != "motionfusion-batch":
+                raise FormatError(self.path, "not a motionfusion batch manifest")
+            self.tasks = dict(d.get("tasks", {}))
+
+    @staticmethod
+    def fingerprint(argv, inputs: dict[str, str]) -> str:
+        """Hash of the options and the inputs' digests."""
+        return hashlib.sha256(json.dumps([list(map(str, argv)), sorted(inputs.items())]).encode()).hexdigest()
+
+    def is_complete(self, key: str, fingerprint: str, outputs) -> bool:
+        """True when ``key`` finished with this fingerprint and its outputs are unchanged."""
+        e = self.tasks.get(key)
+        if not e or e.get("fingerprint") != fingerprint:
+            return False
+        rec = e.get("outputs", {})
+        return all(Path(o).exists() and rec.get(str(o)) == content_digest(o) for o in outputs)
+
+    def record(self, key: str, fingerprint: str, inputs: dict, argv, outputs, seconds: float) -> None:
+        """Record a finished task and rewrite the manifest atomically."""
+        self.tasks[key] = {"fingerprint": fingerprint, "inputs": inputs, "argv": list(map(str, argv)),
+                           "outputs": {str(o): content_digest(o) for o in outputs}, "seconds": round(seconds, 3)}
+        self.save()
+
+    def save(self) -> None:
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"format": "motionfusion-batch", "version": 1, "tasks": self.tasks}, indent=1))
+        os.replace(tmp, self.path)
