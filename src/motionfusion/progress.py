@@ -26,7 +26,7 @@ from typing import Union
 
 from .errors import ParameterError
 
-__all__ = ["Progress", "track"]
+__all__ = ["Progress", "track", "meter"]
 
 #: ``False`` | ``True`` | ``callable(done, total, desc)``
 Progress = Union[bool, Callable[[int, "int | None", str], None], None]
@@ -70,3 +70,53 @@ def _calling(iterable, cb, total, desc):
     for i, x in enumerate(iterable, 1):
         yield x
         cb(i, total, desc)
+
+
+class _Meter:
+    """Progress advanced by amounts (frames, bytes) rather than items; see :func:`meter`."""
+
+    def __init__(self, progress, total, desc, unit):
+        if progress is not None and progress is not False and progress is not True and not callable(progress):
+            raise ParameterError(f"progress must be True, False or a callable(done, total, desc), got {progress!r}")
+        self._cb = progress if callable(progress) else None
+        self.done, self.total, self.desc = 0, total, desc
+        self._bar = None
+        if progress is True:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=desc, unit=unit, unit_scale=True, leave=False)
+
+    def add_total(self, n: int) -> None:
+        """Grow the total (work discovered on the way, e.g. the frames of the next clip)."""
+        self.total = (self.total or 0) + int(n)
+        if self._bar is not None:
+            self._bar.total = self.total
+            self._bar.refresh()
+
+    def update(self, n: int) -> None:
+        self.done += int(n)
+        if self._bar is not None:
+            self._bar.update(int(n))
+        if self._cb is not None:
+            self._cb(self.done, self.total, self.desc)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def meter(*, progress: Progress = False, total: int | None = None, desc: str = "", unit: str = "it") -> _Meter:
+    """A progress counter advanced by amounts — :func:`track` for work measured in frames.
+
+    Same convention as :func:`track`; call ``.update(n)`` after ``n`` units of work,
+    ``.add_total(n)`` when more work is discovered, and ``.close()`` at the end.
+
+    Examples
+    --------
+    >>> seen = []
+    >>> m = meter(progress=lambda d, n, s: seen.append((d, n)), total=10, desc="frames")
+    >>> m.update(4); m.update(6); m.close()
+    >>> seen
+    [(4, 10), (10, 10)]
+    """
+    return _Meter(progress, total, desc, unit)

@@ -95,7 +95,8 @@ def ref_path(B, steps, k, m):
 def ref_matches(delta, start, K, max_matches=None, max_cost=None):
     """The thesis procedure (repeated argmin, neighbourhood set to inf) as find_matches
     documents it: the excluded neighbourhood is ℓ₀ ± K//2 (thesis) joined with the matched
-    interval [a_ℓ₀, ℓ₀] (our addition)."""
+    interval [a_ℓ₀, ℓ₀] (our addition); a minimum whose interval shares a frame with an accepted
+    match is skipped (our addition: accepted matches are disjoint)."""
     d = np.where(np.isnan(delta), np.inf, np.array(delta, dtype=float))
     h = K // 2
     out = []
@@ -103,6 +104,9 @@ def ref_matches(delta, start, K, max_matches=None, max_cost=None):
         e = int(np.argmin(d))
         if not np.isfinite(d[e]) or (max_cost is not None and d[e] > max_cost):
             break
+        if any(start[e] <= m.end and m.start <= e for m in out):
+            d[e] = np.inf
+            continue
         out.append(Match(int(start[e]), e, float(d[e])))
         lo = max(0, min(int(start[e]), e - h))
         d[lo:e + h + 1] = np.inf

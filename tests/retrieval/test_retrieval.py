@@ -76,6 +76,71 @@ def test_a_clip_of_the_database_finds_itself_first(db_path):
             retrieve(db, X[:, :4], "ghat")
 
 
+def test_matches_lie_in_one_clip_and_are_disjoint(db_path):
+    from motionfusion.retrieval.dtw import SubsequenceDTW, subsequence_dtw
+    from motionfusion.retrieval.search import distance_function, match_rows
+
+    with Database(db_path) as db:
+        # a query straddling two clips: before the per-clip search its best match did too
+        c1, c2 = db.clips[20], db.clips[21]
+        X = db.features("ghat", c1.stop - 60, c2.start + 60)
+        matches, _ = retrieve(db, X, "ghat", top=40)
+        clip_of = db.clip_of
+        for m in matches:
+            assert clip_of[m.start] == clip_of[m.end] == m.clip and m.label == db.clips[m.clip].label
+        for r in match_rows(db, matches):
+            assert 0 <= r["start_s"] <= r["end_s"]
+        # one hit per neighbourhood: ranked matches share no frame
+        iv = sorted((m.start, m.end) for m in matches)
+        assert all(a[1] < b[0] for a, b in zip(iv, iv[1:]))
+        # per-clip Δ is exactly the DTW of the query against that clip alone
+        delta, start = distance_function(db, X, "ghat", chunk=777)
+        for c in (db.clips[0], c1, c2, db.clips[-1]):
+            d_ref, s_ref = subsequence_dtw(X, db.features("ghat", c.start, c.stop))
+            np.testing.assert_array_equal(delta[c.start:c.stop], d_ref)
+            fin = np.isfinite(d_ref)
+            np.testing.assert_array_equal(start[c.start:c.stop][fin], s_ref[fin] + c.start)
+
+
+def test_reset_equals_a_fresh_search():
+    from motionfusion.retrieval.dtw import SubsequenceDTW
+
+    rng = np.random.default_rng(3)
+    X, A, B = rng.standard_normal((30, 4)), rng.standard_normal((200, 4)), rng.standard_normal((150, 4))
+    s = SubsequenceDTW(X)
+    s.update(A)
+    s.reset()
+    d, st = s.update(B)
+    d0, st0 = SubsequenceDTW(X).update(B)
+    np.testing.assert_array_equal(d, d0)
+    np.testing.assert_array_equal(st[np.isfinite(d)], st0[np.isfinite(d0)] + 200)
+
+
+def test_empty_results_and_bad_max_cost_are_errors(db_path, capsys, tmp_path):
+    from motionfusion.errors import ParameterError
+    from motionfusion.retrieval.search import NoMatchError
+
+    with Database(db_path) as db:
+        c = db.clips[3]
+        X = db.features("ghat", c.start, c.stop)
+        for bad in (-1.0, float("nan")):
+            with pytest.raises(ParameterError, match="max.cost must be a number >= 0"):
+                retrieve(db, X, "ghat", max_cost=bad)
+        with pytest.raises(NoMatchError, match=r"no match below --max-cost 1e-09 \(the best match costs"):
+            retrieve(db, X + 0.3, "ghat", max_cost=1e-9)
+        longest = max(k.stop - k.start for k in db.clips)
+        Xl = np.tile(X, (3 * longest // len(X) + 2, 1))
+        with pytest.raises(NoMatchError, match="is longer than every clip allows"):
+            retrieve(db, Xl, "ghat")
+    clip = bundled("hdm05", "amc", "HDM_mm_squat1Reps_037_120.amc.gz")
+    for extra, needle in ((["--max-cost", "-1"], "--max-cost must be a number >= 0"),
+                          (["--max-cost", "0"], "no match below --max-cost 0")):
+        code = main(["retrieve", str(db_path), str(clip), "--plot", str(tmp_path / "d.png")] + extra)
+        err = capsys.readouterr().err
+        assert code == 2 and needle in err, err
+        assert not (tmp_path / "d.png").exists()
+
+
 def test_quality_measures_by_hand():
     delta = np.array([5.0, 4, 1, 4, 5, 6, 7, 2, 8, 9, 10, 3])
     mu_t, mu_f, mu_f5 = quality_measures(delta, [(2, 3)], K=2)  # neighbourhood [1, 3]

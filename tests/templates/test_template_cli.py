@@ -38,6 +38,24 @@ def test_classify_a_held_out_clip(learned, capsys):
     assert rows[0]["cost"] < rows[0]["runner_up_cost"]
 
 
+def test_classify_whole_long_stream_by_best_occurrence(learned, capsys):
+    """Eight squats in a row are > 3× the template's length: full DTW is ∞ for every template,
+    so the stream is labelled by each template's best occurrence (it was '' with cost inf)."""
+    from motionfusion.templates.data import concatenate_streams
+
+    d, tpl = learned
+    r = next(x for x in bundled_clips() if x["actor"] == "tr" and x["hdm05_class"] == "squat1Reps")
+    s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), "thesis-ch4")
+    long = d / "eight_squats.h5"
+    write_h5(long, imu=concatenate_streams([s] * 8))
+    capsys.readouterr()
+    assert main(["classify", str(long), "--templates", str(tpl), "--format", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 1 and rows[0]["label"] == "squat1Reps"
+    assert rows[0]["cost"] < rows[0]["runner_up_cost"] < float("inf")
+    assert rows[0]["note"].startswith("best occurrence") and rows[0]["end_s"] == pytest.approx(8 * s.duration, abs=0.02)
+
+
 def test_segment_a_routine_with_truth(learned, capsys):
     d, tpl = learned
     streams, truth, t = [], [], 0.0

@@ -73,6 +73,8 @@ def cmd_retrieve(a) -> int:
     check_new([a.plot], force=a.force)
     if a.top < 1:
         raise UserError(f"--top must be at least 1, got {a.top}")
+    if a.max_cost is not None and not a.max_cost >= 0:
+        raise UserError(f"--max-cost must be a number >= 0, got {a.max_cost}")
     with Database(a.database) as db:
         X = _query_features(db, a.query, a.asf)[a.feature]
         if a.start is not None or a.end is not None:
@@ -81,7 +83,7 @@ def cmd_retrieve(a) -> int:
             if not 0 <= s0 < s1 <= len(X):
                 raise UserError(f"{a.query}: query window {a.start}–{a.end} s is outside its 0–{len(X) / db.rate:.2f} s")
             X = X[s0:s1]
-        matches, delta = retrieve(db, X, a.feature, top=a.top, max_cost=a.max_cost)
+        matches, delta = retrieve(db, X, a.feature, top=a.top, max_cost=a.max_cost, progress=True)  # NoMatchError: exit 2
         rows = match_rows(db, matches)
         if a.plot:
             from ..viz.retrieval import plot_distance_functions

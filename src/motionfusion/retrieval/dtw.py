@@ -665,9 +665,17 @@ def _cost_matrix_kernel(XT, Y, out):
 
 
 @numba.njit(cache=True)
-def _greedy_matches(order, L, start, half, max_matches):
-    """Walk candidate end indices by increasing cost; keep those not yet excluded."""
+def _greedy_matches(order, L, start, half, max_matches, segment):
+    """Walk candidate end indices by increasing cost; keep those not yet excluded.
+
+    A candidate ``[start[e], e]`` is dropped when its end lies in the exclusion zone of an
+    accepted match or when it shares a frame with an accepted match (a Fenwick tree counts the
+    covered frames of an interval in O(log L)). Exclusion zones stop at the ends of the
+    accepted match's segment (``segment[u]`` = clip index of frame u).
+    """
     excluded = np.zeros(L, dtype=np.bool_)
+    covered = np.zeros(L, dtype=np.bool_)
+    tree = np.zeros(L + 1, dtype=np.int64)
     ends = np.empty(min(order.shape[0], max_matches), dtype=np.int64)
     n = 0
     for t in range(order.shape[0]):
@@ -676,15 +684,37 @@ def _greedy_matches(order, L, start, half, max_matches):
         e = order[t]
         if excluded[e]:
             continue
+        a = start[e]
+        # covered frames in [a, e] = prefix(e) - prefix(a - 1)
+        c = 0
+        i = e + 1
+        while i > 0:
+            c += tree[i]
+            i -= i & (-i)
+        i = a
+        while i > 0:
+            c -= tree[i]
+            i -= i & (-i)
+        if c > 0:
+            continue
         ends[n] = e
         n += 1
-        lo = min(start[e], e - half)
-        hi = e + half
-        if lo < 0:
-            lo = 0
-        if hi > L - 1:
-            hi = L - 1
-        for u in range(lo, hi + 1):
+        for u in range(a, e + 1):
+            if not covered[u]:
+                covered[u] = True
+                i = u + 1
+                while i <= L:
+                    tree[i] += 1
+                    i += i & (-i)
+        sg = segment[e]
+        lo = min(a, e - half)
+        for u in range(e, min(L - 1, e + half) + 1):
+            if segment[u] != sg:
+                break
+            excluded[u] = True
+        for u in range(e - 1, max(0, lo) - 1, -1):
+            if segment[u] != sg:
+                break
             excluded[u] = True
     return ends[:n]
 
@@ -891,6 +921,17 @@ class SubsequenceDTW:
         self._D, self._S = _buffers(self.K, self._sn, self._sm)
         self.n_frames = 0
 
+    def reset(self):
+        """Forget the database seen so far: the next frame starts a new, independent document.
+
+        No warping path links frames fed before and after the reset (used to keep every match
+        inside one clip of a database); ``n_frames`` and the absolute indices of ``start``
+        keep counting. The result after a reset equals that of a fresh search fed only the new
+        frames, with ``start`` offset by ``n_frames``.
+        """
+        self._D.fill(np.inf)
+        self._S.fill(-1)
+
     def _run(self, XT, Y, C, use_matrix, n):
         out_d = np.empty(n, dtype=np.float64)
         out_s = np.empty(n, dtype=np.int64)
@@ -1029,13 +1070,18 @@ class Match:
         return self.end - self.start + 1
 
 
-def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None, exclusion=None):
-    """Ranked matches from a distance function (Helten 2013, §3.2.1).
+def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None, exclusion=None,
+                 segment=None):
+    """Ranked matches from a distance function (Helten 2013, §3.2.1): one hit per neighbourhood.
 
     Take the end index ``ℓ₀`` minimizing Δ; the match is ``[a_ℓ₀, ℓ₀]`` with cost Δ(ℓ₀).
     Then set Δ to ∞ on ``[min(a_ℓ₀, ℓ₀ − h), ℓ₀ + h]`` — ``h`` = half the query length on
     either side of ``ℓ₀``, and the whole matched interval — and repeat until ``max_matches``
-    matches are found, the next cost exceeds ``max_cost``, or Δ is ∞ everywhere.
+    matches are found, the next cost exceeds ``max_cost``, or Δ is ∞ everywhere. A candidate
+    whose interval ``[a_ℓ, ℓ]`` shares a frame with an accepted match is skipped as well (our
+    addition: with the thesis steps a match may be up to three query lengths long, so an end
+    just outside ``ℓ₀ + h`` can start inside the first match — the same hit ranked twice);
+    accepted matches are therefore disjoint.
 
     Parameters
     ----------
@@ -1051,6 +1097,10 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
         Keep only matches with ``cost <= max_cost`` (default: no limit).
     exclusion : int, optional
         ``h``, frames excluded on each side of a match's end (default ``query_length // 2``).
+    segment : np.ndarray [shape=(L,)], optional
+        Segment (clip) index of every frame: an exclusion zone does not reach into another
+        segment. Matches themselves never cross segments when Δ was computed per segment
+        (:meth:`SubsequenceDTW.reset` at every segment start).
 
     Returns
     -------
@@ -1072,11 +1122,19 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
     half = int(query_length) // 2 if exclusion is None else int(exclusion)
     if half < 0:
         raise ParameterError(f"exclusion must be >= 0, got {exclusion}")
+    if max_cost is not None and not float(max_cost) >= 0:
+        raise ParameterError(f"max_cost must be a number >= 0, got {max_cost}")
     if max_matches is None:
         max_matches = delta.shape[0]
     max_matches = int(max_matches)
     if max_matches <= 0 or delta.shape[0] == 0:
         return []
+    if segment is None:
+        segment = np.zeros(delta.shape[0], dtype=np.int64)
+    else:
+        segment = np.ascontiguousarray(segment, dtype=np.int64).reshape(-1)
+        if segment.shape != delta.shape:
+            raise ParameterError(f"segment has {segment.shape[0]} frames, delta {delta.shape[0]}")
     ok = np.isfinite(delta)
     if max_cost is not None:
         ok &= delta <= max_cost
@@ -1084,5 +1142,5 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
     order = cand[np.argsort(delta[cand], kind="stable")]
     # a start index of -1 with a finite cost cannot come from subsequence_dtw; guard anyway
     safe_start = np.where(start < 0, np.arange(delta.shape[0]), start)
-    ends = _greedy_matches(order, delta.shape[0], safe_start, half, max_matches)
+    ends = _greedy_matches(order, delta.shape[0], safe_start, half, max_matches, segment)
     return [Match(int(safe_start[e]), int(e), float(delta[e])) for e in ends]

@@ -1,9 +1,19 @@
 """Searching a :class:`~motionfusion.retrieval.database.Database` with a query (thesis §3.2.1).
 
-The query's feature sequence X is matched against the whole document by subsequence DTW
+The query's feature sequence X is matched against the document by subsequence DTW
 (eq. 3.10, :mod:`motionfusion.retrieval.dtw`), streaming the database features from disk in
-chunks; matches are read off Δ by best-minimum-and-exclude (half a query length on each side).
-Each match gets the clip it lies in and its class by the majority of its frame labels.
+chunks. **Every match lies inside one clip**: the DTW state is reset at each clip start
+(:meth:`~motionfusion.retrieval.dtw.SubsequenceDTW.reset`), so no warping path links two clips
+— the thesis's document is one concatenation, but a path across the seam would be a motion no
+recording holds. (A separator of +∞ frames between clips would be the other standard trick; the
+thesis steps jump over up to two frames, so it would need three, and it would shift the frame
+indices of the stored document.) Matches are read off Δ by best-minimum-and-exclude (half a
+query length on each side, never reaching into the next clip) and are disjoint
+(:func:`~motionfusion.retrieval.dtw.find_matches`). Each match carries its clip and the clip's
+label.
+
+An empty result is an error with a reason (:class:`NoMatchError`): the query is too long for
+every clip, or no match is below ``max_cost``.
 """
 from __future__ import annotations
 
@@ -14,6 +24,17 @@ import numpy as np
 from .database import Database
 from .dtw import SubsequenceDTW, find_matches
 from ..errors import ParameterError
+from ..progress import meter
+
+__all__ = ["RankedMatch", "NoMatchError", "distance_function", "rank_matches", "retrieve", "match_rows"]
+
+#: the thesis steps compress a query by at most 3 (the (1, 3) step), so a clip shorter than a
+#: third of the query cannot hold a match
+MAX_COMPRESSION = 3
+
+
+class NoMatchError(ParameterError):
+    """The search found nothing; the message says why (too long a query, too low a max cost)."""
 
 
 @dataclass
@@ -22,51 +43,100 @@ class RankedMatch:
     start: int  # database frame, inclusive
     end: int  # database frame, inclusive
     cost: float
-    label: str  # majority label of the matched frames
-    clip: int  # clip holding most of the matched frames
+    label: str  # the label of the clip holding the match
+    clip: int  # index of the clip holding the match
 
 
-def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis", chunk: int = 1 << 20):
-    """Δ and a_ℓ of query features ``X (K, d)`` over the whole database document."""
+def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis", chunk: int = 1 << 20, *,
+                      progress=False):
+    """Δ and a_ℓ of query features ``X (K, d)`` over the database, clip by clip.
+
+    Returns ``(delta (L,), start (L,))`` over the whole document; paths never cross a clip
+    boundary (the search is reset at every clip start), so ``start[ℓ]`` lies in the clip of
+    ``ℓ`` wherever ``delta[ℓ]`` is finite.
+    """
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] < 2:
         raise ParameterError(f"query features must be (frames ≥ 2, d), got shape {X.shape}")
     search = SubsequenceDTW(X, step_sizes_sigma=steps)
+    starts_set = {c.start for c in db.clips}
+    clip_starts = np.array(sorted(starts_set), dtype=np.int64)
     ds, ss = [], []
-    for Y in db.iter_features(feature, chunk):
-        if Y.shape[1] != X.shape[1]:
-            raise ParameterError(f"query has {X.shape[1]} feature dimensions, database feature {feature!r} has "
-                             f"{Y.shape[1]} (a different sensor layout?)")
-        d, s = search.update(Y)
-        ds.append(d)
-        ss.append(s)
+    pos = 0
+    # a bar for long searches (cost ∝ K·L): count database frames, in pieces of ~10⁸ cells
+    piece = max(1000, int(1e8 // max(1, X.shape[0])))
+    bar = meter(progress=progress, total=db.n_frames, desc="searching", unit="frame")
+    try:
+        for Y in db.iter_features(feature, chunk):
+            if Y.shape[1] != X.shape[1]:
+                raise ParameterError(f"query has {X.shape[1]} feature dimensions, database feature {feature!r} has "
+                                     f"{Y.shape[1]} (a different sensor layout?)")
+            n = Y.shape[0]
+            inner = clip_starts[(clip_starts > pos) & (clip_starts < pos + n)] - pos
+            cuts = np.unique(np.concatenate([[0, n], inner, np.arange(0, n, piece)]))
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                if int(pos + a) in starts_set:
+                    search.reset()
+                d, s = search.update(Y[a:b])
+                ds.append(d)
+                ss.append(s)
+                bar.update(b - a)
+            pos += n
+    finally:
+        bar.close()
+    if not ds:
+        return np.empty(0), np.empty(0, dtype=np.int64)
     return np.concatenate(ds), np.concatenate(ss)
 
 
 def rank_matches(db: Database, delta, start, K: int, top: int | None = 10, max_cost=None) -> list[RankedMatch]:
-    """Matches with their clip and majority label.
-
-    Every frame of a clip carries the clip's label, so the majority is counted over the clip
-    index of the frames (int32 per frame) — the per-frame label strings are never loaded.
-    """
-    ms = find_matches(delta, start, K, max_matches=top, max_cost=max_cost)
+    """Ranked, disjoint matches with their clip and its label (``delta`` from :func:`distance_function`)."""
+    if top is not None and int(top) < 1:
+        raise ParameterError(f"top must be at least 1, got {top}")
     clip_of = db.clip_of
+    ms = find_matches(delta, start, K, max_matches=top, max_cost=max_cost, segment=clip_of)
     out = []
     for i, m in enumerate(ms, 1):
-        ids, counts = np.unique(clip_of[m.start:m.end + 1], return_counts=True)
-        per_label: dict = {}
-        for c, n in zip(ids, counts):
-            lab = db.clips[c].label
-            per_label[lab] = per_label.get(lab, 0) + int(n)
-        label = max(sorted(per_label), key=per_label.__getitem__)
-        out.append(RankedMatch(i, m.start, m.end, m.cost, label, int(ids[np.argmax(counts)])))
+        c = int(clip_of[m.end])
+        if int(clip_of[m.start]) != c:  # cannot happen with distance_function's per-clip search
+            raise RuntimeError(f"match {m} crosses clips {int(clip_of[m.start])} and {c}")
+        out.append(RankedMatch(i, m.start, m.end, m.cost, db.clips[c].label, c))
     return out
 
 
-def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=None, steps="thesis"):
-    """Ranked matches of a query: ``(matches, delta)``."""
-    delta, start = distance_function(db, X, feature, steps)
-    return rank_matches(db, delta, start, len(X), top, max_cost), delta
+def no_match_reason(db: Database, delta, K: int, max_cost=None) -> str:
+    """Why ``delta`` gives no match: the query is too long for every clip, NaN features block
+    every path, or nothing is below ``max_cost``."""
+    finite = np.isfinite(delta)
+    q = f"query of {K / db.rate:.2f} s"
+    if not finite.any():
+        longest = max((c.stop - c.start for c in db.clips), default=0)
+        if K > MAX_COMPRESSION * longest:
+            return (f"no match: {q} is longer than every clip allows (longest clip {longest / db.rate:.2f} s; "
+                    f"the warping compresses a query at most {MAX_COMPRESSION}×); cut the query with --start/--end")
+        return f"no match: no alignment of the {q} with any clip (missing features in the query or the database?)"
+    best = float(np.min(delta[finite]))
+    return f"no match below --max-cost {max_cost:g} (the best match costs {best:.4g})"
+
+
+def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=None, steps="thesis", *,
+             progress=False):
+    """Ranked matches of a query: ``(matches, delta)``.
+
+    Raises
+    ------
+    NoMatchError
+        Nothing matched (the message says why).
+    ParameterError
+        ``max_cost`` negative or NaN, ``top`` < 1, or the query's features do not fit the database.
+    """
+    if max_cost is not None and not float(max_cost) >= 0:
+        raise ParameterError(f"--max-cost must be a number >= 0, got {max_cost}")
+    delta, start = distance_function(db, X, feature, steps, progress=progress)
+    matches = rank_matches(db, delta, start, len(X), top, max_cost)
+    if not matches:
+        raise NoMatchError(no_match_reason(db, delta, len(X), max_cost))
+    return matches, delta
 
 
 def match_rows(db: Database, matches: list[RankedMatch]) -> list[dict]:

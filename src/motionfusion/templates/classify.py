@@ -14,6 +14,13 @@ DTW steps: ``"thesis"`` — (3,1), (1,3), (2,1), (1,2), (1,1) as in the retrieva
 §3.2.1 (each step advances both sequences, so a path exists only for length ratios up to about
 3 and Δ_C = ∞ beyond: such a segment is not an instance of that class) — or ``"classic"``
 (1,1), (0,1), (1,0). A segment for which every Δ_C is ∞ gets the label ``""``.
+
+A whole stream (``classify --segment none``) is usually longer than the templates: a stream of
+eight squats is more than three times as long as the squat template, so its full DTW to every
+template is ∞. :func:`classify_whole` then labels the stream by the *best occurrence* of each
+template in it (the minimum of the masked subsequence DTW Δ_C(ℓ) of
+:mod:`motionfusion.templates.search`, the same Δ_C on the best-matching stretch) and says so in
+the result's ``note``.
 """
 from __future__ import annotations
 
@@ -57,6 +64,7 @@ class SegmentResult:
     runner_up: str
     runner_up_cost: float
     costs: dict = field(default_factory=dict)
+    note: str = ""  # how the label was found when not by the segment's full DTW
 
     @property
     def margin(self) -> float:
@@ -64,8 +72,11 @@ class SegmentResult:
 
     def row(self, rate: float) -> dict:
         """The CLI's row: start_s, end_s, label, cost, runner_up, runner_up_cost."""
-        return {"start_s": round(self.start / rate, 3), "end_s": round(self.stop / rate, 3), "label": self.label,
-                "cost": float(self.cost), "runner_up": self.runner_up, "runner_up_cost": float(self.runner_up_cost)}
+        row = {"start_s": round(self.start / rate, 3), "end_s": round(self.stop / rate, 3), "label": self.label,
+               "cost": float(self.cost), "runner_up": self.runner_up, "runner_up_cost": float(self.runner_up_cost)}
+        if self.note:
+            row["note"] = self.note
+        return row
 
 
 def template_distance(cost, Y, steps="thesis") -> float:
@@ -109,6 +120,45 @@ def classify(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = 
     lab, c, r, rc = decide(d, tset.labels)
     return SegmentResult(start, start + int(np.asarray(Y).shape[0]), lab, c, r, rc,
                          {t: float(v) for t, v in zip(tset.labels, d)})
+
+
+def classify_whole(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = None, *,
+                   rate: float | None = None) -> SegmentResult:
+    """Label a whole stream ``Y`` (L × f): by full DTW if it fits every template, else by the best
+    occurrence of each template in it (see the module docstring; ``note`` says which and why).
+
+    Examples
+    --------
+    A template of 20 frames and a stream of five of its repetitions (100 frames, more than three
+    times as long, so full DTW is ∞ for it):
+
+    >>> from motionfusion.templates.model import learn_template
+    >>> t = np.sin(np.linspace(0, 2 * np.pi, 20))[:, None] * [1.0, 0.5]
+    >>> tset = TemplateSet([learn_template("wave", [t, t]), learn_template("flat", [0 * t, 0 * t])],
+    ...                    "custom", ["x", "y"], ["v", "v"], 100.0, "custom", None)
+    >>> r = classify_whole(np.tile(t, (5, 1)), tset)
+    >>> r.label, r.note.startswith("best occurrence")
+    ('wave', True)
+    """
+    Y = np.asarray(Y, dtype=float)
+    r = classify(Y, tset, mask, steps)
+    L = Y.shape[0]
+    costs = list(tset.costs(mask))
+    too_long = [t.label for t, c in zip(tset.templates, costs) if not np.isfinite(r.costs[t.label]) and L > c.K]
+    if not too_long:
+        return r
+    from .search import masked_subsequence_dtw
+
+    d = np.array([np.min(masked_subsequence_dtw(Y, c, steps or tset.steps)[0], initial=np.inf) for c in costs])
+    lab, c, ru, rc = decide(d, tset.labels)
+    dur = (lambda n: f"{n / rate:.2f} s") if rate else (lambda n: f"{n} frames")
+    if lab:
+        which = "every template" if len(too_long) == len(costs) else ", ".join(too_long)
+        note = (f"best occurrence: the stream ({dur(L)}) is too long for one instance of {which}; "
+                "--segment templates labels every move")
+    else:
+        note = f"no template fits the stream ({dur(L)}) even in part (too short, or missing features)"
+    return SegmentResult(0, L, lab, c, ru, rc, {t: float(v) for t, v in zip(tset.labels, d)}, note)
 
 
 def classify_segments(F, segments, tset: TemplateSet, mask: str | None = None,

@@ -16,7 +16,7 @@ from ..features.motion_features import compute_features, feature_kinds, feature_
     required_sensors
 from ..features.segmentation import TAU_TRAMPOLINE, TOLERANCE_S, WINDOW_S, match_intervals, segment_jumps
 from ..sensors.imu import ImuStream
-from .classify import SegmentResult, classify, classify_segments, distances
+from .classify import SegmentResult, classify, classify_segments, classify_whole, distances
 from .data import DEFAULT_LAYOUT, DEFAULT_RATE, DEFAULT_SMOOTH_HZ, motion_stream, stream_at
 from .model import TemplateSet, learn_template
 from .search import segment_optimal
@@ -123,7 +123,7 @@ def classify_stream(stream: ImuStream, tset: TemplateSet, segment: str = "none",
                          f"orientation/acc), the first at {i[0] / tset.rate:.2f} s; cut the stream to its valid part "
                          "or fill the gaps first")
     if segment == "none":
-        return [classify(F, tset, mask)]
+        return [classify_whole(F, tset, mask, rate=tset.rate)]
     if segment == "contact":
         jumps = segment_jumps(s, tau=tau, window_s=window_s, sensor=contact_sensor, flight_below=flight_below)
         return classify_segments(F, [(j.start, j.stop) for j in jumps], tset, mask)
