@@ -1,0 +1,331 @@
+"""Target clouds for the shape fit: the person's points from a depth image or a point-cloud file.
+
+From a depth image (:func:`person_cloud`): back-projection (:func:`~motionfusion.sensors.depth_camera.depth_to_points`),
+the floor removed by RANSAC (:func:`~motionfusion.sensors.depth.segment_foreground`, optional
+background frame), flying pixels removed (a pixel needs 4 of its 8 neighbours on the same
+surface, |Δz| < ``jump``), then the person is the largest depth-connected region (neighbours
+joined when |Δz| < ``jump``) that is person-sized (narrower than 1.6 m, taller than 0.8 m):
+walls and furniture behind a depth jump are other regions. Pieces cut off by a hole (a hand)
+are kept when they lie within 0.25 m of the person's bounding box and not behind it.
+
+From a point-cloud file (:func:`read_points_file`: OBJ ``v`` lines, ASCII or binary PLY
+vertices): points in the camera frame (x right, y down, z forward) by default, as PDT13's OBJ
+depth views are, or already in a z-up world frame. :func:`person_from_points` removes the floor
+plane if there is one and keeps the largest 5 cm-connected cluster.
+
+I/O: when :mod:`motionfusion.io.depth` (depth-image readers) is present, :func:`load_view_file`
+uses it for PNG / raw / ``.npy`` depth images; the OBJ/PLY readers here are small on purpose
+(vertices and triangles only, no materials), written because neither trimesh nor plyfile is a
+dependency.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+from ..errors import FormatError, ParameterError
+from ..sensors.depth import fit_plane_ransac, segment_foreground
+from ..sensors.depth_camera import depth_to_points, look_at
+from .fit import MIN_POINTS, View
+
+__all__ = ["person_cloud", "person_from_points", "read_points_file", "level_camera_pose", "views_from_depth"]
+
+
+def level_camera_pose():
+    """Camera → world pose of a level camera at the origin looking along +x (world z up)."""
+    return look_at([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+
+
+def _neighbour_counts(z, jump):
+    """Number of the 8 neighbours with |Δz| < jump (NaN neighbours never count)."""
+    H, W = z.shape
+    pad = np.pad(z, 1, constant_values=np.nan)
+    cnt = np.zeros((H, W), dtype=np.int32)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di == 0 and dj == 0:
+                continue
+            nb = pad[1 + di:1 + di + H, 1 + dj:1 + dj + W]
+            with np.errstate(invalid="ignore"):
+                cnt += (np.abs(nb - z) < jump)
+    return cnt
+
+
+def _components(z, mask, jump):
+    """Label image of depth-connected regions of ``mask`` (4-neighbours with |Δz| < jump)."""
+    H, W = z.shape
+    idx = -np.ones((H, W), dtype=np.int64)
+    n = int(mask.sum())
+    idx[mask] = np.arange(n)
+    rows, cols = [], []
+    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        c0, c1 = max(0, -dj), W - max(0, dj)
+        a = idx[0:H - di, c0:c1]
+        b = idx[di:H, c0 + dj:c1 + dj]
+        za = z[0:H - di, c0:c1]
+        zb = z[di:H, c0 + dj:c1 + dj]
+        with np.errstate(invalid="ignore"):
+            ok = (a >= 0) & (b >= 0) & (np.abs(za - zb) < jump)
+        rows.append(a[ok])
+        cols.append(b[ok])
+    import scipy.sparse as sp
+
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    G = sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
+    _, lab = connected_components(G, directed=False)
+    out = -np.ones((H, W), dtype=np.int64)
+    out[mask] = lab
+    return out
+
+
+def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jump: float = 0.08,
+                 floor: bool = True, floor_distance: float = 0.04, name: str = "", return_floor: bool = False):
+    """The person's points (N, 3) in the world frame (z up) from one depth image.
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Metres, NaN = no measurement.
+    intrinsics : CameraIntrinsics
+    pose : CameraPose, optional
+        Camera → world; default :func:`level_camera_pose`.
+    rng : numpy.random.Generator, optional
+        For the floor RANSAC (default seeded 0).
+    background : (H, W) float, optional
+        Depth of the empty scene.
+    jump : float
+        Depth difference (m) that separates surfaces.
+    floor : bool
+        Remove the floor plane (RANSAC, normal within 20° of up) if one is found.
+    floor_distance : float
+        Points within this height (m) above the floor are removed.
+    name : str
+        For error messages.
+    return_floor : bool
+        Also return the floor as ``(normal, offset, floor_distance)`` (None if none was found).
+
+    Returns
+    -------
+    (N, 3) float array [, floor].
+
+    Raises
+    ------
+    ParameterError
+        No person-sized region with at least :data:`~motionfusion.shape.fit.MIN_POINTS` points.
+    """
+    z = np.asarray(depth, dtype=float)
+    if z.shape != intrinsics.shape:
+        raise ParameterError(f"{name or 'depth'}: image {z.shape} does not match the camera {intrinsics.shape}")
+    pose = level_camera_pose() if pose is None else pose
+    rng = np.random.default_rng(0) if rng is None else rng
+    valid = np.isfinite(z)
+    if valid.sum() < MIN_POINTS:
+        raise ParameterError(f"{name or 'depth'}: only {int(valid.sum())} valid pixels; no person in the image")
+    mask = valid
+    plane = None
+    if floor:
+        try:
+            mask, plane = segment_foreground(z, intrinsics, pose, background=background, floor="fit", rng=rng,
+                                             floor_distance=floor_distance, ransac_threshold=0.03,
+                                             return_floor=True)
+        except ParameterError:
+            mask = valid
+    elif background is not None:
+        mask = segment_foreground(z, intrinsics, pose, background=background)
+    # flying pixels: need 4 of 8 neighbours on the same surface
+    mask = mask & (_neighbour_counts(np.where(mask, z, np.nan), jump) >= 4)
+    pts = depth_to_points(z, intrinsics, pose)
+    lab = _components(z, mask, jump)
+    best, best_n = -1, 0
+    labels, counts = np.unique(lab[lab >= 0], return_counts=True)
+    for L, n in sorted(zip(labels, counts), key=lambda x: -x[1]):
+        if n < MIN_POINTS:
+            break
+        P = pts[lab == L]
+        ext = np.ptp(P, axis=0)
+        if max(ext[0], ext[1]) < 1.6 and ext[2] > 0.8:
+            best, best_n = L, n
+            break
+    if best < 0:
+        raise ParameterError(f"{name or 'depth'}: no person-sized region (≥ {MIN_POINTS} points, taller than "
+                             "0.8 m, narrower than 1.6 m) after removing floor and background")
+    keep = lab == best
+    P = pts[keep]
+    lo, hi = P.min(axis=0) - 0.25, P.max(axis=0) + 0.25
+    zmax = np.nanmax(z[keep]) + 0.1
+    other = mask & ~keep
+    Q = pts[other]
+    near = np.all((Q >= lo) & (Q <= hi), axis=1) & (z[other] <= zmax)
+    out = np.concatenate([P, Q[near]])
+    if return_floor:
+        return out, (None if plane is None else (np.asarray(plane[0], float), float(plane[1]), float(floor_distance)))
+    return out
+
+
+def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 0.05, name: str = "") -> np.ndarray:
+    """The person in an unorganised cloud: floor plane removed (if any), largest cluster kept."""
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    P = P[np.all(np.isfinite(P), axis=1)]
+    if P.shape[0] < MIN_POINTS:
+        raise ParameterError(f"{name or 'cloud'}: only {P.shape[0]} points (need {MIN_POINTS}); no person in it")
+    rng = np.random.default_rng(0) if rng is None else rng
+    try:
+        n, d, inl = fit_plane_ransac(P, rng, threshold=0.03, normal_hint=up, max_angle_deg=25.0)
+        # a floor is a large plane at the bottom of the cloud
+        h = P @ n + d
+        if inl.mean() > 0.1 and np.percentile(h, 5) > -0.05:
+            P = P[h > 0.04]
+    except ParameterError:
+        pass
+    if P.shape[0] < MIN_POINTS:
+        raise ParameterError(f"{name or 'cloud'}: only {P.shape[0]} points off the floor; no person in it")
+    tree = cKDTree(P)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    import scipy.sparse as sp
+
+    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(P.shape[0],) * 2)
+    _, lab = connected_components(G, directed=False)
+    big = np.bincount(lab).argmax()
+    out = P[lab == big]
+    if out.shape[0] < MIN_POINTS:
+        raise ParameterError(f"{name or 'cloud'}: largest cluster has only {out.shape[0]} points")
+    return out
+
+
+# ------------------------------------------------------------------------------------ files
+def _read_obj(path, faces):
+    V, F = [], []
+    with open(path, "r", errors="replace") as fh:
+        for ln, line in enumerate(fh, 1):
+            if line.startswith("v "):
+                parts = line.split()
+                try:
+                    V.append([float(parts[1]), float(parts[2]), float(parts[3])])
+                except (ValueError, IndexError):
+                    raise FormatError(path, "expected 'v x y z'", line=ln) from None
+            elif faces and line.startswith("f "):
+                try:
+                    idx = [int(t.split("/")[0]) for t in line.split()[1:]]
+                except ValueError:
+                    raise FormatError(path, "expected 'f i j k'", line=ln) from None
+                idx = [i - 1 if i > 0 else len(V) + i for i in idx]
+                for j in range(1, len(idx) - 1):
+                    F.append([idx[0], idx[j], idx[j + 1]])
+    if not V:
+        raise FormatError(path, "no 'v' lines: not an OBJ mesh or point cloud")
+    return np.asarray(V, dtype=float), (np.asarray(F, dtype=np.int64) if F else None)
+
+
+_PLY_TYPES = {"char": "i1", "uchar": "u1", "short": "i2", "ushort": "u2", "int": "i4", "uint": "u4",
+              "float": "f4", "double": "f8", "int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2",
+              "int32": "i4", "uint32": "u4", "float32": "f4", "float64": "f8"}
+
+
+def _read_ply(path, faces):
+    with open(path, "rb") as fh:
+        if fh.readline().strip() != b"ply":
+            raise FormatError(path, "not a PLY file (first line is not 'ply')", line=1)
+        fmt, elements = None, []
+        ln = 1
+        while True:
+            line = fh.readline()
+            ln += 1
+            if not line:
+                raise FormatError(path, "PLY header without 'end_header'", line=ln)
+            t = line.decode("ascii", "replace").split()
+            if not t:
+                continue
+            if t[0] == "format":
+                fmt = t[1]
+            elif t[0] == "element":
+                elements.append([t[1], int(t[2]), []])
+            elif t[0] == "property":
+                if not elements:
+                    raise FormatError(path, "property before any element", line=ln)
+                elements[-1][2].append(t[1:])
+            elif t[0] == "end_header":
+                break
+        if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+            raise FormatError(path, f"unknown PLY format {fmt!r}")
+        V = F = None
+        if fmt == "ascii":
+            rest = fh.read().decode("ascii", "replace").split("\n")
+            pos = 0
+            for name, n, props in elements:
+                rows = rest[pos:pos + n]
+                pos += n
+                if name == "vertex":
+                    names = [p[-1] for p in props]
+                    try:
+                        arr = np.array([[float(x) for x in r.split()[:len(names)]] for r in rows])
+                        V = arr[:, [names.index(c) for c in "xyz"]]
+                    except (ValueError, IndexError):
+                        raise FormatError(path, "vertex rows must hold x y z") from None
+                elif name == "face" and faces:
+                    F = []
+                    for r in rows:
+                        v = [int(x) for x in r.split()]
+                        k = v[0]
+                        for j in range(1, k - 1):
+                            F.append([v[1], v[1 + j], v[2 + j]])
+                    F = np.asarray(F, dtype=np.int64)
+        else:
+            end = "<" if fmt == "binary_little_endian" else ">"
+            for name, n, props in elements:
+                if all(p[0] != "list" for p in props):
+                    dt = np.dtype([(p[-1], end + _PLY_TYPES[p[0]]) for p in props])
+                    arr = np.frombuffer(fh.read(dt.itemsize * n), dtype=dt, count=n)
+                    if name == "vertex":
+                        V = np.stack([arr[c].astype(float) for c in "xyz"], axis=1)
+                else:
+                    if len(props) != 1:
+                        raise FormatError(path, f"element {name}: only a single list property is supported")
+                    _, ct, it, _ = props[0]
+                    cdt = np.dtype(end + _PLY_TYPES[ct])
+                    idt = np.dtype(end + _PLY_TYPES[it])
+                    Fl = []
+                    for _ in range(n):
+                        k = int(np.frombuffer(fh.read(cdt.itemsize), cdt)[0])
+                        v = np.frombuffer(fh.read(idt.itemsize * k), idt)
+                        for j in range(1, k - 1):
+                            Fl.append([v[0], v[j], v[j + 1]])
+                    if name == "face" and faces:
+                        F = np.asarray(Fl, dtype=np.int64)
+        if V is None:
+            raise FormatError(path, "PLY without a vertex element")
+        return V, F
+
+
+def read_points_file(path, *, faces: bool = False):
+    """Points (N, 3) of an OBJ or PLY file (and its triangles (F, 3) or None with ``faces``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError(path, "no such file")
+    ext = path.suffix.lower()
+    if ext == ".obj":
+        V, F = _read_obj(path, faces)
+    elif ext == ".ply":
+        V, F = _read_ply(path, faces)
+    else:
+        raise FormatError(path, "expected a .obj or .ply point cloud / mesh")
+    if not np.all(np.isfinite(V)):
+        raise FormatError(path, "non-finite vertex coordinates")
+    return (V, F) if faces else V
+
+
+def views_from_depth(depth, intrinsics, pose, facings, *, names=None, background=None, seed: int = 0):
+    """One :class:`~motionfusion.shape.fit.View` per depth image (K, H, W), segmented by :func:`person_cloud`."""
+    pose = level_camera_pose() if pose is None else pose
+    rng = np.random.default_rng(seed)
+    names = names or [f"view{k}" for k in range(len(depth))]
+    out = []
+    for k, d in enumerate(depth):
+        P, fl = person_cloud(d, intrinsics, pose, rng=rng, background=background, name=names[k], return_floor=True)
+        out.append(View(P, pose.t, facing=float(facings[k]), name=names[k], meta={"floor": fl}))
+    return out
+
