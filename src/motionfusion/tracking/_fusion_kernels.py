@@ -105,3 +105,68 @@ def fk_axes(channels, prm: ChainParams):
     """World rotation (B, 4) and joint position (B, 3) of every bone, world axis (D, 3) and pivot (D, 3)
     of every DOF, for one pose ``channels`` (C,)."""
     return _fk_axes(np.ascontiguousarray(channels, dtype=float), *prm)
+
+
+@numba.njit(cache=True)
+def _skin_points(rest, idx, skin_index, skin_weight, R, t):
+    S = idx.shape[0]
+    K = skin_index.shape[1]
+    out = np.zeros((S, 3))
+    for s in range(S):
+        p = idx[s]
+        x, y, z = rest[p, 0], rest[p, 1], rest[p, 2]
+        for j in range(K):
+            w = skin_weight[p, j]
+            if w == 0.0:
+                continue
+            b = skin_index[p, j]
+            out[s, 0] += w * (R[b, 0, 0] * x + R[b, 0, 1] * y + R[b, 0, 2] * z + t[b, 0])
+            out[s, 1] += w * (R[b, 1, 0] * x + R[b, 1, 1] * y + R[b, 1, 2] * z + t[b, 1])
+            out[s, 2] += w * (R[b, 2, 0] * x + R[b, 2, 1] * y + R[b, 2, 2] * z + t[b, 2])
+    return out
+
+
+@numba.njit(cache=True)
+def _jacobian_points(rest, idx, skin_index, skin_weight, R, t, A, O, dofs, dof_bone, dof_kind, desc):
+    S = idx.shape[0]
+    K = skin_index.shape[1]
+    M = dofs.shape[0]
+    J = np.zeros((S, 3, M))
+    for s in range(S):
+        p = idx[s]
+        x, y, z = rest[p, 0], rest[p, 1], rest[p, 2]
+        for j in range(K):
+            w = skin_weight[p, j]
+            if w == 0.0:
+                continue
+            b = skin_index[p, j]
+            ux = R[b, 0, 0] * x + R[b, 0, 1] * y + R[b, 0, 2] * z + t[b, 0]
+            uy = R[b, 1, 0] * x + R[b, 1, 1] * y + R[b, 1, 2] * z + t[b, 1]
+            uz = R[b, 2, 0] * x + R[b, 2, 1] * y + R[b, 2, 2] * z + t[b, 2]
+            for m in range(M):
+                k = dofs[m]
+                if desc[dof_bone[k], b] == 0.0:
+                    continue
+                ax, ay, az = A[k, 0], A[k, 1], A[k, 2]
+                if dof_kind[k] == 0:
+                    dx, dy, dz = ux - O[k, 0], uy - O[k, 1], uz - O[k, 2]
+                    J[s, 0, m] += w * (ay * dz - az * dy)
+                    J[s, 1, m] += w * (az * dx - ax * dz)
+                    J[s, 2, m] += w * (ax * dy - ay * dx)
+                else:
+                    J[s, 0, m] += w * ax
+                    J[s, 1, m] += w * ay
+                    J[s, 2, m] += w * az
+    return J
+
+
+def skin_points(rest, idx, skin_index, skin_weight, R, t) -> np.ndarray:
+    """Skinned positions (S, 3) of the rest vertices ``rest[idx]`` under bone transforms R (B,3,3), t (B,3)."""
+    return _skin_points(rest, np.ascontiguousarray(idx, dtype=np.int64), skin_index, skin_weight, R, t)
+
+
+def jacobian_points(rest, idx, skin_index, skin_weight, R, t, A, O, dofs, dof_bone, dof_kind, desc) -> np.ndarray:
+    """∂v/∂χ (S, 3, k) of skinned vertices w.r.t. DOFs ``dofs``: Σ_b w_b (a_k × (u_b − o_k)) for revolving,
+    Σ_b w_b a_k for prismatic DOFs, over the vertex's bones b below DOF k's bone (eq. 5.14)."""
+    return _jacobian_points(rest, np.ascontiguousarray(idx, dtype=np.int64), skin_index, skin_weight, R, t, A, O,
+                            np.ascontiguousarray(dofs, dtype=np.int64), dof_bone, dof_kind, desc)

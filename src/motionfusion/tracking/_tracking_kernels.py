@@ -535,3 +535,77 @@ def stack_residuals(J, N, E, rows, wgt, pw):
             for a in range(A):
                 Jo[4 * m + 1 + i, a] = s2 * J[r, i, a]
     return Jo, ro
+
+
+# ------------------------------------------------------------------------------ correspondences
+@numba.njit(cache=True)
+def projective_nearest(V, use, G, gvalid, w, Rc, tc, fx, fy, cx, cy, step, radius, gate):
+    """Model → data: for each vertex ``V[k]`` with ``use[k]``, the nearest grid point within a
+    (2·radius+1)² window of grid cells around its projection (grid of width ``w``, cells of
+    ``step`` pixels; camera → world ``Rc``, ``tc``). Returns (index (S,), distance (S,)); −1 / inf
+    where nothing lies within ``gate``."""
+    S = V.shape[0]
+    N = gvalid.shape[0]
+    h = N // w
+    idx = np.full(S, -1, dtype=np.int64)
+    dist = np.full(S, np.inf)
+    g2 = gate * gate
+    for k in range(S):
+        if not use[k]:
+            continue
+        dx = V[k, 0] - tc[0]
+        dy = V[k, 1] - tc[1]
+        dz = V[k, 2] - tc[2]
+        X = Rc[0, 0] * dx + Rc[1, 0] * dy + Rc[2, 0] * dz
+        Y = Rc[0, 1] * dx + Rc[1, 1] * dy + Rc[2, 1] * dz
+        Z = Rc[0, 2] * dx + Rc[1, 2] * dy + Rc[2, 2] * dz
+        if Z <= 0.05:
+            continue
+        gj = int(np.floor((fx * X / Z + cx) / step))
+        gi = int(np.floor((fy * Y / Z + cy) / step))
+        best = g2
+        bi = -1
+        for i in range(max(gi - radius, 0), min(gi + radius + 1, h)):
+            for j in range(max(gj - radius, 0), min(gj + radius + 1, w)):
+                q = i * w + j
+                if not gvalid[q]:
+                    continue
+                ex = G[q, 0] - V[k, 0]
+                ey = G[q, 1] - V[k, 1]
+                ez = G[q, 2] - V[k, 2]
+                d = ex * ex + ey * ey + ez * ez
+                if d < best:
+                    best = d
+                    bi = q
+        if bi >= 0:
+            idx[k] = bi
+            dist[k] = np.sqrt(best)
+    return idx, dist
+
+
+@numba.njit(cache=True)
+def nearest_masked(D, V, use, gate):
+    """Data → model: for each point ``D[n]`` the nearest ``V[k]`` with ``use[k]`` (brute force:
+    a few hundred points against a few hundred samples). Returns (index, distance); −1 / inf
+    beyond ``gate``."""
+    Nd = D.shape[0]
+    idx = np.full(Nd, -1, dtype=np.int64)
+    dist = np.full(Nd, np.inf)
+    g2 = gate * gate
+    for n in range(Nd):
+        best = g2
+        bi = -1
+        for k in range(V.shape[0]):
+            if not use[k]:
+                continue
+            ex = V[k, 0] - D[n, 0]
+            ey = V[k, 1] - D[n, 1]
+            ez = V[k, 2] - D[n, 2]
+            d = ex * ex + ey * ey + ez * ez
+            if d < best:
+                best = d
+                bi = k
+        if bi >= 0:
+            idx[n] = bi
+            dist[n] = np.sqrt(best)
+    return idx, dist

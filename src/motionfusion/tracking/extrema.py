@@ -143,15 +143,14 @@ def frame_grid(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,
     keep = sizes >= options.min_component
     keep[0] = False
     valid2 = keep[lab]
-    u = (np.arange(w) * s + 0.5 * s)
-    v = (np.arange(h) * s + 0.5 * s)
-    X = (u[None, :] - intrinsics.cx) / intrinsics.fx * Z
-    Y = (v[:, None] - intrinsics.cy) / intrinsics.fy * Z
-    P = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    P = np.full((h * w, 3), np.nan)
+    flat = np.flatnonzero(valid2)
+    gi, gj = flat // w, flat % w
+    zz = Z.ravel()[flat]
+    pc = np.stack([((gj + 0.5) * s - intrinsics.cx) / intrinsics.fx * zz,
+                   ((gi + 0.5) * s - intrinsics.cy) / intrinsics.fy * zz, zz], axis=1)
     pose = as_pose(pose)
-    if pose is not None:
-        P = pose.camera_to_world(P)
-    P = np.where(valid2.reshape(-1, 1), P, np.nan)
+    P[flat] = pose.camera_to_world(pc) if pose is not None else pc
     valid = valid2.ravel()
     in_big = (lab == big).ravel()
     c = np.mean(P[in_big], axis=0)

@@ -61,7 +61,7 @@ from ..errors import ParameterError
 from ..progress import track as progress_track
 from ..sensors.depth_camera import as_pose
 from ..sensors.layouts import layout as resolve_layout
-from ._fusion_kernels import chain_params, fk_axes
+from ._fusion_kernels import chain_params, fk_axes, jacobian_points, skin_points
 from .inertial import (InertialIndex, extrema_reliability, heading_angle, inertial_features, orientation_discrepancy,
                        relative_orientations, select_lookup, sensor_order)
 from .visibility import DEFAULT_TAU3, part_channels, render_visibility, visible_parts
@@ -218,10 +218,11 @@ class BodyPoser:
         self.sk = body.skeleton(self.phi)
         self.prm = chain_params(self.sk)
         m = body.decimated
-        self.rest = body.shape(self.phi)
-        self.W = m.dense_weights(body.n_bones)
+        self.rest = np.ascontiguousarray(body.shape(self.phi))
+        self.skin_index = np.ascontiguousarray(m.skin_index, dtype=np.int64)
+        self.skin_weight = np.ascontiguousarray(m.skin_weight, dtype=float)
         self.h = body.joints(self.phi)
-        self.desc = body._desc  # desc[b, c] = 1 if bone c is b or below b
+        self.desc = np.ascontiguousarray(body._desc, dtype=float)  # desc[b, c] = 1 if bone c is b or below b
         self.parts = m.parts
         specs = resolve_layout(self.sk, sensors)
         specs = [specs[i] for i in sensor_order([s.name for s in specs])]
@@ -229,33 +230,25 @@ class BodyPoser:
         self.sensor_mount = np.stack([s.rotation for s in specs])
         self.sensor_parts = np.array([PART_NAMES.index(p) for p in ("body", "larm", "rarm", "lleg", "rleg", "body")])
         self.dof_channel = self.sk.dof_channel
-        self.dof_bone = self.sk.dof_bone
+        self.dof_bone = np.ascontiguousarray(self.sk.dof_bone, dtype=np.int64)
+        self.dof_kind = np.ascontiguousarray(self.sk.dof_kind, dtype=np.int64)
         self.dof_rot = self.sk.dof_kind == 0
 
     def frame(self, channels):
         """(R (B,3,3), t (B,3), Q (B,4), P (B,3), A (D,3), O (D,3)) of one pose."""
         Q, P, A, O = fk_axes(channels, self.prm)
-        R = rot.to_matrix(Q)
-        t = P - np.einsum("bij,bj->bi", R, self.h)
+        R = np.ascontiguousarray(rot.to_matrix(Q))
+        t = np.ascontiguousarray(P - np.einsum("bij,bj->bi", R, self.h))
         return R, t, Q, P, A, O
 
     def vertices(self, F, idx) -> np.ndarray:
-        R, t = F[0], F[1]
-        U = np.einsum("bij,sj->sbi", R, self.rest[idx]) + t[None]
-        return np.einsum("sb,sbi->si", self.W[idx], U)
+        """Skinned positions (S, 3) of the decimated-mesh vertices ``idx``."""
+        return skin_points(self.rest, idx, self.skin_index, self.skin_weight, F[0], F[1])
 
     def jacobian(self, F, idx, dofs) -> np.ndarray:
-        """∂v/∂χ (S, 3, k) of vertices ``idx`` w.r.t. the DOFs ``dofs`` (k,)."""
-        R, t, _, _, A, O = F
-        W = self.W[idx]
-        U = np.einsum("bij,sj->sbi", R, self.rest[idx]) + t[None]
-        Dk = self.desc[self.dof_bone[dofs]]  # (k, B)
-        s = W @ Dk.T  # (S, k)
-        Y = np.einsum("sb,sbi,kb->ski", W, U, Dk)
-        a = A[dofs][None]
-        isrot = self.dof_rot[dofs][None, :, None]
-        J = np.where(isrot, np.cross(a, Y - s[:, :, None] * O[dofs][None]), s[:, :, None] * a)
-        return np.transpose(J, (0, 2, 1))
+        """∂v/∂χ (S, 3, k) of vertices ``idx`` w.r.t. the DOFs ``dofs`` (k,) (eq. 5.14)."""
+        return jacobian_points(self.rest, idx, self.skin_index, self.skin_weight, F[0], F[1], F[4], F[5], dofs,
+                               self.dof_bone, self.dof_kind, self.desc)
 
     def sensors(self, F) -> np.ndarray:
         """World orientations (6, 4) of the virtual sensors (role order) of the pose ``F``."""
@@ -513,10 +506,23 @@ class FusionTracker:
         _, i = self.db.extrema.query(feat.reshape(-1))
         return int(i[0, 0]), c
 
-    def _place(self, k, yaw, centre):
+    def _place(self, k, yaw, centre, q_trunk=None):
+        """Database pose k turned to heading ``yaw`` (or, with the trunk IMU's world orientation
+        ``q_trunk``, rotated so that its virtual trunk sensor matches it: heading and inclination)
+        with its body centre over the data centre."""
+        ch = np.array(self.db.channels[k])
+        if q_trunk is not None:
+            names = self.body.channel_names
+            ir = [names.index(c) for c in ("root.rz", "root.ry", "root.rx")]
+            q_root = rot.from_euler("ZYX", ch[ir])
+            qv = self.poser.sensors(self.poser.frame(ch))[0]
+            q_new = rot.multiply(rot.multiply(q_trunk, rot.conjugate(qv)), q_root)
+            ch[ir] = rot.to_euler("ZYX", q_new)
+            yaw = float(ch[ir[0]])
+            ch[ir[0]] = 0.0
         off = rot.rotate(rot.from_axis_angle([0.0, 0.0, 1.0], yaw), self.db.extrema.centre[k])
         xy = centre[:2] - off[:2]
-        return place_pose(self.body, self.db.channels[k], yaw, xy)
+        return place_pose(self.body, ch, yaw, xy)
 
     # -- step
     def step(self, depth, q_imu=None, mask=None) -> FrameResult:
@@ -574,16 +580,17 @@ class FusionTracker:
             use_depth = o.lookup == "depth" or k_imu < 0
         k_db = k_depth if use_depth else k_imu
         lookup = "depth" if use_depth else "inertial"
-        chi_db = self._place(k_db, yaw, centre)
-        chi_s = self._place(k_imu, yaw, centre) if k_imu >= 0 else None
+        chi_s = self._place(k_imu, yaw, centre, q_imu[0]) if k_imu >= 0 else None
+        chi_db = self._place(k_db, yaw, centre) if use_depth else chi_s
         # visibility model of χ^DB
         vis = render_visibility(self.body, self.phi, chi_db, self.intr, self.cam)
         if o.visibility:
             parts = vis.parts(o.tau3) or ("body",)
         else:
             parts = PART_NAMES
-        act = np.concatenate([self.part_ch[p] for p in parts])
-        act = np.intersect1d(act, self.free)
+        act_all = np.concatenate([self.part_ch[p] for p in parts])
+        inact = np.setdiff1d(np.arange(self.body.n_channels), act_all)
+        act = np.intersect1d(act_all, self.free)
         # correspondence sets: visible vertices of the active parts
         pidx = [PART_NAMES.index(p) for p in parts]
         vv = np.nonzero(vis.vertices & np.isin(self.part_of_vertex, pidx))[0]
@@ -607,7 +614,6 @@ class FusionTracker:
         def _fill(ch):
             ch = np.array(ch)
             if chi_s is not None and not energy_mode:
-                inact = np.setdiff1d(np.arange(self.body.n_channels), act)
                 ch[inact] = chi_s[inact]
             return ch
 
@@ -622,7 +628,6 @@ class FusionTracker:
                 best = (name, e, ch)
         name, e, ch = best
         if not energy_mode and chi_s is not None:
-            inact = np.setdiff1d(np.arange(self.body.n_channels), act)
             ch[inact] = chi_s[inact]
         self.last = ch
         return FrameResult(ch, True, lookup, float(eps), float(delta), vis.fraction, e, name, yaw,

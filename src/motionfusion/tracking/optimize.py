@@ -26,14 +26,13 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
-from ..sensors.raster import render_depth, visible_vertices
+from ..sensors.raster import render_depth
 from . import _tracking_kernels as K
 
 __all__ = ["OptimOptions", "BodyRig", "OptimResult", "optimize_pose", "DEFAULT_ACTIVE_BONES", "active_channels",
-           "energy"]
+           "energy", "FrameData", "visible_samples", "part_visibility"]
 
 #: bones whose channels the tracker optimizes by default (fingers, toes, clavicles and the neck
 #: chain's upper joints stay at their start values: depth at 320×240 cannot see them)
@@ -53,7 +52,8 @@ class OptimOptions(NamedTuple):
     point_weight: float = 0.3  #: point-to-point share next to point-to-plane
     damping: float = 1e-2  #: Levenberg–Marquardt λ (relative to diag JᵀJ)
     prior: float = 2e-3  #: absolute damping (Tikhonov towards the current pose), per residual
-    visibility_scale: float = 0.5  #: render the visibility at this fraction of the camera resolution
+    visibility_scale: float = 0.25  #: render the visibility at this fraction of the camera resolution
+    radius: int = 5  #: model → data search window (grid cells each side of the projection)
 
 
 def active_channels(channel_names, bones=DEFAULT_ACTIVE_BONES) -> np.ndarray:
@@ -167,63 +167,93 @@ class OptimResult(NamedTuple):
     d2m: float
 
 
-def visible_samples(rig: BodyRig, ch, intrinsics, pose, scale: float = 0.5):
-    """Boolean (S,) visibility of the sampled vertices at pose ``ch`` (z-buffer triangle ids)."""
+class FrameData(NamedTuple):
+    """One frame as the optimizer sees it: the person's grid points and the sampled data points."""
+
+    grid: np.ndarray  # (n, 3) grid points (0 where invalid)
+    valid: np.ndarray  # (n,) bool
+    width: int  # grid width
+    step: int  # pixels per grid cell
+    data: np.ndarray  # (M, 3) data → model points (sampled cloud + extrema)
+    data_w: np.ndarray  # (M,) weights
+    cam_R: np.ndarray  # camera → world rotation
+    cam_t: np.ndarray  # camera centre
+    intrinsics: object
+
+    @classmethod
+    def make(cls, grid, data, data_w, intrinsics, pose):
+        G = np.ascontiguousarray(np.nan_to_num(grid.points))
+        return cls(G, np.ascontiguousarray(grid.valid), int(grid.width), int(grid.step),
+                   np.ascontiguousarray(data, dtype=float), np.ascontiguousarray(data_w, dtype=float),
+                   np.ascontiguousarray(pose.R), np.ascontiguousarray(pose.t, dtype=float), intrinsics)
+
+
+def visible_samples(rig: BodyRig, ch, intrinsics, pose, scale: float = 0.25, tol: float = 0.03):
+    """Boolean (S,) visibility of the sampled vertices at pose ``ch`` and the (P,) visibility of all
+    decimated vertices: a vertex is visible if it is no more than ``tol`` behind the z-buffer of the
+    posed mesh (:func:`motionfusion.sensors.raster.render_depth`, at ``scale`` × the resolution)."""
     V = rig.full_vertices(ch)
     intr = intrinsics.scaled(scale) if scale != 1.0 else intrinsics
-    _, tri = render_depth(V, rig.mesh.faces, intr, pose, cull_backfaces=True)
-    vis = visible_vertices(tri, rig.mesh.faces, rig.mesh.n_vertices)
-    return vis[rig.samples], tri
+    zb, _ = render_depth(V, rig.mesh.faces, intr, pose, cull_backfaces=True)
+    vis = _depth_test(V, zb, intr, pose, tol)
+    return vis[rig.samples], vis
 
 
-def _corr(rig, ch, cloud_tree, cloud, data, data_w, vis, cam, gate):
-    V, N, tf = rig.skin_samples(ch)
-    # model → data over the visible samples
-    iv = np.flatnonzero(vis)
-    d1, j1 = cloud_tree.query(V[iv], distance_upper_bound=gate)
-    k1 = np.isfinite(d1)
-    iv, j1, d1 = iv[k1], j1[k1], d1[k1]
-    # data → model: samples facing the camera
-    face = np.einsum("ij,ij->i", N, cam[None] - V) > 0
-    fi = np.flatnonzero(face)
-    d2 = np.full(len(data), np.inf)
-    j2 = np.zeros(len(data), np.int64)
-    if len(fi):
-        t = cKDTree(V[fi])
-        d2, jj = t.query(data, distance_upper_bound=gate)
-        ok = np.isfinite(d2)
-        j2[ok] = fi[jj[ok]]
-    return V, N, tf, (iv, cloud[j1], d1), (j2, d2)
+def _depth_test(V, zb, intr, pose, tol):
+    pc = pose.world_to_camera(V)
+    Z = pc[:, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        j = np.floor(intr.fx * pc[:, 0] / Z + intr.cx).astype(np.int64)
+        i = np.floor(intr.fy * pc[:, 1] / Z + intr.cy).astype(np.int64)
+    H, W = zb.shape
+    ok = (Z > 0) & (i >= 0) & (i < H) & (j >= 0) & (j < W)
+    out = np.zeros(len(V), bool)
+    zr = zb[i[ok], j[ok]]
+    out[ok] = Z[ok] <= zr + tol
+    return out
 
 
-def energy(rig: BodyRig, ch, cloud_tree, cloud, data, vis, cam, gate: float, data_w=None) -> tuple[float, float, float]:
-    """Eq. 6.3 with distances truncated at ``gate``: (d, d_model→data, d_data→model) in metres."""
-    V, N, _ = rig.skin_samples(ch)
-    iv = np.flatnonzero(vis)
-    m2d = float(np.mean(np.minimum(cloud_tree.query(V[iv])[0], gate))) if len(iv) else gate
-    face = np.einsum("ij,ij->i", N, cam[None] - V) > 0
-    if face.any() and len(data):
-        d = np.minimum(cKDTree(V[face]).query(data)[0], gate)
-        w = np.ones(len(data)) if data_w is None else data_w
-        d2m = float(np.sum(w * d) / np.sum(w))
-    else:
-        d2m = gate
+def part_visibility(rig: BodyRig, vis_all) -> np.ndarray:
+    """Eq. 6.2: fraction of each body part's vertices that are visible, (5,)."""
+    counts = np.bincount(rig.parts, minlength=5).astype(float)
+    return np.bincount(rig.parts, weights=vis_all.astype(float), minlength=5) / np.maximum(counts, 1)
+
+
+def _correspond(rig, V, N, fd: FrameData, vis, gate, radius):
+    intr = fd.intrinsics
+    j1, d1 = K.projective_nearest(V, vis, fd.grid, fd.valid, fd.width, fd.cam_R, fd.cam_t, float(intr.fx),
+                                  float(intr.fy), float(intr.cx), float(intr.cy), float(fd.step), radius, gate)
+    face = np.einsum("ij,ij->i", N, fd.cam_t[None] - V) > 0
+    j2, d2 = K.nearest_masked(fd.data, V, face, gate)
+    return j1, d1, j2, d2
+
+
+def _energy_from(vis, d1, d2, w2, gate):
+    nv = int(vis.sum())
+    m2d = float(np.sum(np.minimum(d1[vis], gate)) / nv) if nv else gate
+    d2m = float(np.sum(w2 * np.minimum(d2, gate)) / np.sum(w2)) if len(d2) else gate
     return m2d + d2m, m2d, d2m
 
 
-def optimize_pose(rig: BodyRig, ch0, cloud, data, *, cloud_tree=None, data_w=None, intrinsics=None, pose=None,
-                  vis=None, active=None, lo=None, hi=None, options: OptimOptions = OptimOptions()) -> OptimResult:
+def energy(rig: BodyRig, ch, fd: FrameData, vis, gate: float = 0.2, radius: int = 5):
+    """Eq. 6.3 with distances truncated at ``gate``: (d, d_model→data, d_data→model) in metres."""
+    V, N, _ = rig.skin_samples(ch)
+    j1, d1, j2, d2 = _correspond(rig, V, N, fd, vis, gate, radius)
+    return _energy_from(vis, d1, d2, fd.data_w, gate)
+
+
+def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo=None, hi=None,
+                  options: OptimOptions = OptimOptions()) -> OptimResult:
     """Local optimization of the pose χ from ``ch0`` (see the module notes).
 
     Parameters
     ----------
     rig : BodyRig
     ch0 : (C,) start pose (channels of ``rig.body.skeleton(phi)``).
-    cloud : (P, 3) world points of the person (model → data targets).
-    data : (N, 3) data points for data → model (sampled cloud points and extrema).
-    cloud_tree : scipy cKDTree of ``cloud`` (built if None).
-    data_w : (N,) weights of the data points (extrema heavier).
-    intrinsics, pose : the camera (for visibility; ``pose`` camera → world).
+    fd : FrameData
+        The person's grid points (model → data targets, found by projecting each model vertex
+        into the grid and searching a window around it) and the data points with weights
+        (data → model, nearest camera-facing model sample).
     vis : (S,) bool visibility of the samples (computed at ``ch0`` if None).
     active : channel indices χ_act (default: :data:`DEFAULT_ACTIVE_BONES`).
     lo, hi : (C,) joint limits.
@@ -237,13 +267,8 @@ def optimize_pose(rig: BodyRig, ch0, cloud, data, *, cloud_tree=None, data_w=Non
     if not np.all(np.isfinite(ch)):
         raise ParameterError("optimize_pose: the start pose has NaN channels")
     o = options
-    cloud = np.asarray(cloud, float)
-    data = np.asarray(data, float)
-    tree = cloud_tree if cloud_tree is not None else cKDTree(cloud)
-    dw = np.ones(len(data)) if data_w is None else np.asarray(data_w, float)
-    cam = np.zeros(3) if pose is None else np.asarray(pose.t, float)
     if vis is None:
-        vis = visible_samples(rig, ch, intrinsics, pose, o.visibility_scale)[0]
+        vis = visible_samples(rig, ch, fd.intrinsics, CameraPoseLike(fd.cam_R, fd.cam_t), o.visibility_scale)[0]
     if active is None:
         active = active_channels(rig.channel_names)
     active = np.asarray(active, np.int64)
@@ -252,19 +277,23 @@ def optimize_pose(rig: BodyRig, ch0, cloud, data, *, cloud_tree=None, data_w=Non
     lo_a = None if lo is None else np.asarray(lo, float)[col_ch]
     hi_a = None if hi is None else np.asarray(hi, float)[col_ch]
     pw = np.sqrt(o.point_weight)
+    nv = max(int(vis.sum()), 1)
+    wsum2 = max(float(fd.data_w.sum()), 1e-9)
     it = 0
     for it in range(1, o.iterations + 1):
-        V, N, tf, (iv, tgt1, d1), (j2, d2) = _corr(rig, ch, tree, cloud, data, dw, vis, cam, o.gate)
-        Q, P, A, O, R, t = tf
-        J = K.pose_jacobian_subset(rig.V, rig.idx, rig.wts, R, t, A, O, rig.dof_kind, rig.dof_bone, rig.desc, cols)
-        ok2 = np.isfinite(d2)
-        rows_v = np.concatenate([iv, j2[ok2]])
-        tgt = np.concatenate([tgt1, data[ok2]])
-        dist = np.concatenate([d1, d2[ok2]])
-        wgt = np.concatenate([np.ones(len(iv)) / max(len(iv), 1), dw[ok2] / max(dw[ok2].sum(), 1e-9)])
+        V, N, tf = rig.skin_samples(ch)
+        j1, d1, j2, d2 = _correspond(rig, V, N, fd, vis, o.gate, o.radius)
+        k1 = np.flatnonzero(j1 >= 0)
+        k2 = np.flatnonzero(j2 >= 0)
+        rows_v = np.concatenate([k1, j2[k2]])
         if len(rows_v) < 10:
             break
+        tgt = np.concatenate([fd.grid[j1[k1]], fd.data[k2]])
+        dist = np.concatenate([d1[k1], d2[k2]])
+        wgt = np.concatenate([np.full(len(k1), 1.0 / nv), fd.data_w[k2] / wsum2])
         wgt = wgt / (1.0 + (dist / o.robust) ** 2)
+        Q, P, A, O, R, t = tf
+        J = K.pose_jacobian_subset(rig.V, rig.idx, rig.wts, R, t, A, O, rig.dof_kind, rig.dof_bone, rig.desc, cols)
         e = np.ascontiguousarray(V[rows_v] - tgt)  # (M, 3)
         Js, rs = K.stack_residuals(J, N, e, rows_v.astype(np.int64), wgt, pw)
         JtJ = Js.T @ Js
@@ -286,5 +315,13 @@ def optimize_pose(rig: BodyRig, ch0, cloud, data, *, cloud_tree=None, data_w=Non
         ch[col_ch] = x
         if step < 1e-4:
             break
-    E, m2d, d2m = energy(rig, ch, tree, cloud, data, vis, cam, o.gate, dw)
+    E, m2d, d2m = energy(rig, ch, fd, vis, o.gate, o.radius)
     return OptimResult(ch, E, it, m2d, d2m)
+
+
+class CameraPoseLike(NamedTuple):
+    R: np.ndarray
+    t: np.ndarray
+
+    def world_to_camera(self, p):
+        return (np.asarray(p, dtype=float) - self.t) @ self.R

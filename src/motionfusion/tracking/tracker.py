@@ -34,14 +34,13 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
 from ..progress import track as _progress
 from ..sensors.depth_camera import CameraPose, as_pose, look_at
-from ..sensors.raster import label_visibility, render_depth
 from .extrema import LABELS, ExtremaOptions, estimate_heading, frame_grid, geodesic_extrema
-from .optimize import DEFAULT_ACTIVE_BONES, BodyRig, OptimOptions, active_channels, optimize_pose, visible_samples
+from .optimize import (DEFAULT_ACTIVE_BONES, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
+                       part_visibility, visible_samples)
 from .posedb import PoseDatabase, _rz, pose_features
 
 __all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "track", "WINNERS", "default_camera_pose"]
@@ -148,10 +147,12 @@ class Tracker:
         self.rng = np.random.default_rng(self.o.seed)
         self.lo, self.hi = np.asarray(posedb.lo, float), np.asarray(posedb.hi, float)
         self.up = np.array([0.0, 0.0, 1.0])
+        self._plane_a = None
+        self._plane_b = 0.0
 
     # -------------------------------------------------------------- segmentation
     def foreground(self, z):
-        from ..sensors.depth import background_difference_mask, depth_to_points, fit_plane_ransac, plane_distance
+        from ..sensors.depth import background_difference_mask, depth_to_points, fit_plane_ransac
 
         m = np.isfinite(z)
         if self.o.background is not None:
@@ -168,9 +169,16 @@ class Tracker:
             except ParameterError:
                 self.plane = False
         if self.plane is not None and self.plane is not False:
-            pts = depth_to_points(z, self.intr, self.pose)
+            if self._plane_a is None:
+                # distance to the plane of the point of pixel (i, j) at depth z: z·a(i, j) + b
+                from ..sensors.depth_camera import pixel_rays
+
+                n, d = np.asarray(self.plane[0], float), float(self.plane[1])
+                n_c = self.pose.R.T @ n
+                self._plane_a = pixel_rays(self.intr) @ n_c
+                self._plane_b = float(n @ self.pose.t + d)
             with np.errstate(invalid="ignore"):
-                m &= plane_distance(pts, self.plane) > self.o.floor_distance
+                m &= z * self._plane_a + self._plane_b > self.o.floor_distance
         return m
 
     # -------------------------------------------------------------- lookup
@@ -231,12 +239,12 @@ class Tracker:
             pred = {n: pe[k] for k, n in enumerate(LABELS)}
         ex = geodesic_extrema(z, self.intr, self.pose, options=o.extrema, grid=grid, heading=front, predicted=pred)
         cloud = grid.points[grid.valid]
-        tree = cKDTree(cloud)
         nd = min(o.optim.n_data, len(cloud))
         data = cloud[self.rng.choice(len(cloud), nd, replace=False)]
         exl = [k for k, lb in enumerate(ex.labels) if not ex.border[k]]
         data = np.concatenate([data, ex.points[exl]]) if exl else data
         dw = np.concatenate([np.ones(nd), np.full(len(exl), o.optim.w_extrema)])
+        fd = FrameData.make(grid, data, dw, self.intr, self.pose)
         hyp = {}
         db_i = -1
         use_db = o.mode in ("fusion", "db") or self.prev is None
@@ -252,23 +260,17 @@ class Tracker:
             return self._failed(t0, ex)
         results = {}
         for name, ch0 in hyp.items():
+            vis_s, vis_all = visible_samples(self.rig, ch0, self.intr, self.pose, o.optim.visibility_scale)
             if o.mode == "db":
-                from .optimize import energy
-
-                vis, _ = visible_samples(self.rig, ch0, self.intr, self.pose, o.optim.visibility_scale)
-                E = energy(self.rig, ch0, tree, cloud, data, vis, self.pose.t, o.optim.gate, dw)[0]
-                results[name] = (ch0, E)
+                results[name] = (ch0, energy(self.rig, ch0, fd, vis_s, o.optim.gate, o.optim.radius)[0], vis_all)
                 continue
-            r = optimize_pose(self.rig, ch0, cloud, data, cloud_tree=tree, data_w=dw, intrinsics=self.intr,
-                              pose=self.pose, active=self.active, lo=self.lo, hi=self.hi, options=o.optim)
-            results[name] = (r.channels, r.energy)
+            r = optimize_pose(self.rig, ch0, fd, vis=vis_s, active=self.active, lo=self.lo, hi=self.hi,
+                              options=o.optim)
+            results[name] = (r.channels, r.energy, vis_all)
         win = min(results, key=lambda k: results[k][1])
-        ch, E = results[win]
+        ch, E, vis_all = results[win]
         joints = self.rig.joints(ch)
-        V = self.rig.full_vertices(ch)
-        _, tri = render_depth(V, self.rig.mesh.faces, self.intr.scaled(o.optim.visibility_scale), self.pose,
-                              cull_backfaces=True)
-        vis = label_visibility(tri, self.rig.mesh.faces, self.rig.parts, 5)
+        vis = part_visibility(self.rig, vis_all)
         lost = bool(E > o.lost_energy)
         self.prev = None if lost else ch
         self.prev_front = None if lost else self._front_of(joints)
