@@ -21,8 +21,9 @@ from motionfusion.sensors.orientation import (
 from motionfusion.errors import ParameterError
 from motionfusion.evaluation.orientation import (
     orientation_errors, orientation_rmse, rmse_deg, body_sanity, neighbour_rest_drift,
-    rest_mask, evaluate_orientation_files, load_reference_results,
+    rest_mask, load_reference_results,
 )
+from motionfusion.jobs.orientation import evaluate_orientation_files
 
 from conftest import SHARED, needs_shared
 
@@ -297,7 +298,7 @@ def test_broad_metrics_on_known_rotations():
 
 @needs_shared
 def test_evaluate_orientation_files_job(tmp_path):
-    rows = evaluate_orientation_files([BROAD / "02_undisturbed_slow_rotation_B.hdf5"], "ours,vqf",
+    rows = evaluate_orientation_files([BROAD / "02_undisturbed_slow_rotation_B.hdf5"], methods="ours,vqf",
                                       out_dir=tmp_path)
     by = {r["method"]: r for r in rows}
     assert set(by) == {"ours", "vqf", "madgwick_ref", "mahony_ref"}
@@ -307,7 +308,7 @@ def test_evaluate_orientation_files_job(tmp_path):
     png = tmp_path / "02_undisturbed_slow_rotation_B_orientation_error.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="unknown orientation estimator"):
-        evaluate_orientation_files([BROAD / "02_undisturbed_slow_rotation_B.hdf5"], "ours,ekf")
+        evaluate_orientation_files([BROAD / "02_undisturbed_slow_rotation_B.hdf5"], methods="ours,ekf")
     refs = load_reference_results(BROAD / "reference_results")
     assert refs["madgwick_params"] == {"beta": 0.12}
 
@@ -407,7 +408,7 @@ def test_magnetometer_missing_at_the_start(method):
 
 
 def test_orient_file_csv_to_container(tmp_path):
-    from motionfusion.evaluation.orientation import orient_file
+    from motionfusion.jobs.orientation import orient_file
     from motionfusion.io.hdf5 import read_imu_h5
     from motionfusion.io.imu_csv import write_imu_csv
 

@@ -11,7 +11,7 @@ EXAMPLES = {'orient': 'motionfusion orient ../shared/data/imu_broad/02_undisturb
 def cmd_orient(a) -> int:
     import numpy as np
 
-    from ..evaluation.orientation import orient_file
+    from ..jobs.orientation import orient_file
 
     s = orient_file(a.imu_file, a.output, method=a.method, force=a.force, use_mag=not a.no_mag)
     log(f"wrote {a.output} (q: sensor → ENU, method {a.method})")
@@ -26,7 +26,7 @@ def cmd_orient(a) -> int:
 
 
 def cmd_evaluate_orientation(a) -> int:
-    from ..evaluation.orientation import evaluate_orientation_files
+    from ..jobs.orientation import evaluate_orientation_files
 
     rows = evaluate_orientation_files(a.files, methods=a.methods, out_dir=a.out, force=a.force, progress=log)
     if a.out:

@@ -9,7 +9,6 @@ import lazy_loader as _lazy
 
 _SUBMODULES = ["orientation"]
 _ATTRS = {
-    "orientation": ["orientation_errors", "orientation_rmse", "evaluate_trial", "evaluate_orientation_files",
-                    "orient_file", "body_sanity"],
+    "orientation": ["orientation_errors", "orientation_rmse", "evaluate_trial", "body_sanity"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)

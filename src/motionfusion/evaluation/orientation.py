@@ -26,9 +26,8 @@ For body-worn IMUs without a reference (the qmt recording) two physical facts ar
   drift of one of the two estimates (heading drift dominates in 6-D fusion). Short of a
   reference, it is the consistency of neighbouring headings over time.
 
-File-level jobs for the CLI: :func:`orient_file` (``motionfusion orient``) and
-:func:`evaluate_orientation_files` (``motionfusion evaluate-orientation``), which return a
-table as a list of dicts and write one error-over-time figure per trial.
+The file-level jobs with their figures (``orient``, ``evaluate-orientation``, the body-worn
+report) are in :mod:`motionfusion.jobs.orientation`; this module computes and returns data.
 """
 from __future__ import annotations
 
@@ -40,16 +39,15 @@ from pathlib import Path
 import numpy as np
 
 from .. import rotations as rot
-from ..io.formats import load_imu
 from ..errors import FormatError, ParameterError
 from ..sensors.imu import ImuStream
-from ..sensors.orientation import METHODS, estimate_orientation, orient_stream
+from ..sensors.orientation import METHODS, estimate_orientation
 
 __all__ = [
     "orientation_errors", "rmse_deg", "orientation_rmse", "load_reference_results",
-    "evaluate_trial", "evaluate_orientation_files", "orient_file",
+    "evaluate_trial",
     "rest_mask", "rest_inclination", "neighbour_rest_drift", "body_sanity",
-    "evaluate_body_worn", "format_table",
+    "format_table",
 ]
 
 METRICS = ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")
@@ -130,7 +128,7 @@ def load_reference_results(folder) -> dict:
 # ---------------------------------------------------------------------------------------------
 # running estimators on a trial / on files
 # ---------------------------------------------------------------------------------------------
-def _warmup():
+def warmup():
     """Compile the numba kernel before anything is timed (cached on disk after the first run)."""
     rng = np.random.default_rng(0)
     a = np.tile([0.0, 0.0, 9.81], (20, 1)) + 0.01 * rng.standard_normal((20, 3))
@@ -171,7 +169,7 @@ def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
     acc, gyr, mag = s.acc[:, 0], s.gyr[:, 0], s.mag[:, 0]
     rows, errs = [], {}
     if "ours" in methods:
-        _warmup()
+        warmup()
     for m in methods:
         if m not in METHODS:
             raise ParameterError(f"method: unknown orientation estimator {m!r} (choose from {METHODS})")
@@ -189,77 +187,6 @@ def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
     return (rows, errs) if keep_errors else rows
 
 
-def evaluate_orientation_files(paths, methods=("ours", "vqf", "fusion"), out_dir=None,
-                               params=None, use_sensor_params: bool = True,
-                               reference_dir=None, force: bool = False, progress=None) -> list:
-    """The ``evaluate-orientation`` job: BROAD trials in, table and figures out.
-
-    Parameters
-    ----------
-    paths : sequence of path
-        BROAD trial files (HDF5).
-    methods : sequence of str or str
-        Estimators to compare (a comma-separated string is accepted).
-    out_dir : path, optional
-        Folder for one PNG per trial (``<trial>_orientation_error.png``, error over time per
-        method); created if missing. ``None`` writes no figures.
-    params, use_sensor_params
-        See :func:`evaluate_trial`.
-    reference_dir : path, optional
-        BROAD's ``reference_results`` folder; default: next to the first trial. Its TAGP
-        Madgwick/Mahony values are added as rows with ``method="madgwick_ref"``/
-        ``"mahony_ref"`` (no timing).
-    force : bool
-        Overwrite existing figures.
-    progress : callable, optional
-        Called with a message per trial (the CLI passes a stderr logger).
-
-    Returns
-    -------
-    list of dict
-        Rows as in :func:`evaluate_trial`, trials in the given order.
-
-    Raises
-    ------
-    FormatError
-        For a file that is not a BROAD trial (naming the file).
-    """
-    from ..io.broad import read_broad
-
-    if isinstance(methods, str):
-        methods = [m.strip() for m in methods.split(",") if m.strip()]
-    for m in methods:
-        if m not in METHODS:
-            raise ParameterError(f"methods: unknown orientation estimator {m!r} (choose from {', '.join(METHODS)})")
-    paths = [Path(p) for p in paths]
-    if not paths:
-        raise ParameterError("paths: no trial files given")
-    if reference_dir is None:
-        reference_dir = paths[0].parent / "reference_results"
-    refs = load_reference_results(reference_dir) if Path(reference_dir).is_dir() else {}
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-    table = []
-    for p in paths:
-        trial = read_broad(p)
-        if progress:
-            progress(f"{trial.name}: {', '.join(methods)}")
-        rows, errs = evaluate_trial(trial, methods, params, use_sensor_params, keep_errors=True)
-        table += rows
-        for name in ("madgwick", "mahony"):
-            if name in refs and trial.name in refs[name]:
-                table.append({"trial": trial.name, "method": f"{name}_ref", **refs[name][trial.name],
-                              "samples_per_s": math.nan, "seconds": math.nan,
-                              "n_samples": int(trial.movement.size), "n_movement": int(trial.movement.sum())})
-        if out_dir is not None:
-            from ..viz.orientation import plot_orientation_errors
-
-            plot_orientation_errors(trial.stream.times, errs, out_dir / f"{trial.name}_orientation_error.png",
-                                    movement=trial.movement, title=trial.name, force=force)
-    return table
-
-
 def format_table(rows, methods=None) -> str:
     """A plain-text table (trial × method: total / heading / inclination RMSE, rate)."""
     lines = [f"{'trial':36s} {'method':14s} {'total':>7s} {'heading':>8s} {'incl':>7s} {'Msamples/s':>11s}"]
@@ -271,33 +198,6 @@ def format_table(rows, methods=None) -> str:
         lines.append(f"{r['trial'][:36]:36s} {r['method']:14s} {r['total_rmse_deg']:7.3f} "
                      f"{r['heading_rmse_deg']:8.3f} {r['inclination_rmse_deg']:7.3f} {sps}")
     return "\n".join(lines)
-
-
-def orient_file(in_path, out_path, method: str = "ours", force: bool = False, use_mag: bool = True,
-                **params) -> ImuStream:
-    """The ``orient`` job: read an IMU log, estimate every sensor's orientation, write HDF5.
-
-    The output is the project container (:func:`motionfusion.io.hdf5.write_h5`, group
-    ``imu``) with the input's ``acc``/``gyr``/``mag`` and the estimated ``q`` (sensor → ENU,
-    ``frame="ENU"``); written atomically, never over an existing file unless ``force``.
-    BROAD inputs get BROAD's sensor profile for ``"ours"`` unless ``params`` say otherwise.
-
-    Returns the written stream.
-    """
-    from ..io.broad import BROAD_SENSOR_PARAMS, is_broad
-    from ..io.hdf5 import write_h5
-
-    stream = load_imu(in_path)
-    t = stream.t
-    p = dict(params)
-    if method == "ours" and str(in_path).lower().endswith((".hdf5", ".h5")) and is_broad(in_path):
-        p = {**BROAD_SENSOR_PARAMS, **p}
-    out = orient_stream(stream, method, t=t, use_mag=use_mag, **p)
-    out.meta["orientation_params"] = p
-    if t is not None:
-        out.meta["time_stamps_irregular"] = bool(np.ptp(np.diff(t)) > 1e-3 * np.median(np.diff(t))) if len(t) > 2 else False
-    write_h5(out_path, imu=out, force=force, sources=[in_path])
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -397,41 +297,3 @@ def _nanmax(values) -> float:
     """Largest finite value (NaN — a segment without rest samples — is skipped; NaN if none)."""
     v = [x for x in values if np.isfinite(x)]
     return float(max(v)) if v else math.nan
-
-
-def evaluate_body_worn(path, methods=("ours", "vqf"), out_dir=None, force: bool = False,
-                       params=None) -> list:
-    """Run 6-D estimators on the qmt body-worn recording and apply :func:`body_sanity`.
-
-    Returns one row per method with the worst segment's rest inclination (median and p95,
-    deg), the worst neighbour drift (deg/min) and the throughput; writes
-    ``body_worn_sanity.png`` to ``out_dir`` if given.
-    """
-    from ..io.qmt_mat import read_qmt_mat
-
-    params = params or {}
-    stream = read_qmt_mat(path)
-    if "ours" in methods:
-        _warmup()
-    rows, results = [], {}
-    for m in methods:
-        t0 = time.perf_counter()
-        o = orient_stream(stream, m, use_mag=False, **params.get(m, {}))
-        dt = time.perf_counter() - t0
-        chk = body_sanity(o)
-        results[m] = (o, chk)
-        inc = chk["rest_inclination"]
-        dr = [v["max_deg_per_min"] for v in chk["rest_drift"].values() if np.isfinite(v["max_deg_per_min"])]
-        rows.append({"method": m,
-                     "rest_incl_median_worst_deg": _nanmax(v["median"] for v in inc.values()),
-                     "rest_incl_p95_worst_deg": _nanmax(v["p95"] for v in inc.values()),
-                     "rest_drift_worst_deg_per_min": max(dr) if dr else math.nan,
-                     "rest_drift_median_deg_per_min": float(np.median(dr)) if dr else math.nan,
-                     "samples_per_s": stream.n_samples * stream.n_sensors / dt})
-    if out_dir is not None:
-        from ..viz.orientation import plot_body_sanity
-
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        plot_body_sanity({m: r[1] for m, r in results.items()}, out_dir / "body_worn_sanity.png", force=force)
-    return rows
