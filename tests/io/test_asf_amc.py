@@ -133,3 +133,25 @@ def test_frame_rate_from_file_names():
     assert rate_from_name("x/HDM_tr_kick_007_60.amc") == 60.0
     # CMU: the number is the trial, not a rate
     assert rate_from_name("13_39.amc") == 120.0 and rate_from_name("13_29.amc", default=60.0) == 60.0
+
+
+def test_absurd_value_names_file_line_and_channel(tmp_path, skel):
+    bad, ln = _corrupt(tmp_path, "big.amc", "rtibia", lambda s: "rtibia 1e30")
+    with pytest.raises(FormatError, match=rf"big.amc:{ln}: channel rtibia.rx of frame 1 is 1e\+30 \(1e\+30°\), "
+                                          r"physically impossible \(accepted: \|translation\| ≤ 10000 m, \|angle\| ≤ 1e\+06°\)"):
+        read_amc(bad, skel)
+    bad, ln = _corrupt(tmp_path, "far.amc", "root", lambda s: "root 1e9 0 0 0 0 0")  # 1e9 units = 5.6e7 m
+    with pytest.raises(FormatError, match=rf"far.amc:{ln}: channel root.tx of frame 1 is 1e\+09 \(5.64e\+07 m\), physically impossible"):
+        read_amc(bad, skel)
+
+
+@pytest.mark.parametrize("rate", [0, -1, float("nan"), float("inf")])
+def test_rate_must_be_positive(rate, skel):
+    from motionfusion.errors import ParameterError
+    from motionfusion.io.formats import load_motion
+
+    amc = bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz")
+    with pytest.raises(ParameterError, match="rate"):
+        read_amc(amc, skel, rate=rate)
+    with pytest.raises(ParameterError, match="rate"):
+        load_motion(amc, rate=rate)  # 0 used to mean "from the name": silently 120 Hz

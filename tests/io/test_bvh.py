@@ -161,3 +161,51 @@ def test_channel_count_mismatch_in_hierarchy(tmp_path):
                    "Frame Time: 0.01\n0 0\n")
     with pytest.raises(FormatError, match="h.bvh:5: CHANNELS announces 3 channels but lists 2"):
         read_bvh(bad)
+
+
+def test_absurd_values_name_file_line_and_channel(tmp_path):
+    lines = (DATA / "odd_channels.bvh").read_text().splitlines()
+    i = lines.index("MOTION") + 3 + 2  # frame 3
+    for col, chan, si in ((1, "root Yposition", r"1e\+28 m"), (9, "neck Zrotation", r"1e\+30°")):
+        tok = lines[i].split()
+        tok[col] = "1e30"
+        bad = tmp_path / "big.bvh"
+        bad.write_text("\n".join(lines[:i] + [" ".join(tok)] + lines[i + 1:]) + "\n")
+        with pytest.raises(FormatError, match=rf"big.bvh:{i + 1}: channel {chan} of frame 3 is 1e\+30 \({si}\), "
+                                              r"physically impossible \(accepted: \|translation\| ≤ 10000 m"):
+            read_bvh(bad)
+    tok = lines[i].split()
+    tok[4] = "inf"
+    bad.write_text("\n".join(lines[:i] + [" ".join(tok)] + lines[i + 1:]) + "\n")
+    with pytest.raises(FormatError, match=rf"big.bvh:{i + 1}: non-finite value in frame 3, channel root Xrotation"):
+        read_bvh(bad)
+
+
+@pytest.mark.parametrize("unit", [0, -1, float("nan")])
+def test_bvh_unit_must_be_positive(unit, tmp_path):
+    from motionfusion.errors import ParameterError
+    from motionfusion.io.formats import load_motion
+
+    with pytest.raises(ParameterError, match="bvh-unit"):
+        read_bvh(DATA / "odd_channels.bvh", unit=unit)
+    with pytest.raises(ParameterError, match="bvh-unit"):
+        load_motion(DATA / "odd_channels.bvh", bvh_unit=unit)
+    with pytest.raises(ParameterError, match="bvh-unit"):
+        write_bvh(tmp_path / "x.bvh", read_bvh(DATA / "odd_channels.bvh"), unit=unit)
+
+
+@pytest.mark.parametrize("argv", [["--bvh-unit", "0"], ["--bvh-unit", "-1"], ["--bvh-unit", "nan"], ["--rate", "0"]])
+def test_cli_bad_units_and_rates_exit_2(argv, tmp_path, capsys):
+    from motionfusion.cli import main
+
+    src = DATA / "odd_channels.bvh" if argv[0] == "--bvh-unit" else bundled_amc()
+    code = main(["convert", str(src), str(tmp_path / "o.bvh"), *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and argv[0].lstrip("-").split("-")[-1] in err and "Traceback" not in err
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def bundled_amc():
+    from motionfusion.datasets import bundled
+
+    return bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz")

@@ -31,8 +31,8 @@ import numpy as np
 from .. import rotations as rot
 from ..motion import Motion
 from ..skeleton import ROT, TRANS, Skeleton
-from ..errors import FormatError, ParameterError
-from ._text import read_text, stem
+from ..errors import FormatError, ParameterError, check_positive
+from ._text import read_text, reject_implausible, stem
 
 #: world_motionfusion ← world_ASF: (x, y, z) → (z, x, y)
 Q_ASF_TO_WORLD = rot.from_matrix(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
@@ -216,6 +216,7 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) 
     bone that has DOFs, each with exactly its DOF count of numbers; anything else raises
     :class:`FormatError` with the line number.
     """
+    rate = check_positive("rate (frame rate of the AMC file in Hz, --rate)", rate)
     if not isinstance(skeleton, Skeleton):
         skeleton = read_asf(skeleton)
     meta = skeleton.meta.get("asf")
@@ -294,10 +295,22 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) 
         raise FormatError(path, f"non-finite value in frame {frame_nums[f]}, channel {skeleton.channel_names[c]}",
                           frame_line[f])
     is_t = np.array([cn.rsplit(".", 1)[1].startswith("t") for cn in skeleton.channel_names])
-    data[:, is_t] *= meta["unit_m"]
-    data[:, ~is_t] *= to_rad
+    scale = np.where(is_t, meta["unit_m"], to_rad)
+    reject_implausible(path, data, scale, is_t, lambda c: skeleton.channel_names[c],
+                       lambda f, c: _bone_line(lines, frame_line, f, skeleton.channel_names[c].rsplit(".", 1)[0]))
+    data *= scale
     return Motion(skeleton, data, rate=rate, name=stem(path), meta={"source": str(path), "format": "amc",
                                                                  "first_frame": frame_nums[0]})
+
+
+def _bone_line(lines, frame_line, f, bone) -> int:
+    """File line (1-based) of ``bone``'s values in frame index ``f``."""
+    end = frame_line[f + 1] - 1 if f + 1 < len(frame_line) else len(lines)
+    for ln in range(frame_line[f], end):
+        tok = lines[ln].split(None, 1)
+        if tok and tok[0] == bone:
+            return ln + 1
+    return frame_line[f]
 
 
 def _frame_orders(lines, frame_line, bone_ch):

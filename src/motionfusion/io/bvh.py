@@ -60,8 +60,8 @@ from ..motion import Motion
 from ..skeleton import ROT, TRANS, Skeleton
 from .asf_amc import Q_ASF_TO_WORLD
 from .atomic import atomic_path
-from ..errors import FormatError, ParameterError
-from ._text import read_text, stem
+from ..errors import FormatError, ParameterError, check_positive
+from ._text import read_text, reject_implausible, stem
 
 _CH = {"xposition": ("tx", TRANS, 0), "yposition": ("ty", TRANS, 1), "zposition": ("tz", TRANS, 2),
        "xrotation": ("rx", ROT, 0), "yrotation": ("ry", ROT, 1), "zrotation": ("rz", ROT, 2)}
@@ -79,7 +79,24 @@ def _up_quat(up: str):
 
 
 def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
-    """Read a BVH file into a :class:`Motion` (z-up, metres, radians)."""
+    """Read a BVH file into a :class:`Motion` (z-up, metres, radians).
+
+    Parameters
+    ----------
+    path : path
+        A ``.bvh`` file (``.bvh.gz`` too).
+    unit : float
+        Metres per file length unit (> 0; default 0.01: centimetres).
+    up : {"y", "z"}
+        The file's up axis.
+
+    Returns
+    -------
+    Motion
+        z-up, metres, radians; ``rate`` = 1 / ``Frame Time``.
+    """
+    unit = check_positive("unit (metres per BVH length unit, --bvh-unit)", unit)
+    _up_quat(up)
     path = Path(path)
     text = read_text(path)
     lines = text.splitlines()
@@ -186,6 +203,7 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
     if not frame_time > 0:
         raise FormatError(path, f"Frame Time must be positive, got {frame_time}", ln)
     data = np.empty((n_frames, n_ch))
+    frame_line = np.zeros(n_frames, dtype=np.int64)
     f = 0
     while f < n_frames:
         if i >= len(lines):
@@ -203,10 +221,13 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
         except ValueError:
             bad = next(t for t in tok if not _isfloat(t))
             raise FormatError(path, f"non-numeric value {bad!r} in frame {f + 1}", ln) from None
+        frame_line[f] = ln
         f += 1
+    file_channel = {d[2]: f"{names[d[0]]} {d[1].capitalize()}" for d in dofs}
     if not np.all(np.isfinite(data)):
         fr, c = np.argwhere(~np.isfinite(data))[0]
-        raise FormatError(path, f"non-finite value in frame {fr + 1}, channel {c + 1}")
+        raise FormatError(path, f"non-finite value in frame {fr + 1}, channel {file_channel[c]} ({c + 1})",
+                          int(frame_line[fr]))
     B = len(names)
     tip_arr = np.zeros((B, 3))
     for b in range(B):
@@ -221,6 +242,11 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
     # offset, so the rest pose (all channels 0) is the OFFSET pose and FK gives the file's
     # translation. Within a bone, translations come first in product order whatever the listed
     # order (they act in the parent frame), rotations follow in listed order.
+    is_t = np.zeros(n_ch, bool)
+    for b, c, k in dofs:
+        is_t[k] = _CH[c][1] == TRANS
+    reject_implausible(path, data, np.where(is_t, unit, np.pi / 180), is_t, lambda c: file_channel[c],
+                       lambda f, c: int(frame_line[f]))
     offsets_arr = np.array(offsets)
     for b, c, k in dofs:
         if _CH[c][1] == TRANS:
@@ -240,6 +266,7 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
     chan_arr = np.asarray(chan, dtype=np.int64)
     data[:, chan_arr[kinds_arr == TRANS]] *= unit
     data[:, chan_arr[kinds_arr == ROT]] = np.deg2rad(data[:, chan_arr[kinds_arr == ROT]])
+
     skel = Skeleton(names=names, parents=parents, offsets=offsets_arr, rest_rotations=rot.identity(B),
                     tips=tip_arr, dof_bone=np.asarray(dof_bone)[order], dof_kind=kinds_arr[order],
                     dof_axis=axes[order], dof_channel=np.asarray(chan)[order],
@@ -271,6 +298,7 @@ def write_bvh(path, motion: Motion, unit: float = 0.01, up: str = "y", rotation_
     from each joint's rotation (rest rotation included), so any skeleton can be written; leaf
     bones with a tip get an ``End Site``. Rotations are unwrapped over time.
     """
+    unit = check_positive("unit (metres per BVH length unit, --bvh-unit)", unit)
     order = rotation_order.upper()
     if sorted(order) != ["X", "Y", "Z"]:
         raise ParameterError(f"rotation_order must be a permutation of XYZ, got {rotation_order!r}")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
+from ..errors import FormatError, check_positive
 from ..motion import Motion
 from ..sensors.imu import ImuStream
 from . import asf_amc, bvh, c3d, hdf5
@@ -58,7 +58,14 @@ def rate_from_name(path, default: float = 120.0) -> float:
 
 
 def load_motion(path, asf=None, rate: float | None = None, bvh_unit: float = 0.01, bvh_up: str = "y") -> Motion:
-    """Read a motion from AMC (+ASF), BVH or the HDF5 container."""
+    """Read a motion from AMC (+ASF), BVH or the HDF5 container.
+
+    ``rate`` (Hz, AMC only; default from the name) and ``bvh_unit`` (metres per BVH unit) must
+    be finite and positive (:class:`ParameterError` otherwise, also for formats not using them).
+    """
+    if rate is not None:
+        check_positive("rate (Hz, --rate)", rate)
+    check_positive("bvh_unit (metres per BVH length unit, --bvh-unit)", bvh_unit)
     path = Path(path)
     if not path.exists():
         raise FormatError(path, "no such file")
@@ -67,7 +74,7 @@ def load_motion(path, asf=None, rate: float | None = None, bvh_unit: float = 0.0
         asf = asf or guess_asf(path)
         if asf is None:
             raise FormatError(path, "AMC needs its skeleton: pass --asf SKELETON.asf (none found next to the file)")
-        return asf_amc.read_amc(path, asf_amc.read_asf(asf), rate=rate or rate_from_name(path))
+        return asf_amc.read_amc(path, asf_amc.read_asf(asf), rate=rate_from_name(path) if rate is None else rate)
     if ext == ".bvh":
         return bvh.read_bvh(path, unit=bvh_unit, up=bvh_up)
     if ext in (".h5", ".hdf5"):
@@ -107,7 +114,8 @@ def load_clip(row: dict, rate: float | None = None) -> Motion:
     optional ``asf_path``, optional ``rate`` (or ``fps``) column in Hz, and an optional 1-based inclusive frame range
     ``start_frame_1based``/``end_frame_1based`` (as in the CMU ``segments.csv``)."""
     col = row.get("rate") or row.get("fps")
-    rate = rate or (float(col) if col else None)
+    if rate is None and col:
+        rate = check_positive(f"clip list rate column of {row['path']}", col)
     m = load_motion(row["path"], asf=row.get("asf_path"), rate=rate)
     s = row.get("start_frame_1based") or row.get("start_frame")
     e = row.get("end_frame_1based") or row.get("end_frame")
