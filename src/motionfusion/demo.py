@@ -105,7 +105,8 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
 
     # 5. cross-actor retrieval on the bundled clips
     from .retrieval.database import Database, build_database
-    from .retrieval.experiments import evaluate_queries, write_report
+    from .jobs.retrieval import write_report
+    from .retrieval.experiments import evaluate_queries
     from .retrieval.search import match_rows, retrieve
 
     db_rows = [r for r in clips if r["actor"] != "tr"]

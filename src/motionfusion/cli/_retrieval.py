@@ -98,7 +98,8 @@ def cmd_retrieve(a) -> int:
 def cmd_evaluate_retrieval(a) -> int:
     from ..retrieval.database import Database, read_clip_list
     from ..io.atomic import check_new
-    from ..retrieval.experiments import evaluate_queries, report_paths, write_report
+    from ..jobs.retrieval import report_paths, write_report
+    from ..retrieval.experiments import evaluate_queries
     from ..sensors.noise import NoiseModel
 
     feats = a.features.split(",")

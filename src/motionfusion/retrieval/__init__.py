@@ -17,6 +17,6 @@ _ATTRS = {
             "find_matches"],
     "search": ["RankedMatch", "distance_function", "rank_matches", "retrieve", "match_rows"],
     "evaluation": ["QueryResult", "quality_measures", "max_f_measure", "evaluate_query", "summarize", "confusion"],
-    "experiments": ["evaluate_queries", "write_report"],
+    "experiments": ["evaluate_queries", "speed_experiment"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
