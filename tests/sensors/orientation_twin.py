@@ -104,6 +104,7 @@ def twin(acc, gyr, mag, dt, use_mag, prm, flags_in=None):
             if st["gap_t"] > p["max_dt"]:
                 st["l1"] = st["gl"] = None
                 st["rest_t"] = 0.0
+                st["heading_conv"] = False
             st["gap_t"] = 0.0
             sat = gyr_ok and p["gyr_range"] > 0 and bool(np.any(np.abs(w) >= p["gyr_range"]))
             inc = rot.from_rotvec((w - b) * h)
@@ -160,24 +161,26 @@ def twin(acc, gyr, mag, dt, use_mag, prm, flags_in=None):
 
         # ---- gravity
         if acc_ok and h > 0:
-            sat_a = p["acc_range"] > 0 and bool(np.any(np.abs(a) >= p["acc_range"]))
-            if not sat_a:
-                gE = rot.rotate(q, a)
-                if st["l1"] is None:
-                    st["l1"], st["l2"] = gE.copy(), gE.copy()
-                else:
-                    c = _lp(p["acc_tau"], h)
-                    st["l1"] = st["l1"] + c * (gE - st["l1"])
-                    st["l2"] = st["l2"] + c * (st["l1"] - st["l2"])
-                l2 = st["l2"]
-                ln = np.linalg.norm(l2)
-                if abs(ln - p["gravity"]) <= p["acc_reject"]:
-                    sn = math.hypot(l2[0], l2[1])
-                    f = math.atan2(sn, l2[2]) / sn if sn > 1e-12 else 1.0 / ln
-                    r = p["acc_noise"] ** 2 / h
-                    upd(dx, 0, l2[1] * f, r, g_acc)
-                    upd(dx, 1, -l2[0] * f, r, g_acc)
-                    fl |= K.F_ACC
+            if p["acc_range"] > 0 and bool(np.any(np.abs(a) >= p["acc_range"])):
+                st["sat_hold"] = 2 * p["acc_tau"]
+            elif st.get("sat_hold", 0.0) > 0:
+                st["sat_hold"] = max(st["sat_hold"] - h, 0.0)
+            gE = rot.rotate(q, a)
+            if st["l1"] is None:
+                st["l1"], st["l2"] = gE.copy(), gE.copy()
+            else:
+                c = _lp(p["acc_tau"], h)
+                st["l1"] = st["l1"] + c * (gE - st["l1"])
+                st["l2"] = st["l2"] + c * (st["l1"] - st["l2"])
+            l2 = st["l2"]
+            ln = np.linalg.norm(l2)
+            if abs(ln - p["gravity"]) <= p["acc_reject"] and not st.get("sat_hold", 0.0) > 0:
+                sn = math.hypot(l2[0], l2[1])
+                f = math.atan2(sn, l2[2]) / sn if sn > 1e-12 else 1.0 / ln
+                r = p["acc_noise"] ** 2 / h
+                upd(dx, 0, l2[1] * f, r, g_acc)
+                upd(dx, 1, -l2[0] * f, r, g_acc)
+                fl |= K.F_ACC
 
         # ---- magnetometer
         ring[k % (nd + 1)] = qi

@@ -123,7 +123,8 @@ MCURC_NORM = 58  # current norm/dip of the hard-iron corrected field
 MCURC_DIP = 59
 MCURC_OK = 60
 HEADING_CONV = 61  # 1 once the heading variance came within 2× its steady state
-N_STATE = 62
+SAT_HOLD_T = 62  # time left without inclination updates after a saturated acc sample
+N_STATE = 63
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -276,8 +277,11 @@ def predict(S, P, A, T, prm, wx, wy, wz, gyr_ok, h):
 
     A missing rate (NaN) for at most ``max_dt`` s is bridged by the last valid one; a longer
     run or a time-stamp gap (Δt > ``max_dt``) integrates nothing and grows the attitude
-    variance by (``gap_rate``·Δt)². Saturated or held samples are integrated with that extra
-    variance. Returns (flag bits, gap).
+    variance by (``gap_rate``·Δt)². Saturated (|ω_i| ≥ ``gyr_range``) or held samples are
+    integrated with that extra variance. After a gap the gravity low-pass and the rest
+    detector restart, and the heading may converge at the Kalman rate again (``mag_tau_min``
+    does not hold it back).
+    Returns (flag bits, gap).
     """
     fl = 0
     held = False
@@ -299,16 +303,18 @@ def predict(S, P, A, T, prm, wx, wy, wz, gyr_ok, h):
         for a in range(3):
             P[a, a] += var
     else:
-        if S[GAP_T] > prm.max_dt:
-            # after a real gap the low-passed earth-frame acc and the rest detector hold data
-            # from before an unknown rotation: restart them
-            S[ACC_LP_INIT] = 0.0
-            S[LP_INIT] = 0.0
-            S[REST_T] = 0.0
-        S[GAP_T] = 0.0
         sat = False
         if gyr_ok and prm.gyr_range > 0.0:
             sat = (abs(wx) >= prm.gyr_range) or (abs(wy) >= prm.gyr_range) or (abs(wz) >= prm.gyr_range)
+        if S[GAP_T] > prm.max_dt:
+            # after a real gap the low-passed earth-frame acc and the rest detector hold data
+            # from before an unknown rotation: restart them; the heading error is an unknown
+            # rotation, not a disturbance: let it re-converge at the Kalman rate
+            S[ACC_LP_INIT] = 0.0
+            S[LP_INIT] = 0.0
+            S[REST_T] = 0.0
+            S[HEADING_CONV] = 0.0
+        S[GAP_T] = 0.0
         bx, by, bz = S[B], S[B + 1], S[B + 2]
         ew, ex, ey, ez = qexp((wx - bx) * h, (wy - by) * h, (wz - bz) * h)
         qw, qx, qy, qz = qmul(S[Q], S[Q + 1], S[Q + 2], S[Q + 3], ew, ex, ey, ez)
@@ -425,12 +431,17 @@ def gravity_update(S, P, dx, W, C, prm, ax, ay, az, h):
     """Inclination from ā_E, the two-stage low-pass of a_E = q[a] (eq. 2.8–2.10).
 
     The motion part of a = q̄[m + g] is the derivative of a velocity and averages out in the
-    earth frame (the idea of VQF's inertial-frame low-pass), gravity does not. Saturated
-    samples are not fed in; the update is skipped while |‖ā_E‖ − g| > ``acc_reject``.
+    earth frame (the idea of VQF's inertial-frame low-pass), gravity does not. The update is
+    skipped while |‖ā_E‖ − g| > ``acc_reject``, and for 2 ``acc_tau`` after a saturated sample
+    (|a_i| ≥ ``acc_range``): a clipped sample — fed in as it is — biases ā_E until the two
+    stages have forgotten it, and leaving it out would bias it too (the clipped part of a
+    motion is always the large one).
     """
     if prm.acc_range > 0.0 and ((abs(ax) >= prm.acc_range) or (abs(ay) >= prm.acc_range)
                                 or (abs(az) >= prm.acc_range)):
-        return 0
+        S[SAT_HOLD_T] = 2.0 * prm.acc_tau
+    elif S[SAT_HOLD_T] > 0.0:
+        S[SAT_HOLD_T] = max(S[SAT_HOLD_T] - h, 0.0)
     gx, gy, gz = rotate(S[Q], S[Q + 1], S[Q + 2], S[Q + 3], ax, ay, az)
     if S[ACC_LP_INIT] == 0.0:
         S[L1], S[L1 + 1], S[L1 + 2] = gx, gy, gz
@@ -446,7 +457,7 @@ def gravity_update(S, P, dx, W, C, prm, ax, ay, az, h):
         S[L2 + 2] += al * (S[L1 + 2] - S[L2 + 2])
     lx, ly, lz = S[L2], S[L2 + 1], S[L2 + 2]
     ln = math.sqrt(lx * lx + ly * ly + lz * lz)
-    if not abs(ln - prm.gravity) <= prm.acc_reject:
+    if not abs(ln - prm.gravity) <= prm.acc_reject or S[SAT_HOLD_T] > 0.0:
         return 0
     # rotation vector taking the measured up direction onto e_z, in the earth frame:
     # (ā × e_z)·θ/sin θ = (ā_y, −ā_x, 0)·θ/(‖ā‖ sin θ)
