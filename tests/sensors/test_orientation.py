@@ -322,8 +322,9 @@ def qmt():
 
 @pytest.mark.skipif(not QMT.is_file(), reason="qmt recording (../shared/data) not present")
 def test_body_worn_sanity_on_real_imus(qmt, tmp_path):
-    """16 real body-worn IMUs, 6-D. Measured: worst segment's median rest inclination 1.0°
-    (VQF 0.4°), worst neighbour drift at rest 9.8°/min; bounds 2° and 15°/min."""
+    """16 real body-worn IMUs, 6-D, 100 s. Measured: worst segment's median rest inclination
+    0.58° (VQF 0.39°), worst neighbour drift at rest 10.2°/min (VQF 5.6°/min); bounds 2° and
+    15°/min."""
     o = orient_stream(qmt, "ours")
     chk = body_sanity(o)
     inc = chk["rest_inclination"]

@@ -34,9 +34,11 @@ from ..sensors.imu import ImuStream
 __all__ = ["BroadTrial", "read_broad", "is_broad", "list_broad_trials", "BROAD_SENSOR_PARAMS"]
 
 #: Sensor-specific settings of our filter for BROAD's myon aktos-t: its magnetometer lags the
-#: gyroscope and accelerometer by about 35 ms (10 samples at 285.7 Hz). Measured on trial 02
-#: (heading RMSE vs. latency, the same optimum for VQF when its input is shifted); the
-#: accelerometer and the optical reference show no such lag. Pass as
+#: gyroscope and accelerometer by about 35 ms (10 samples at 285.7 Hz). First measured on
+#: trial 02 (heading RMSE vs. latency, the same optimum for VQF when its input is shifted);
+#: the value is the one picked by the leave-one-trial-out protocol of
+#: ``benchmarks/bench_orientation.py`` (0 or 35 ms; every fold picks 35 ms). It is a property
+#: of the sensor, not of a trial: one value for every BROAD recording. Pass as
 #: ``estimate_orientation(..., method="ours", **BROAD_SENSOR_PARAMS)``.
 BROAD_SENSOR_PARAMS = {"mag_delay": 0.035}
 

@@ -16,10 +16,21 @@ Why our own filter
   filter whose predictor is eq. 2.13–2.17 and whose correctors are eq. 2.8–2.10 (inclination)
   and eq. 2.11–2.12 (heading), plus the gyroscope bias as a state, rest detection, rejection of
   accelerations far from g and of magnetic disturbances.
+* **Its magnetic rules follow physics, not a fit.** The field is judged by its norm and dip
+  against a reference learned only while it is trustworthy; the heading runs on the
+  gyroscope alone for a bounded time; a new homogeneous field (a new room, a magnet fixed to
+  the sensor) is accepted after it stays stable while the sensor turns — the rules of VQF
+  (Laidig & Seel 2023), written anew inside the Kalman filter — and an online hard-iron fit
+  removes an offset fixed to the sensor where the motion makes it observable. Only three
+  parameters (and BROAD's magnetometer latency) were tuned, by leave-one-trial-out
+  cross-validation; ``benchmarks/bench_orientation.py`` recomputes it and says where VQF is
+  better.
 * **It has to be fast.** Body-worn setups run 10–20 IMUs at 50–300 Hz for hours, and the
   retrieval/tracking code runs the estimator inside parameter sweeps. The filter loop is one
   numba kernel (``@numba.njit(cache=True)``) running at several million samples per second on
-  one core (``benchmarks/bench_orientation.py``), with no Python in the loop.
+  one core (``benchmarks/bench_orientation.py``), with no Python in the loop; the kernels are
+  in :mod:`._orientation_kernels`, one function per step (predict / rest / gravity /
+  magnetometer, like VQF's updateGyr/updateAcc/updateMag).
 * **It has to be comparable.** The same call runs the established peers — VQF (Laidig & Seel
   2023, package ``vqf``), x-io Fusion (Madgwick et al. 2020, package ``imufusion``) and the
   Madgwick filter (Madgwick 2010, package ``ahrs``) — on the same arrays, with the same frame
@@ -193,28 +204,59 @@ def convert_earth_frame(q, src: str = "ENU", dst: str = "NED") -> np.ndarray:
 
     Examples
     --------
-    >>> q_ned = convert_earth_frame(q_enu, "ENU", "NED")
+    >>> import numpy as np
+    >>> q_enu = np.array([1.0, 0.0, 0.0, 0.0])      # sensor axes = East, North, Up
+    >>> np.round(convert_earth_frame(q_enu, "ENU", "NED"), 4)
+    array([0.    , 0.7071, 0.7071, 0.    ])
     """
     return rot.multiply(_earth_q(src, dst), np.asarray(q, dtype=float))
 
 
 def enu_to_ned(q):
-    """Sensor→ENU to sensor→NED: ``q(π, (1,1,0)/√2) ∘ q`` (x↔y, z flipped)."""
+    """Sensor→ENU to sensor→NED: ``q(π, (1,1,0)/√2) ∘ q`` (x↔y, z flipped).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> np.allclose(ned_to_enu(enu_to_ned([1.0, 0, 0, 0])), [1, 0, 0, 0])
+    True
+    """
     return convert_earth_frame(q, "ENU", "NED")
 
 
 def ned_to_enu(q):
-    """Sensor→NED to sensor→ENU (inverse of :func:`enu_to_ned`)."""
+    """Sensor→NED to sensor→ENU (inverse of :func:`enu_to_ned`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> np.round(ned_to_enu([1.0, 0, 0, 0]), 4)    # NED axes seen from ENU (q ≡ −q)
+    array([ 0.    , -0.7071, -0.7071,  0.    ])
+    """
     return convert_earth_frame(q, "NED", "ENU")
 
 
 def enu_to_nwu(q):
-    """Sensor→ENU to sensor→NWU (the thesis's F_GS): ``q(−90°, z) ∘ q``."""
+    """Sensor→ENU to sensor→NWU (the thesis's F_GS): ``q(−90°, z) ∘ q``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> np.round(enu_to_nwu([1.0, 0, 0, 0]), 4)
+    array([ 0.7071,  0.    ,  0.    , -0.7071])
+    """
     return convert_earth_frame(q, "ENU", "NWU")
 
 
 def nwu_to_enu(q):
-    """Sensor→NWU to sensor→ENU: ``q(+90°, z) ∘ q`` (BROAD's premultiplication)."""
+    """Sensor→NWU to sensor→ENU: ``q(+90°, z) ∘ q`` (BROAD's premultiplication).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> np.allclose(nwu_to_enu(enu_to_nwu([1.0, 0, 0, 0])), [1, 0, 0, 0])
+    True
+    """
     return convert_earth_frame(q, "NWU", "ENU")
 
 
@@ -239,6 +281,15 @@ def orientation_from_acc_mag(acc, mag) -> np.ndarray:
     -------
     q : ndarray (..., 4)
         Unit quaternions, w ≥ 0; NaN where an input is NaN, zero, or the two are parallel.
+
+    Examples
+    --------
+    Lying flat with the x axis pointing North (field: North and down):
+
+    >>> import numpy as np
+    >>> q = orientation_from_acc_mag([0, 0, 9.81], [16.0, 0, -41.0])
+    >>> np.round(q, 4)                     # 90° about Up: x_s → North
+    array([0.7071, 0.    , 0.    , 0.7071])
     """
     acc = np.asarray(acc, dtype=float)
     mag = np.asarray(mag, dtype=float)
@@ -260,6 +311,22 @@ def orientation_from_acc(acc) -> np.ndarray:
     The shortest rotation taking ĝ = a/‖a‖ to the up axis; the sensor's x axis then lies in
     the vertical East–Up plane (its horizontal projection points East), which fixes the
     otherwise arbitrary heading.
+
+    Parameters
+    ----------
+    acc : array_like (..., 3)
+        Specific force (m/s²).
+
+    Returns
+    -------
+    q : ndarray (..., 4)
+        Sensor → earth quaternions (zero heading).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> np.round(orientation_from_acc([0, 0, 9.81]), 4)
+    array([1., 0., 0., 0.])
     """
     acc = np.asarray(acc, dtype=float)
     up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), acc.shape)
@@ -549,19 +616,32 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
       gravity part does not. The rotation vector taking ā_E onto e_z,
       (ā_y, −ā_x)·θ/(‖ā‖ sin θ), measures (δθ_x, δθ_y) with variance σ_a²/Δt
       (``acc_noise``). It is skipped while |‖ā_E‖ − g| > ``acc_reject`` (sustained
-      acceleration far from g); saturated samples (``acc_range``) are not fed in. The
-      low-pass state is rotated with every correction, so corrections are not fed back.
+      acceleration far from g) and for 2 ``acc_tau`` after a saturated sample
+      (``acc_range``). The low-pass state is rotated with every correction, so corrections
+      are not fed back.
     * **Heading corrector** (eq. 2.11–2.12). The horizontal part of μ_E = q[μ] must point
-      North, so ψ = atan2(μ_E,x, μ_E,y) measures δθ_z (variance σ_μ²/Δt, ``mag_noise``). With
-      ``mag_delay`` > 0, μ_k is rotated with the orientation of d = ``mag_delay``·rate
-      samples earlier (from the uncorrected gyro integration, so current corrections are kept).
-      The field is rejected as disturbed when its norm or dip angle leaves a slowly adapted
-      reference (``mag_norm_th``, ``mag_dip_th``, ``mag_ref_tau``), for
-      ``mag_min_undisturbed`` s after a disturbance, and when the innovation exceeds
-      ``mag_gate`` σ — unless that lasts ``mag_max_reject`` s, after which the field is
-      trusted again (the heading variance is raised by the innovation²).
-    * **Bias.** Observable through both correctors via the cross-covariance (its gain there
-      scaled by ``motion_bias_gain``, a partial update with consistent covariance); in
+      North, so ψ = atan2(μ_E,x, μ_E,y) measures δθ_z (variance σ_μ²/Δt, ``mag_noise``); it
+      corrects the heading only (and the bias with gain ``mag_bias_gain``), never the
+      inclination, and once the heading is acquired never faster than the time constant
+      ``mag_tau_min``. With ``mag_delay`` > 0 (a sensor property: BROAD's magnetometer lags
+      by 35 ms), μ_k is rotated with the orientation of ``mag_delay``·rate samples earlier.
+    * **Magnetic disturbances** (after VQF's rules, Laidig & Seel 2023; our implementation).
+      The field's norm and dip angle (low-passed, ``mag_current_tau``) are compared with a
+      reference that is learned (``mag_ref_tau``) only while the field is judged undisturbed:
+      a relative norm change above ``mag_norm_th`` or a dip change above ``mag_dip_th``
+      marks it disturbed, and the heading then runs on the gyroscope alone — for at most
+      ``mag_max_reject`` s, after which the field is used with its noise × ``mag_reject_factor``.
+      A field that stays stable (within the same thresholds of a running candidate) during
+      ``mag_new_time`` s of rotation (≥ ``mag_new_min_gyr``) is accepted as a new homogeneous
+      field: a magnet fixed to the sensor or a new room shifts the field for good.
+      **Hard iron**: with ``hard_iron_tau`` > 0 a recursive least-squares sphere fit
+      |μ − o|² = r² (forgetting time ``hard_iron_tau``) estimates the offset o while the
+      sensor turns; while it is determined (std below ``hard_iron_max_sigma`` × |μ|) and
+      consistent, μ − o replaces a raw field that fails the disturbance test but passes it
+      after the correction (returned as ``info["mag_offset"]``).
+    * **Bias.** Observable through the correctors via the cross-covariance (its gain there
+      scaled by ``motion_bias_gain``/``mag_bias_gain``, a partial update with consistent
+      covariance); in
       addition a zero-rate update z = ω − b is applied at rest: ω and a within
       ``rest_gyr_th``/``rest_acc_th`` of their low-pass (``rest_tau``) for ``rest_min_t`` s,
       and the low-passed rate within ``rest_gate`` σ of the bias (so that the slow start of a
@@ -571,8 +651,10 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
 
     Measurements are applied as sequential scalar updates, then q ← exp(δθ) ∘ q and
     b ← b + δb (clipped to ±``bias_max``). Noises are densities, so the behaviour does not
-    depend on the sampling rate. The defaults (:data:`DEFAULT_PARAMS`) were tuned on BROAD
-    trials 02 and 25.
+    depend on the sampling rate. Of the defaults (:data:`DEFAULT_PARAMS`) only ``acc_tau``,
+    ``acc_noise`` and ``hard_iron_tau`` (and BROAD's ``mag_delay``) were tuned, by
+    leave-one-trial-out cross-validation over five BROAD trials
+    (``benchmarks/bench_orientation.py``); the rest are physical, data-sheet or VQF values.
 
     Parameters
     ----------
@@ -595,9 +677,11 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
         bias module; ``"madgwick"``: Madgwick 2010 gradient-descent filter (``ahrs``),
         β = 0.12 (BROAD's TAGP), started from the acc/mag orientation of the first sample.
     return_info : bool
-        Also return a dict of internal signals (``"ours"``: ``bias`` (N,3) in rad/s and
+        Also return a dict of internal signals: for every method ``impossible`` (samples
+        treated as missing, per field); ``"ours"``: ``bias`` (N, 3) in rad/s, ``mag_offset``
+        (N, 3) (hard-iron estimate in the unit of ``mag``, NaN while not determined) and
         ``flags`` (N,) uint8 with the ``FLAG_*`` bits; VQF: ``bias``, ``rest``,
-        ``mag_disturbed``).
+        ``mag_disturbed``.
     **params
         Method parameters. ``"ours"``: see :data:`DEFAULT_PARAMS`; ``"vqf"``: VQF keyword
         arguments (``tauAcc``, ``tauMag``, …); ``"fusion"``: ``gain``, ``gyroscope_range``
@@ -615,6 +699,10 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
     -----
     Real logs (``"ours"``; the peers get the same rules where their libraries allow):
 
+    * **Impossible samples** (every method): a value beyond :data:`PLAUSIBLE_LIMITS` (or
+      1.5 × ``acc_range``/``gyr_range`` when given), ±inf included, makes that sample of that
+      sensor missing (NaN), with one :class:`ImplausibleSampleWarning` counting them;
+      ``"ours"`` flags the samples ``FLAG_IMPOSSIBLE``.
     * **NaN acc / mag sample**: that correction is skipped for the sample (a NaN mag for a
       stretch of time means gyro-only heading; when the field returns, the grown heading
       variance lets it pull the heading back). A magnetometer missing at the start gives a
@@ -626,11 +714,14 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
       detector, so that acc/mag pull the estimate back quickly. Both are flagged
       ``FLAG_GYR_INVALID``.
     * **Saturation**: with ``gyr_range`` > 0 a sample with |ω_i| ≥ ``gyr_range`` is
-      integrated but inflates the attitude variance like a gap; with ``acc_range`` > 0 an
-      accelerometer sample with |a_i| ≥ ``acc_range`` is not used for the inclination.
-      Without those levels, saturated accelerations are still rejected by ``acc_reject``.
-    * **Errors** (``ValueError`` naming the field and sample): wrong shapes, ±inf values,
-      non-finite or non-increasing time stamps, unknown method or parameter.
+      integrated but inflates the attitude variance like a gap (``FLAG_GYR_INVALID``); with
+      ``acc_range`` > 0 the inclination update pauses for 2 ``acc_tau`` after a sample with
+      |a_i| ≥ ``acc_range``. Without those levels, saturated accelerations are still
+      rejected by ``acc_reject``.
+    * **Clock jitter**: each step is integrated with its own Δt from ``t``.
+    * **Errors** (:class:`~motionfusion.errors.ParameterError`, a ``ValueError``, naming the
+      field and sample): wrong shapes, non-finite or non-increasing time stamps, unknown
+      method or parameter.
 
     Peers: NaN acc/mag samples are passed as zero vectors, which VQF, Fusion and ``ahrs``
     skip; a NaN gyr sample is passed as ω = 0 (no integration). VQF needs uniform sampling.
@@ -643,8 +734,23 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
 
     Examples
     --------
-    >>> q = estimate_orientation(acc, gyr, mag, rate=285.7)            # 9-D, ours
+    A sensor lying still, turned 30° about the vertical, with a gyroscope bias:
+
+    >>> import numpy as np
+    >>> from motionfusion import rotations as rot
+    >>> q0 = rot.from_axis_angle([0, 0, 1], np.radians(30))
+    >>> n = 1000
+    >>> acc = np.tile(rot.rotate(rot.conjugate(q0), [0, 0, 9.81]), (n, 1))
+    >>> mag = np.tile(rot.rotate(rot.conjugate(q0), [0, 16, -41]), (n, 1))
+    >>> gyr = np.tile([0.002, -0.001, 0.003], (n, 1))
+    >>> q, info = estimate_orientation(acc, gyr, mag, rate=100.0, return_info=True)   # 9-D, ours
+    >>> round(float(np.degrees(rot.angle_between(q[-1], q0))), 1)
+    0.0
+    >>> np.round(info["bias"][-1], 4)
+    array([ 0.002, -0.001,  0.003])
     >>> q6 = estimate_orientation(acc, gyr, rate=100.0, method="vqf")   # 6-D, VQF
+    >>> q6.shape
+    (1000, 4)
     """
     acc = _check_vec("acc", acc)
     if acc is None:
@@ -696,6 +802,22 @@ def orient_stream(stream: ImuStream, method: str = "ours", *, t=None, use_mag: b
     ImuStream
         A copy with ``q`` (samples, sensors, 4) filled (sensor → ENU), ``frame="ENU"`` and
         ``meta["orientation_method"]`` set. Other fields are shared, not copied.
+
+    Warns
+    -----
+    ImplausibleSampleWarning
+        Per sensor with physically impossible samples (named in the message).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> n = 500
+    >>> s = ImuStream(names=["a", "b"], rate=100.0, acc=np.tile([0, 0, 9.81], (n, 2, 1)),
+    ...               gyr=np.zeros((n, 2, 3)))
+    >>> o = orient_stream(s, "ours")
+    >>> o.q.shape, o.frame, o.meta["orientation_6d"]
+    ((500, 2, 4), 'ENU', True)
     """
     if stream.acc is None or stream.gyr is None:
         raise ParameterError(f"stream: orientation estimation needs acc and gyr (stream has {stream.fields()})")
