@@ -43,9 +43,9 @@ DEFAULT_ACTIVE_BONES = ("root", "lowerback", "upperback", "thorax", "lowerneck",
 class OptimOptions(NamedTuple):
     """Options of :func:`optimize_pose` (lengths in metres)."""
 
-    iterations: int = 6
-    n_model: int = 600  #: model vertices sampled (farthest-point) for the correspondences
-    n_data: int = 350  #: cloud points sampled per frame for data → model
+    iterations: int = 4
+    n_model: int = 400  #: model vertices sampled (farthest-point) for the correspondences
+    n_data: int = 250  #: cloud points sampled per frame for data → model
     gate: float = 0.20  #: correspondences longer than this are dropped
     robust: float = 0.04  #: Cauchy scale of the robust weights
     w_extrema: float = 3.0  #: weight of an extremum relative to a sampled cloud point

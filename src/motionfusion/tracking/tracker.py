@@ -60,7 +60,9 @@ class TrackerOptions:
     floor_distance: float = 0.04  #: points closer to the floor are background [m]
     background: np.ndarray | None = None  #: depth of the empty scene (H, W) [m]
     min_nodes: int = 60  #: fewer person grid nodes: failed frame
-    lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame counts as lost
+    lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame is flagged lost
+    extrapolate: float = 0.5  #: the previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2))
+    try_headings: bool = False  #: also look up with the torso heading turned by ±90° and 180°
     visible_threshold: float = 0.10  #: τ₃ of §6.2: a part with more visible vertices is "visible"
     seed: int = 0
 
@@ -117,6 +119,12 @@ class TrackResult:
         return [[p for p, v in zip(PART_NAMES, row) if v > threshold] for row in self.visibility]
 
 
+def _wrap_delta(d):
+    d = np.array(d, dtype=float)
+    d[3:] = (d[3:] + np.pi) % (2 * np.pi) - np.pi
+    return d
+
+
 def default_camera_pose() -> CameraPose:
     """Camera → world for data without extrinsics: camera at the origin looking along +x, level."""
     return look_at([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
@@ -141,7 +149,8 @@ class Tracker:
         self.rig = BodyRig.build(body, self.phi, n_model=self.o.optim.n_model, effectors=posedb.effector_ids)
         self.active = active_channels(self.rig.channel_names, self.o.active_bones)
         self.rest_root = body.joints(self.phi)[0]
-        self.prev = None  # channels of the last good frame
+        self.prev = None  # channels of the last tracked frame
+        self.prev2 = None  # and of the one before (constant-velocity start)
         self.prev_front = None
         self.plane = None if isinstance(self.o.floor, str) or self.o.floor is None else self.o.floor
         self.rng = np.random.default_rng(self.o.seed)
@@ -182,40 +191,57 @@ class Tracker:
         return m
 
     # -------------------------------------------------------------- lookup
-    def lookup(self, ex, grid, front):
-        """(channels, index, distance) of the database hypothesis, or None."""
-        lab = ex.labelled()
+    def lookup(self, ex, grid, front, pred=None):
+        """(channels, index, distance, labels) of the database hypothesis, or None.
+
+        Headings tried: the torso estimate ``front``, the same turned by ±90° and 180° (the torso
+        axes are ambiguous in side and back views) and, while tracking, the previous frame's. For
+        each the extrema are labelled in that body frame and the nearest database pose found;
+        the smallest feature distance wins.
+        """
+        from .extrema import label_extrema
+
         view = grid.centre - self.pose.t
         view = view - np.dot(view, self.up) * self.up
         view /= np.linalg.norm(view) or 1.0
         c = grid.centre + self.db.centre_offset[0] * view + self.db.centre_offset[1] * self.up
-        fronts = [front] + ([self.prev_front] if self.prev_front is not None else [])
+        f0 = np.asarray(front, float)
+        side = np.cross(self.up, f0)
+        four = [f0, side, -side, -f0]
+        if self.prev_front is not None:
+            # the torso's principal axes swap in side views: keep the axis nearest the tracked heading
+            f0 = max(four, key=lambda f: float(np.dot(f, self.prev_front)))
+        fronts = four if self.o.try_headings else [f0]
+        if self.prev_front is not None:
+            fronts.append(self.prev_front)
         best = None
         for f in fronts:
+            labels = label_extrema(ex, f, self.up, options=self.o.extrema, predicted=pred)
+            lab = {lb: ex.points[k] for k, lb in enumerate(labels) if lb}
             psi = float(np.arctan2(f[1], f[0]))
             Rn = _rz(-psi)
             if all(n in lab for n in LABELS):
                 e = np.stack([lab[n] for n in LABELS])
                 feat = (e - c) @ Rn.T
                 d, i = self.db.query(pose_features(feat[None])[0][0], "full")
-                cand = (float(d[0]), int(i[0]), psi, "full")
+                cand = (float(d[0]), int(i[0]), psi, "full", labels, lab)
             elif all(n in lab for n in ("head", "lhand", "rhand")):
                 e = np.stack([lab[n] for n in ("head", "lhand", "rhand")])
                 feat = (e - e[0]) @ Rn.T
                 d, i = self.db.query(np.concatenate([feat[1], feat[2]]), "upper")
-                cand = (float(d[0]), int(i[0]), psi, "upper")
+                cand = (float(d[0]) * 1.5, int(i[0]), psi, "upper", labels, lab)  # fewer dims: penalize
             else:
                 continue
             if best is None or cand[0] < best[0]:
                 best = cand
         if best is None:
             return None
-        d, i, psi, which = best
+        d, i, psi, which, labels, lab = best
         if which == "full":
             ch = self.db.hypothesis(i, psi, centre=c, rest_root=self.rest_root)
         else:
             ch = self.db.hypothesis(i, psi, head=lab["head"], rest_root=self.rest_root)
-        return ch, i, d
+        return ch, i, d, labels
 
     # -------------------------------------------------------------- one frame
     def step(self, z, heading=None) -> FrameResult:
@@ -227,7 +253,7 @@ class Tracker:
         mask = self.foreground(z)
         grid = frame_grid(z, self.intr, self.pose, mask, options=o.extrema)
         if grid is None or grid.valid.sum() < o.min_nodes:
-            self.prev = None
+            self.prev = self.prev2 = None
             return self._failed(t0)
         if heading is not None:
             front = np.asarray(heading, float)
@@ -249,14 +275,19 @@ class Tracker:
         db_i = -1
         use_db = o.mode in ("fusion", "db") or self.prev is None
         if use_db:
-            lk = self.lookup(ex, grid, front)
+            lk = self.lookup(ex, grid, front, pred)
             if lk is not None:
                 hyp["database"] = lk[0]
                 db_i = lk[1]
+                if self.prev is None:
+                    ex.labels = lk[3]
         if o.mode in ("fusion", "opt") and self.prev is not None:
-            hyp["previous"] = self.prev
+            start = self.prev
+            if self.prev2 is not None and o.extrapolate > 0:
+                start = self.prev + o.extrapolate * _wrap_delta(self.prev - self.prev2)
+            hyp["previous"] = start
         if not hyp:
-            self.prev = None
+            self.prev = self.prev2 = None
             return self._failed(t0, ex)
         results = {}
         for name, ch0 in hyp.items():
@@ -272,8 +303,9 @@ class Tracker:
         joints = self.rig.joints(ch)
         vis = part_visibility(self.rig, vis_all)
         lost = bool(E > o.lost_energy)
-        self.prev = None if lost else ch
-        self.prev_front = None if lost else self._front_of(joints)
+        self.prev2 = self.prev
+        self.prev = ch
+        self.prev_front = self._front_of(joints)
         lab_idx = [LABELS.index(lb) if lb else -1 for lb in ex.labels]
         return FrameResult(ch, joints, float(E), win, vis, lab_idx, ex.pixels, ex.points, time.perf_counter() - t0,
                            False, lost, {k: float(v[1]) for k, v in results.items()}, db_i)
