@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ._common import UserError, kv_rows, log, motion_opts, print_table
 
-EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch3 -o hdm05.h5',
+EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch3 -o hdm05.h5\n'
+                  '  motionfusion db build library.csv --label-column class -o library_db/ --shard-clips 200 --scheduler local:2',
     'retrieve': 'motionfusion retrieve hdm05.h5 clip.amc --feature ghat --top 10 --plot delta.png',
     'evaluate-retrieval': 'motionfusion evaluate-retrieval hdm05.h5 --queries ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --out eval/'}
 
@@ -17,15 +18,20 @@ def cmd_db_build(a) -> int:
     from ..retrieval.database import build_database, read_clip_list
     from ..sensors.noise import NoiseModel
 
-    check_new([a.output], force=a.force)
-    rows = read_clip_list(a.clips, a.label_column)
-    out = build_database(rows, a.output, a.label_column, sensors=a.sensors, rate=a.rate,
-                         smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz,
-                         noise=NoiseModel().scaled(a.noise) if a.noise else None, seed=a.seed, force=a.force,
-                         sources=[a.clips])
-    from ..retrieval.database import Database
+    from ..retrieval.shards import build_sharded_database, open_database
 
-    with Database(out) as db:
+    rows = read_clip_list(a.clips, a.label_column)
+    kw = dict(sensors=a.sensors, rate=a.rate, smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz,
+              noise=NoiseModel().scaled(a.noise) if a.noise else None, seed=a.seed, force=a.force,
+              sources=[a.clips])
+    if a.shard_clips or a.scheduler:
+        out = build_sharded_database(rows, a.output, a.label_column, shard_clips=a.shard_clips or 64,
+                                     scheduler=a.scheduler, progress=True, **kw)
+    else:
+        check_new([a.output], force=a.force)
+        out = build_database(rows, a.output, a.label_column, **kw)
+
+    with open_database(out) as db:
         counts = {}
         for c in db.clips:
             counts[c.label] = counts.get(c.label, 0) + 1
@@ -65,8 +71,8 @@ def _query_features(db, path, asf):
 
 
 def cmd_retrieve(a) -> int:
-    from ..retrieval.database import Database
     from ..retrieval.search import match_rows, retrieve
+    from ..retrieval.shards import open_database
 
     from ..io.atomic import check_new
 
@@ -75,7 +81,7 @@ def cmd_retrieve(a) -> int:
         raise UserError(f"--top must be at least 1, got {a.top}")
     if a.max_cost is not None and not a.max_cost >= 0:
         raise UserError(f"--max-cost must be a number >= 0, got {a.max_cost}")
-    with Database(a.database) as db:
+    with open_database(a.database, scheduler=a.scheduler) as db:
         X = _query_features(db, a.query, a.asf)[a.feature]
         if a.start is not None or a.end is not None:
             s0 = int(round((a.start or 0.0) * db.rate))
@@ -96,16 +102,17 @@ def cmd_retrieve(a) -> int:
 
 
 def cmd_evaluate_retrieval(a) -> int:
-    from ..retrieval.database import Database, read_clip_list
     from ..io.atomic import check_new
     from ..jobs.retrieval import report_paths, write_report
+    from ..retrieval.database import read_clip_list
+    from ..retrieval.shards import open_database
     from ..retrieval.experiments import evaluate_queries
     from ..sensors.noise import NoiseModel
 
     feats = a.features.split(",")
     check_new(report_paths(a.out, feats), force=a.force, make_parents=True)
     rows = read_clip_list(a.queries, a.label_column)
-    with Database(a.database) as db:
+    with open_database(a.database, scheduler=a.scheduler) as db:
         res, skipped, deltas = evaluate_queries(db, rows, a.label_column, features=feats,
                                                 exclude_self=a.exclude_self,
                                                 noise=NoiseModel().scaled(a.noise) if a.noise else None,
@@ -141,6 +148,10 @@ def register(sub, verb) -> None:
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    sp.add_argument("--shard-clips", type=int, default=None,
+                    help="write a sharded database: -o names a folder of shard files with this many clips each")
+    sp.add_argument("--scheduler", default=None,
+                    help="build the shards on local[:N] (a Dask LocalCluster) or tcp://HOST:PORT (implies sharding)")
 
     sp = verb("retrieve", "Rank the database's subsequences that match a query (subsequence DTW, eq. 3.10).",
               cmd_retrieve)
@@ -154,6 +165,8 @@ def register(sub, verb) -> None:
     sp.add_argument("--end", type=float, default=None, help="use the query up to this time (s)")
     sp.add_argument("--plot", help="write the distance function as PNG")
     sp.add_argument("--force", action="store_true")
+    sp.add_argument("--scheduler", default=None, help="search a sharded database's shards on local[:N] or "
+                                                      "tcp://HOST:PORT (default: here)")
 
     sp = verb("evaluate-retrieval", "Quality measures α, β and maximum F per feature and class (thesis §3.2–3.4).",
               cmd_evaluate_retrieval)
@@ -166,4 +179,6 @@ def register(sub, verb) -> None:
     sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise to the queries (scale)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--force", action="store_true", help="replace an earlier report in --out")
+    sp.add_argument("--scheduler", default=None, help="search a sharded database's shards on local[:N] or "
+                                                      "tcp://HOST:PORT (default: here)")
 

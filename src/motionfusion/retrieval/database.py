@@ -105,22 +105,24 @@ def stream_features(s: ImuStream, features=FEATURES) -> dict[str, np.ndarray]:
 
 def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3", rate: float = DEFAULT_RATE,
                    smooth_hz: float | None = DEFAULT_SMOOTH_HZ, noise: NoiseModel | None = None, seed: int = 0,
-                   force: bool = False, progress: bool = True, sources=()) -> Path:
+                   force: bool = False, progress: bool = True, sources=(), clip_offset: int = 0) -> Path:
     """Simulate sensors for every clip, compute all features and write the database file.
 
     ``out`` is checked first (:func:`~motionfusion.io.atomic.check_new`: exists without
-    ``force``, folder missing or read-only), before any clip is simulated.
+    ``force``, folder missing or read-only), before any clip is simulated. With a noise model,
+    clip ``i`` draws its noise from ``default_rng([seed, clip_offset + i])``: a clip gets the same
+    noise whatever else is in the database (a shard of a sharded database, :mod:`.shards`,
+    passes its first clip's index in the whole list as ``clip_offset``).
     """
     from ..io.atomic import check_new
 
     out = check_new([out], force=force)[0]
-    rng = np.random.default_rng(seed)
     feats = {f: [] for f in FEATURES}
     clips: list[Clip] = []
     pos = 0
     for r in tqdm(rows, desc="building database", unit="clip", disable=not progress):
         m = load_motion(r["path"], asf=r.get("asf_path"))
-        s = clip_stream(m, sensors, rate, smooth_hz, noise, rng)
+        s = clip_stream(m, sensors, rate, smooth_hz, noise, np.random.default_rng([seed, clip_offset + len(clips)]))
         for f, v in stream_features(s).items():
             feats[f].append(v.astype(np.float32))
         n = s.n_samples

@@ -58,6 +58,8 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] < 2:
         raise ParameterError(f"query features must be (frames ≥ 2, d), got shape {X.shape}")
+    if hasattr(db, "shard_distance_functions"):  # a sharded database: shard by shard, on its scheduler
+        return db.shard_distance_functions(X, feature, steps)
     search = SubsequenceDTW(X, step_sizes_sigma=steps)
     starts_set = {c.start for c in db.clips}
     clip_starts = np.array(sorted(starts_set), dtype=np.int64)
