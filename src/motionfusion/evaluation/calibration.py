@@ -1,0 +1,138 @@
+"""Calibration between a tracker and a mocap system from corresponding trajectories (thesis §5.3.2).
+
+* **Temporal**: the clocks are related by the lag that maximizes the cross-correlation of a
+  *space-invariant* feature of two corresponding trajectories — their absolute velocity (speed),
+  which does not depend on either system's frame and is robust to tracking errors (the thesis's
+  choice). Both speeds are resampled to a common rate, made zero-mean / unit-variance, correlated
+  over all lags up to ``max_lag_s`` and the peak refined by a parabola through its neighbours.
+* **Spatial**: a rigid transform fitted to the time-aligned point pairs by the Kabsch / Umeyama
+  least-squares method (SVD of the cross-covariance, reflection excluded).
+
+The result is a :class:`motionfusion.sensors.calibration.Calibration` relating system *b*
+(the tracker) to system *a* (the mocap): ``p_a = q_a_b[p_b] + t_a_b``, ``time_a = time_b + offset_s``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from motionfusion.evaluation.calibration import temporal_offset, rigid_fit
+>>> rng = np.random.default_rng(0)
+>>> walk = np.cumsum(rng.normal(size=(400, 3)), axis=0) * 1e-2          # a random path at 30 Hz ...
+>>> walk = np.stack([np.convolve(w, np.ones(9) / 9, "valid") for w in walk.T], 1)   # ... smoothed
+>>> a, b = walk[12:], walk[:-12]       # b sees the same motion 12 frames (0.4 s) later on its clock
+>>> round(temporal_offset(a, 30.0, b, 30.0), 2)
+-0.4
+>>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+>>> q, tr, rms = rigid_fit(a @ R.T + [1.0, 2.0, 3.0], a)
+>>> np.round(tr, 6).tolist(), round(rms, 9)
+([1.0, 2.0, 3.0], 0.0)
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import rotations as rot
+from ..errors import ParameterError
+
+__all__ = ["speed", "temporal_offset", "rigid_fit", "calibrate_trajectories"]
+
+
+def speed(traj, rate: float) -> np.ndarray:
+    """Absolute velocity |ṗ| (N,) of a trajectory (N, 3) by central differences [m/s]; NaN kept."""
+    p = np.asarray(traj, float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ParameterError(f"trajectory must be (N, 3), got {p.shape}")
+    if len(p) < 3:
+        raise ParameterError("trajectory needs at least 3 samples")
+    v = np.gradient(p, 1.0 / float(rate), axis=0)
+    return np.linalg.norm(v, axis=1)
+
+
+def _resample(x, rate, new_rate):
+    t = np.arange(len(x)) / rate
+    tn = np.arange(0.0, t[-1] + 1e-12, 1.0 / new_rate)
+    ok = np.isfinite(x)
+    if ok.sum() < 2:
+        raise ParameterError("trajectory has fewer than 2 finite samples")
+    return np.interp(tn, t[ok], x[ok])
+
+
+def temporal_offset(traj_a, rate_a: float, traj_b, rate_b: float, *, max_lag_s: float = 5.0,
+                    rate: float | None = None) -> float:
+    """Clock offset (s) with ``time_a = time_b + offset``: the lag maximizing the cross-correlation
+    of the two trajectories' speeds (thesis §5.3.2). A positive offset means b's clock runs behind:
+    an event at b-time τ happens at a-time τ + offset."""
+    r = float(rate or max(rate_a, rate_b))
+    sa = _resample(speed(traj_a, rate_a), rate_a, r)
+    sb = _resample(speed(traj_b, rate_b), rate_b, r)
+    sa = (sa - sa.mean()) / (sa.std() or 1.0)
+    sb = (sb - sb.mean()) / (sb.std() or 1.0)
+    L = int(round(max_lag_s * r))
+    lags = np.arange(-L, L + 1)
+    cc = np.full(len(lags), -np.inf)
+    for k, lag in enumerate(lags):
+        # a[i] vs b[i - lag]: b shifted by lag samples later
+        i0, i1 = max(0, lag), min(len(sa), len(sb) + lag)
+        if i1 - i0 < max(10, 0.2 * min(len(sa), len(sb))):
+            continue
+        x, y = sa[i0:i1], sb[i0 - lag:i1 - lag]
+        cc[k] = float(np.dot(x, y) / len(x))
+    k = int(np.argmax(cc))
+    if not np.isfinite(cc[k]):
+        raise ParameterError("temporal_offset: the trajectories do not overlap for any lag")
+    frac = 0.0
+    if 0 < k < len(cc) - 1 and np.isfinite(cc[k - 1]) and np.isfinite(cc[k + 1]):
+        den = cc[k - 1] - 2 * cc[k] + cc[k + 1]
+        if den < 0:
+            frac = 0.5 * (cc[k - 1] - cc[k + 1]) / den
+    return float((lags[k] + frac) / r)
+
+
+def rigid_fit(points_a, points_b, weights=None):
+    """Rigid transform (q_a_b (4,), t_a_b (3,), rms [m]) with p_a ≈ q_a_b[p_b] + t_a_b (Kabsch).
+
+    Rows with NaN on either side are ignored; needs three non-collinear pairs.
+    """
+    A = np.asarray(points_a, float).reshape(-1, 3)
+    B = np.asarray(points_b, float).reshape(-1, 3)
+    if A.shape != B.shape:
+        raise ParameterError(f"point sets differ in shape: {A.shape} vs {B.shape}")
+    ok = np.all(np.isfinite(A), 1) & np.all(np.isfinite(B), 1)
+    w = np.ones(len(A)) if weights is None else np.asarray(weights, float).reshape(-1)
+    ok &= np.isfinite(w) & (w > 0)
+    if ok.sum() < 3:
+        raise ParameterError("rigid_fit: fewer than 3 finite point pairs")
+    A, B, w = A[ok], B[ok], w[ok]
+    w = w / w.sum()
+    ca, cb = w @ A, w @ B
+    H = ((B - cb) * w[:, None]).T @ (A - ca)
+    U, S, Vt = np.linalg.svd(H)
+    if S[1] < 1e-12 * max(S[0], 1e-300):
+        raise ParameterError("rigid_fit: the points are collinear; the rotation is not determined")
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    t = ca - R @ cb
+    res = A - (B @ R.T + t)
+    rms = float(np.sqrt(np.sum(w * np.sum(res ** 2, axis=1))))
+    return rot.from_matrix(R), t, rms
+
+
+def calibrate_trajectories(traj_a, rate_a: float, traj_b, rate_b: float, *, a: str = "mocap", b: str = "tracker",
+                           max_lag_s: float = 5.0):
+    """Temporal offset, then a rigid fit on the time-aligned pairs: a :class:`Calibration` (b → a).
+
+    ``traj_a`` (N_a, 3) at ``rate_a`` Hz and ``traj_b`` (N_b, 3) at ``rate_b``: the same point (a
+    joint, a marker, an LED) seen by both systems. ``meta`` holds the RMS residual [m] and the
+    number of pairs.
+    """
+    from ..sensors.calibration import Calibration
+
+    off = temporal_offset(traj_a, rate_a, traj_b, rate_b, max_lag_s=max_lag_s)
+    A = np.asarray(traj_a, float)
+    B = np.asarray(traj_b, float)
+    tb = np.arange(len(B)) / rate_b + off  # b samples on a's clock
+    ta = np.arange(len(A)) / rate_a
+    inside = (tb >= ta[0]) & (tb <= ta[-1])
+    Ai = np.stack([np.interp(tb[inside], ta, A[:, k]) for k in range(3)], axis=1)
+    q, t, rms = rigid_fit(Ai, B[inside])
+    return Calibration(a=a, b=b, q_a_b=q, t_a_b=t, offset_s=off,
+                       meta={"rms_m": rms, "pairs": int(inside.sum()), "method": "speed cross-correlation + Kabsch"})
