@@ -6,6 +6,8 @@ magnetometer latency, NaN samples, gaps, saturation, impossible samples.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -37,8 +39,10 @@ def _compare(acc, gyr, mag, rate, t=None, expect_warning=False, **params):
     dt, rate_ = ori._time_steps(n, rate, t)
     with (pytest.warns(ori.ImplausibleSampleWarning) if expect_warning else _nullcontext()):
         q, info = estimate_orientation(acc, gyr, mag, rate=rate, t=t, return_info=True, **params)
-    acc_s, gyr_s, mag_s, bad, _ = ori._screen_impossible(
-        np.asarray(acc, float), np.asarray(gyr, float), None if mag is None else np.asarray(mag, float), params)
+    with warnings.catch_warnings():  # (already checked above)
+        warnings.simplefilter("ignore", ori.ImplausibleSampleWarning)
+        acc_s, gyr_s, mag_s, bad, _ = ori._screen_impossible(
+            np.asarray(acc, float), np.asarray(gyr, float), None if mag is None else np.asarray(mag, float), params)
     flags_in = np.where(bad, FLAG_IMPOSSIBLE, 0).astype(np.uint8)
     qt, bt, ot, ft = twin(acc_s, gyr_s, mag_s, dt, mag_s is not None, ori._params(params, rate_), flags_in)
     np.testing.assert_array_equal(np.isnan(q), np.isnan(qt))
@@ -59,8 +63,6 @@ class _nullcontext:
 
 
 def _warned(fn):
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ori.ImplausibleSampleWarning)
         return fn()

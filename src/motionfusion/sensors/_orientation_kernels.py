@@ -127,6 +127,21 @@ SAT_HOLD_T = 62  # time left without inclination updates after a saturated acc s
 N_STATE = 63
 
 
+@numba.njit(cache=True)
+def beyond(x, lim, bad):
+    """bad[i] |= any |x[i, j]| > lim (±inf included, NaN not); returns how many rows of x."""
+    count = 0
+    for i in range(x.shape[0]):
+        hit = False
+        for j in range(x.shape[1]):
+            if abs(x[i, j]) > lim:
+                hit = True
+        if hit:
+            count += 1
+            bad[i] = True
+    return count
+
+
 @numba.njit(cache=True, error_model="numpy", fastmath=_FM)
 def quat_from_acc_mag(ax, ay, az, mx, my, mz, use_mag):
     """q (sensor → ENU) from one acc sample and, if use_mag, one mag sample (eq. 2.8–2.12)."""

@@ -374,13 +374,13 @@ def _screen_impossible(acc, gyr, mag, params):
         if x is None:
             out[f] = None
             continue
-        with np.errstate(invalid="ignore"):
-            # ±inf included; NaN is a missing sample, not an impossible one (max → NaN → False)
-            bad = np.abs(x).max(axis=1) > lim[f]
-        if bad.any():
+        bad = np.zeros(x.shape[0], bool)
+        # ±inf included; NaN is a missing sample, not an impossible one (one numba pass)
+        c = _kern.beyond(x, float(lim[f]), bad)
+        if c:
             x = x.copy()
             x[bad] = np.nan
-            counts[f] = int(bad.sum())
+            counts[f] = int(c)
             bad_any |= bad
         out[f] = x
     if counts:
