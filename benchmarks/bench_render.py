@@ -35,9 +35,8 @@ try:
 except ImportError:  # standalone: use the repository's src/
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from motionfusion.sensors.depth import (  # noqa: E402
-    KINECT_V1_320x240, KINECT_V1_640x480, label_visibility, look_at, pixel_rays, render_depth,
-)
+from motionfusion.sensors.depth_camera import KINECT_V1_320x240, KINECT_V1_640x480, look_at, pixel_rays  # noqa: E402
+from motionfusion.sensors.raster import label_visibility, render_depth  # noqa: E402
 
 
 def ellipsoid(center, radii, n_lat=27, n_lon=26):

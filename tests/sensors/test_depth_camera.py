@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from motionfusion import rotations
-from motionfusion.sensors.depth import (
-    KINECT_V1_320x240, KINECT_V1_640x480, SR4000, CameraIntrinsics, CameraPose,
-    depth_from_mm, depth_to_mm, depth_to_points, depth_to_range, incidence_cosine, look_at,
-    normals_from_depth, pixel_rays, points_to_depth, points_to_pixels, preset, range_to_depth,
-    unambiguous_range,
+from motionfusion.sensors.depth_camera import (
+    CameraIntrinsics, CameraPose, depth_from_mm, depth_to_mm, depth_to_points, depth_to_range, incidence_cosine,
+    KINECT_V1_320x240, KINECT_V1_640x480, look_at, normals_from_depth, pixel_rays, points_to_depth,
+    points_to_pixels, preset, range_to_depth, SR4000
 )
+from motionfusion.sensors.depth_noise import unambiguous_range
 
 
 def test_presets_match_documented_values():

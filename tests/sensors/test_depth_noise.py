@@ -7,12 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from motionfusion.sensors.depth import (
-    KINECT_V1_320x240, KINECT_V1_640x480, SR4000, CameraIntrinsics, StructuredLightModel,
-    TofModel, correlated_noise, depth_discontinuities, depth_quantization_step,
-    pixel_rays, projector_shadow_mask, quantize_depth, range_to_depth,
+from motionfusion.sensors.depth_camera import (
+    CameraIntrinsics, KINECT_V1_320x240, KINECT_V1_640x480, pixel_rays, range_to_depth, SR4000
+)
+from motionfusion.sensors.depth_noise import (
+    correlated_noise, depth_discontinuities, depth_quantization_step, projector_shadow_mask, quantize_depth,
     simulate_depth_sensor, simulate_structured_light, simulate_tof, structured_light_sigma,
-    tof_demodulate, tof_distance, tof_phase, tof_range_sigma, tof_samples, unambiguous_range,
+    StructuredLightModel, tof_demodulate, tof_distance, tof_phase, tof_range_sigma, tof_samples, TofModel,
+    unambiguous_range
 )
 
 WIDE = replace(SR4000, far=20.0, name="sr4000_far")  # SR4000 without the 5 m range cut

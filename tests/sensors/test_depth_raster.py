@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from motionfusion import rotations
-from motionfusion.sensors.depth import (
-    CameraIntrinsics, CameraPose, KINECT_V1_320x240, face_pixel_counts, label_visibility,
-    look_at, pixel_normals, pixel_rays, render_depth, visible_faces, visible_vertices,
+from motionfusion.sensors.depth_camera import CameraIntrinsics, CameraPose, KINECT_V1_320x240, look_at, pixel_rays
+from motionfusion.sensors.raster import (
+    face_pixel_counts, label_visibility, pixel_normals, render_depth, visible_faces, visible_vertices
 )
 
 

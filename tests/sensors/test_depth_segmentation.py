@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from motionfusion.sensors.depth import (
-    KINECT_V1_320x240, StructuredLightModel, background_difference_mask, depth_to_points,
-    fit_plane_lstsq, fit_plane_ransac, floor_mask, look_at, plane_distance, render_depth,
-    segment_foreground, simulate_structured_light,
+    background_difference_mask, fit_plane_lstsq, fit_plane_ransac, floor_mask, plane_distance,
+    segment_foreground
 )
+from motionfusion.sensors.depth_camera import depth_to_points, KINECT_V1_320x240, look_at
+from motionfusion.sensors.depth_noise import simulate_structured_light, StructuredLightModel
+from motionfusion.sensors.raster import render_depth
 
 
 def quad(p0, u, v):

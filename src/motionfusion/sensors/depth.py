@@ -1,28 +1,26 @@
-"""Depth cameras: one import for the camera model, renderer, sensor models and segmentation.
+"""Foreground/background segmentation of depth images (thesis §2.3.4: depth makes this easy).
 
-This module gathers the public API of
+A floor plane fitted by RANSAC (with a least-squares refit), removal of points near the floor,
+and depth difference against a background frame. Conventions: ``CONVENTIONS.md`` and the
+:mod:`.depth_camera` docstring (camera x right, y down, z forward; pose camera → world; depth z
+in metres, NaN = none).
 
-* :mod:`.depth_camera` — intrinsics/extrinsics, presets (Kinect v1, SR4000), ``look_at``,
-  depth image ↔ point cloud, uint16-mm conversion, normals (thesis §2.3.3);
-* :mod:`.raster` — numba z-buffer renderer with per-pixel triangle ids, vertex and body-part
-  visibility (thesis §6.2, eq. 6.2);
-* :mod:`.depth_noise` — structured-light and time-of-flight sensor models (thesis §2.3.1–2.3.2);
+The rest of the depth-camera room lives in its own modules — import from them directly:
+:mod:`.depth_camera` (intrinsics, poses, presets, depth ↔ points), :mod:`.raster` (z-buffer
+renderer, visibility), :mod:`.depth_noise` (Kinect / ToF sensor models), :mod:`.depth_sequence`
+(:class:`DepthSequence`), :mod:`.point_cloud` (:class:`PointCloud`); files in
+:mod:`motionfusion.io.depth`.
 
-and defines foreground/background segmentation here: a floor plane fitted by RANSAC (with a
-least-squares refit), removal of points near the floor, and depth difference against a
-background frame. Conventions: ``CONVENTIONS.md`` and the :mod:`.depth_camera` docstring
-(camera x right, y down, z forward; pose camera → world; depth z in metres, NaN = none).
-
-Example
--------
+Examples
+--------
 >>> import numpy as np
->>> from motionfusion.sensors import depth as D
->>> cam = D.KINECT_V1_320x240
->>> pose = D.look_at(eye=[0, -3, 1.2], target=[0, 0, 1.0])
->>> z, tri = D.render_depth(vertices, faces, cam, pose)            # doctest: +SKIP
->>> z_kinect = D.simulate_structured_light(z, cam, np.random.default_rng(0))  # doctest: +SKIP
->>> mask = D.segment_foreground(z_kinect, cam, pose, floor="fit",
-...                             rng=np.random.default_rng(1))      # doctest: +SKIP
+>>> from motionfusion.sensors.depth import fit_plane_ransac
+>>> rng = np.random.default_rng(0)
+>>> floor = np.c_[rng.uniform(-2, 2, (500, 2)), rng.normal(0, 0.005, 500)]
+>>> body = np.c_[rng.uniform(-0.2, 0.2, (200, 2)), rng.uniform(0.1, 1.8, 200)]
+>>> n, d, inliers = fit_plane_ransac(np.vstack([floor, body]), rng, normal_hint=[0, 0, 1], max_angle_deg=20)
+>>> np.round(n, 2).tolist(), int(inliers[:500].sum()) > 490, int(inliers[500:].sum())
+([0.0, 0.0, 1.0], True, 0)
 """
 from __future__ import annotations
 
@@ -31,16 +29,10 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from .depth_camera import *  # noqa: F401,F403
-from .depth_camera import __all__ as _camera_all
-from .depth_camera import CameraIntrinsics, as_pose, depth_to_points
-from .depth_noise import *  # noqa: F401,F403
-from .depth_noise import __all__ as _noise_all
-from .raster import *  # noqa: F401,F403
-from .raster import __all__ as _raster_all
 from ..errors import ParameterError
+from .depth_camera import CameraIntrinsics, as_pose, depth_to_points
 
-__all__ = list(_camera_all) + list(_raster_all) + list(_noise_all) + [
+__all__ = [
     "fit_plane_lstsq", "fit_plane_ransac", "plane_distance", "floor_mask",
     "background_difference_mask", "segment_foreground",
 ]
