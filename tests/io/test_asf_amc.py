@@ -155,3 +155,49 @@ def test_rate_must_be_positive(rate, skel):
         read_amc(amc, skel, rate=rate)
     with pytest.raises(ParameterError, match="rate"):
         load_motion(amc, rate=rate)  # 0 used to mean "from the name": silently 120 Hz
+
+
+@pytest.mark.parametrize("new, what", [("1", "repeats a frame number"), ("7", "skips 4 frame"), ("2", "repeats")])
+def test_frame_numbers_must_be_consecutive(tmp_path, skel, new, what):
+    lines = _clip_text().splitlines()
+    i = [k for k, ln in enumerate(lines) if ln.strip() == "3"][0]  # frame 3's number line
+    lines[i] = new
+    bad = tmp_path / "dup.amc"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(FormatError, match=rf"dup.amc:{i + 1}: frame number {new} after frame 2 .*{what}"):
+        read_amc(bad, skel)
+
+
+def _clip_csv(tmp_path, rows):
+    p = tmp_path / "clips.csv"
+    p.write_text("file,asf,label\n" + "".join(f"{a},{b},x\n" for a, b in rows))
+    return p
+
+
+def test_clip_list_with_another_actors_skeleton_warns(tmp_path):
+    import warnings
+
+    from motionfusion.retrieval.database import read_clip_list
+
+    amc = bundled("hdm05", "amc")
+    asf = bundled("hdm05", "asf")
+    bd, dg = amc / "HDM_bd_kickLFront1Reps_001_120.amc.gz", amc / "HDM_dg_squat1Reps_025_120.amc.gz"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the right skeletons: silent
+        read_clip_list(_clip_csv(tmp_path, [(bd, asf / "HDM_bd.asf.gz"), (dg, asf / "HDM_dg.asf.gz")]), "label")
+        read_clip_list(bundled("hdm05", "clips.csv"), "hdm05_class")  # the bundled list, 5 actors
+    dg2 = amc / "HDM_dg_hopBothLegs1hops_022_120.amc.gz"
+    with pytest.warns(UserWarning) as rec:
+        read_clip_list(_clip_csv(tmp_path, [(bd, asf / "HDM_dg.asf.gz"), (dg, asf / "HDM_dg.asf.gz"),
+                                            (dg2, asf / "HDM_dg.asf.gz")]), "label")
+    msgs = [str(w.message) for w in rec]
+    assert any("HDM_bd_kickLFront1Reps_001_120.amc.gz: the clip list gives skeleton HDM_dg.asf.gz, but the file "
+               "name says actor 'HDM_bd'" in m for m in msgs), msgs
+    assert any("1 clip(s) listed with HDM_dg.asf.gz name another skeleton in their '#!OML:ASF' line (bastian.asf, "
+               "the other 2: daniel.asf)" in m for m in msgs), msgs
+    # a custom-named ASF: only the header check can tell
+    own = tmp_path / "bastian_skeleton.asf"
+    own.write_bytes(__import__("gzip").open(asf / "HDM_bd.asf.gz").read())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_clip_list(_clip_csv(tmp_path, [(bd, own)]), "label")

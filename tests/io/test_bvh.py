@@ -209,3 +209,14 @@ def bundled_amc():
     from motionfusion.datasets import bundled
 
     return bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz")
+
+
+def test_frames_line_smaller_than_the_data_is_an_error(tmp_path):
+    lines = (DATA / "odd_channels.bvh").read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("Frames:"))
+    lines[k] = "Frames: 4"  # 6 frame lines follow
+    bad = tmp_path / "few.bvh"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(FormatError, match=rf"few.bvh:{k + 7}: 'Frames: 4' \(line {k + 1}\) announces fewer frames "
+                                          r"than the file holds: 2 more line\(s\)"):
+        read_bvh(bad)

@@ -213,7 +213,9 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) 
     """Read an AMC file against its ASF skeleton (a :class:`Skeleton` from :func:`read_asf`, or a path).
 
     Channels come out in SI: radians, and metres for translations. Every frame must list every
-    bone that has DOFs, each with exactly its DOF count of numbers; anything else raises
+    bone that has DOFs, each with exactly its DOF count of numbers, frames must be numbered
+    consecutively (a repeated, skipped or decreasing number is an error), and values must be
+    finite and physically possible (|translation| ≤ 1e4 m, |angle| ≤ 1e6°); anything else raises
     :class:`FormatError` with the line number.
     """
     rate = check_positive("rate (frame rate of the AMC file in Hz, --rate)", rate)
@@ -253,7 +255,13 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) 
             if not header and len(seen) != n_bones_dof:
                 _missing(path, skeleton, bone_ch, seen, frame_nums[-1], frame_line[-1])
             header = False
-            frame_nums.append(int(s))
+            k = int(s)
+            if frame_nums and k != frame_nums[-1] + 1:
+                what = ("repeats a frame number (duplicate frame)" if k in frame_nums else
+                        "goes back" if k < frame_nums[-1] else f"skips {k - frame_nums[-1] - 1} frame(s)")
+                raise FormatError(path, f"frame number {k} after frame {frame_nums[-1]} (line {frame_line[-1]}) "
+                                        f"{what}; AMC frames must be numbered consecutively", ln)
+            frame_nums.append(k)
             frame_line.append(ln)
             seen = set()
             continue
@@ -301,6 +309,27 @@ def read_amc(path, skeleton: Skeleton | str | os.PathLike, rate: float = 120.0) 
     data *= scale
     return Motion(skeleton, data, rate=rate, name=stem(path), meta={"source": str(path), "format": "amc",
                                                                  "first_frame": frame_nums[0]})
+
+
+def amc_header_asf(path) -> str | None:
+    """The skeleton an AMC file names in its ``#!OML:ASF <path>`` header line (the file name
+    only, e.g. ``'Bastian.ASF'``), or None."""
+    import gzip
+
+    p = Path(path)
+    try:
+        opener = gzip.open if p.suffix.lower() == ".gz" else open
+        with opener(p, "rt", errors="replace") as fh:
+            for _ in range(20):
+                line = fh.readline()
+                if not line or (line.strip() and not line.lstrip().startswith(("#", ":"))):
+                    break
+                if line.upper().startswith("#!OML:ASF"):
+                    name = line.split(None, 1)[1].strip() if len(line.split(None, 1)) > 1 else ""
+                    return re.split(r"[\\/]", name)[-1] or None
+    except (OSError, EOFError):
+        return None
+    return None
 
 
 def _bone_line(lines, frame_line, f, bone) -> int:

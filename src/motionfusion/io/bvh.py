@@ -40,7 +40,9 @@ stored as ``skeleton.meta["reference_pose"]`` for the rules that need "up" and "
 Errors
 ------
 A frame line whose number of values differs from the hierarchy's channel count, a non-numeric
-value, or fewer frame lines than ``Frames:`` announces raise :class:`FormatError` with the line.
+or non-finite value, a value no motion can have (|translation| > 1e4 m, |angle| > 1e6°), fewer
+frame lines than ``Frames:`` announces, or more (data after the announced frames would be
+dropped silently) raise :class:`FormatError` with the line.
 
 We parse BVH ourselves (it is a small text format) so that errors carry line numbers and the
 chain maps one-to-one onto the thesis's kinematic chain; ``bvhio`` is used as the peer in
@@ -200,6 +202,9 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
             raise FormatError(path, f"cannot parse {s!r}", ln) from None
     if n_frames is None or frame_time is None:
         raise FormatError(path, "MOTION section lacks 'Frames:' or 'Frame Time:'", ln)
+    frames_ln = next(k + 1 for k in range(i - 1, -1, -1) if lines[k].strip().lower().startswith("frames:"))
+    if n_frames < 0:
+        raise FormatError(path, f"'Frames: {n_frames}' is negative", frames_ln)
     if not frame_time > 0:
         raise FormatError(path, f"Frame Time must be positive, got {frame_time}", ln)
     data = np.empty((n_frames, n_ch))
@@ -223,6 +228,12 @@ def read_bvh(path, unit: float = 0.01, up: str = "y") -> Motion:
             raise FormatError(path, f"non-numeric value {bad!r} in frame {f + 1}", ln) from None
         frame_line[f] = ln
         f += 1
+    extra = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
+    if extra is not None:
+        n_more = sum(1 for k in range(extra, len(lines)) if lines[k].strip())
+        raise FormatError(path, f"'Frames: {n_frames}' (line {frames_ln}) announces fewer frames than the file holds: "
+                                f"{n_more} more line(s) of data from here on (a wrong count would drop them; fix the "
+                                f"'Frames:' line)", extra + 1)
     file_channel = {d[2]: f"{names[d[0]]} {d[1].capitalize()}" for d in dofs}
     if not np.all(np.isfinite(data)):
         fr, c = np.argwhere(~np.isfinite(data))[0]

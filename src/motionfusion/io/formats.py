@@ -109,6 +109,48 @@ def load_imu(path) -> ImuStream:
     raise FormatError(path, f"unknown IMU file type {suf or '(none)'!r} (use .hdf5/.h5, .csv or .mat)")
 
 
+def _actor_key(amc_path) -> str | None:
+    """The skeleton an AMC's name implies: ``HDM_bd_…`` → ``HDM_bd``, ``13_29`` → ``13``."""
+    s = stem(amc_path)
+    m = re.match(r"^(HDM_[a-z]+)_", s) or re.match(r"^(\d+)_\d+$", s)
+    return m.group(1) if m else None
+
+
+def foreign_skeleton_warnings(rows) -> list[str]:
+    """Clip-list rows whose ASF looks like another actor's (an AMC carries no bone lengths, so
+    a wrong ASF would be read silently with the wrong proportions). Two checks:
+
+    * the actor in the AMC's name (``HDM_bk_…`` / ``13_29``) against an ASF named in the same
+      scheme (``HDM_bd.asf`` / ``86.asf``);
+    * the skeleton each AMC names in its ``#!OML:ASF`` header line: rows sharing one ASF whose
+      headers name different skeletons (``Bastian.ASF`` and ``bjorn.ASF``) mix actors.
+
+    Returns one message per finding (empty when all is consistent).
+    """
+    out = []
+    by_asf: dict[str, dict[str, list[str]]] = {}
+    for r in rows:
+        amc, asf = r.get("path"), r.get("asf_path")
+        if not amc or not asf or fmt_suffix(amc) != ".amc":
+            continue
+        key, asf_key = _actor_key(amc), stem(asf)
+        if key and re.match(r"^(HDM_[a-z]+|\d+)$", asf_key) and asf_key.lower() != key.lower():
+            out.append(f"{amc}: the clip list gives skeleton {Path(asf).name}, but the file name says actor "
+                       f"{key!r} ({key}.asf); an AMC has no bone lengths, so it would move with the wrong proportions")
+        oml = asf_amc.amc_header_asf(amc)
+        if oml:
+            by_asf.setdefault(str(asf), {}).setdefault(oml.lower(), []).append(str(amc))
+    for asf, groups in by_asf.items():
+        if len(groups) < 2:
+            continue
+        major = max(groups, key=lambda g: len(groups[g]))
+        for g, files in groups.items():
+            if g != major:
+                out.append(f"{len(files)} clip(s) listed with {Path(asf).name} name another skeleton in their "
+                           f"'#!OML:ASF' line ({g}, the other {len(groups[major])}: {major}), e.g. {files[0]}")
+    return out
+
+
 def load_clip(row: dict, rate: float | None = None) -> Motion:
     """The clip of a clip-list row (as from ``retrieval.database.read_clip_list``): ``path``,
     optional ``asf_path``, optional ``rate`` (or ``fps``) column in Hz, and an optional 1-based inclusive frame range

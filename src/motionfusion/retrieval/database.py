@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,6 +71,10 @@ def read_clip_list(csv_path, label_column: str) -> list[dict]:
             r["asf_path"] = str(base / r["asf"])
         if not Path(r["path"]).exists():
             raise FormatError(csv_path, f"file {r['file']!r} does not exist (relative to {base})", i)
+    from ..io.formats import foreign_skeleton_warnings
+
+    for msg in foreign_skeleton_warnings(rows):  # another actor's ASF: wrong bone lengths, silently
+        warnings.warn(f"{csv_path}: {msg}", UserWarning, stacklevel=2)
     return rows
 
 
