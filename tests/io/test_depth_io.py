@@ -221,3 +221,47 @@ def test_views_from_depth_and_from_clouds(tmp_path):
     for i in range(3):
         write_ply(tmp_path / "clouds" / f"view{i}.ply", PointCloud(views[0].points[: 10 + i]))
     assert [len(v) for v in read_views(tmp_path / "clouds")] == [10, 11, 12]
+
+
+def test_info_and_convert_cli(tmp_path, capsys):
+    from motionfusion.cli import main
+
+    mm = _mm_frames(n=4)
+    _write_pngs(tmp_path / "in", mm)
+    assert main(["convert", str(tmp_path / "in"), str(tmp_path / "s.h5"), "--camera", "kinect1-320",
+                 "--rate", "15"]) == 0
+    assert read_depth(tmp_path / "s.h5").rate == 15.0
+    assert main(["convert", str(tmp_path / "s.h5"), str(tmp_path / "out") + "/"]) == 0
+    back = read_depth(tmp_path / "out")
+    assert [read_png_depth(p).tobytes() for p in sorted((tmp_path / "out").glob("*.png"))] == [f.tobytes() for f in mm]
+    assert len(back) == 4
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "s.h5"), "--format", "json"]) == 0
+    info = json.loads(capsys.readouterr().out)[0]
+    assert info["depth_frames"] == 4 and info["depth_resolution"] == "320x240"
+    assert info["depth_valid_fraction"] == pytest.approx((mm > 0).mean(), abs=1e-4)
+    assert info["depth_max_m"] == 65.535
+    write_ply(tmp_path / "c.ply", PointCloud(np.array([[0, 0, 1.0], [1, 2, 3.0]])))
+    assert main(["info", str(tmp_path / "c.ply"), "--format", "json"]) == 0
+    info = json.loads(capsys.readouterr().out)[0]
+    assert info["points"] == 2 and info["bbox_max_m"] == [1.0, 2.0, 3.0]
+    assert main(["info", str(tmp_path / "in" / "frame2.png"), "--format", "json"]) == 0
+    assert json.loads(capsys.readouterr().out)[0]["frames"] == 1
+    assert main(["convert", str(tmp_path / "in"), str(tmp_path / "s.h5")]) == 2  # exists
+    assert "exists" in capsys.readouterr().err
+    (tmp_path / "odd.u16").write_bytes(b"\0" * 1000)
+    assert main(["info", str(tmp_path / "odd.u16")]) == 2
+    assert "--size" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not SKELTRACK.is_dir(), reason="../shared/data/depth_kinect_skeltrack is absent")
+def test_cli_raw_to_h5_to_png_to_h5(tmp_path):
+    from motionfusion.cli import main
+
+    assert main(["convert", str(SKELTRACK / "*.u16"), str(tmp_path / "a.h5"), "--size", "640x480"]) == 0
+    assert main(["convert", str(tmp_path / "a.h5"), str(tmp_path / "png")]) == 0
+    assert main(["convert", str(tmp_path / "png"), str(tmp_path / "b.h5")]) == 0
+    with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
+        raw = np.stack([np.fromfile(f, dtype="<u2").reshape(480, 640) for f in sorted(SKELTRACK.glob("*.u16"))])
+        np.testing.assert_array_equal(a["depth/depth"][()], raw)
+        np.testing.assert_array_equal(b["depth/depth"][()], raw)

@@ -70,6 +70,66 @@ def cmd_body_show(a) -> int:
     return 0
 
 
+def depth_opts(sp) -> None:
+    """Options of verbs that read depth files (``info``, ``convert``)."""
+    sp.add_argument("--camera", default=None,
+                    help="depth files: intrinsics preset (kinect1, kinect1-320, sr4000) or JSON file (default: the "
+                         "file's own, else a preset of the frame size)")
+    sp.add_argument("--size", default=None, help="raw uint16 depth frames: WIDTHxHEIGHT (e.g. 640x480)")
+    sp.add_argument("--depth-scale", type=float, default=1000.0,
+                    help="integer depth files (PNG, raw, .npy), in and out: units per metre (1000 = mm; TUM RGB-D 5000)")
+
+
+def _folder_like(path) -> bool:
+    p = Path(path)
+    return str(path).endswith(("/", "\\")) or p.is_dir() or p.suffix == ""
+
+
+def is_depth_convert(src, dst) -> bool:
+    """``convert`` of depth data: a depth image input (folder, glob, PNG, raw, .npy), or a container
+    with ``/depth`` going to a PNG folder or (without ``/motion``) to another container."""
+    from ..io._text import fmt_suffix
+    from ..io.depth import is_depth_input
+
+    if is_depth_input(src):
+        return True
+    if fmt_suffix(src) in (".h5", ".hdf5") and Path(src).is_file():
+        import h5py
+
+        try:
+            with h5py.File(src, "r") as f:
+                has_depth, has_motion = "depth" in f, "motion" in f
+        except OSError:
+            return False
+        return has_depth and (_folder_like(dst) or not has_motion)
+    return False
+
+
+def cmd_convert_depth(a) -> int:
+    """``motionfusion convert`` for depth: DEPTH_INPUT → out.h5, or seq.h5 / DEPTH_INPUT → PNG folder."""
+    from ..io._text import fmt_suffix
+    from ..io.atomic import check_new
+    from ..io.depth import read_depth, write_depth_h5, write_depth_pngs
+
+    to_folder = _folder_like(a.output)
+    if not to_folder and fmt_suffix(a.output) not in (".h5", ".hdf5"):
+        raise UserError(f"{a.output}: depth converts to the HDF5 container (.h5) or to a folder of 16-bit PNGs "
+                        "(a path without extension or ending in /)")
+    if not to_folder:
+        check_new([a.output], force=a.force)
+    seq = read_depth(a.input, camera=a.camera, size=a.size, depth_scale=a.depth_scale, rate=a.rate)
+    if to_folder:
+        paths = write_depth_pngs(a.output, seq, depth_scale=a.depth_scale, force=a.force, progress=True)
+        log(f"wrote {len(paths)} PNG frames to {a.output}")
+    else:
+        write_depth_h5(a.output, seq, force=a.force, sources=[a.input], progress=True)
+        log(f"wrote {a.output}")
+    print_table([{"input": a.input, "output": a.output, "frames": len(seq),
+                  "size": f"{seq.intrinsics.width}x{seq.intrinsics.height}", "camera": seq.intrinsics.name,
+                  "rate_hz": seq.rate}], a.format)
+    return 0
+
+
 def cmd_body_build(a) -> int:
     try:
         from ..body import build

@@ -5,8 +5,8 @@ from pathlib import Path
 
 from ._common import UserError, kv_rows, log, motion_opts, print_table
 
-EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1Reps/HDM_bd_squat1Reps_001_120.amc',
-    'convert': 'motionfusion convert clip.amc clip.bvh --asf HDM_bd.asf\n  motionfusion convert clip.bvh clip.amc --target-asf HDM_bd.asf',
+EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1Reps/HDM_bd_squat1Reps_001_120.amc\n  motionfusion info ../shared/data/depth_kinect_skeltrack/ --size 640x480',
+    'convert': 'motionfusion convert clip.amc clip.bvh --asf HDM_bd.asf\n  motionfusion convert clip.bvh clip.amc --target-asf HDM_bd.asf\n  motionfusion convert depth_pngs/ seq.h5 --camera kinect1 --rate 30\n  motionfusion convert seq.h5 depth_pngs_out/',
     'simulate-imu': 'motionfusion simulate-imu clip.amc --asf HDM_bd.asf --sensors thesis-ch3 -o clip_imu.h5 --plot clip_imu.png'}
 
 
@@ -30,7 +30,7 @@ def _bone_map_opt(sp) -> None:
 def cmd_info(a) -> int:
     from ..io.formats import describe
 
-    d = describe(a.file, asf=a.asf)
+    d = describe(a.file, asf=a.asf, camera=a.camera, size=a.size, depth_scale=a.depth_scale)
     if a.format == "table":
         print_table(kv_rows(d))
     else:
@@ -41,7 +41,10 @@ def cmd_info(a) -> int:
 def cmd_convert(a) -> int:
     from ..io.atomic import check_new
     from ..io.formats import load_motion, save_motion
+    from ._depth import cmd_convert_depth, is_depth_convert
 
+    if is_depth_convert(a.input, a.output):
+        return cmd_convert_depth(a)
     check_new([a.output], force=a.force)
     m = load_motion(a.input, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     _apply_bone_map(m, a.bone_map)
@@ -112,11 +115,16 @@ def register(sub, verb) -> None:
     sp = verb("info", "Show what a file holds: skeleton, markers, sensors; frames, rate, duration, units.", cmd_info)
     sp.add_argument("file")
     sp.add_argument("--asf", help="ASF skeleton of an AMC file (default: found next to it)")
+    from ._depth import depth_opts
 
-    sp = verb("convert", "Convert a motion between AMC, BVH and the HDF5 container.", cmd_convert)
+    depth_opts(sp)
+
+    sp = verb("convert", "Convert a motion between AMC, BVH and the HDF5 container; depth frames between image "
+                         "files (16-bit PNG, raw uint16, .npy) and the container.", cmd_convert)
     sp.add_argument("input")
     sp.add_argument("output")
     motion_opts(sp)
+    depth_opts(sp)
     sp.add_argument("--target-asf", help="ASF skeleton to write AMC for a BVH/HDF5 input (rotations copied by bone "
                                          "name, else by body part: the ASF root is the BVH's hips)")
     _bone_map_opt(sp)

@@ -194,8 +194,19 @@ def save_motion(path, motion: Motion, force: bool = False, target_asf=None, bvh_
                             f"{', '.join(MOTION_FORMATS)}")
 
 
-def describe(path, asf=None) -> dict:
-    """What a file holds: kind, frames, rate, duration, units — for ``motionfusion info``."""
+def describe(path, asf=None, *, camera=None, size=None, depth_scale: float = 1000.0) -> dict:
+    """What a file holds: kind, frames, rate, duration, units — for ``motionfusion info``.
+
+    Depth inputs (a folder or glob of frames, ``.png``/``.u16``/``.raw``/``.npy``) and point clouds
+    (``.ply``/``.obj``) are described by :func:`motionfusion.io.depth.describe_depth` (``camera``,
+    ``size``, ``depth_scale`` as for :func:`~motionfusion.io.depth.read_depth`).
+    """
+    from . import depth as _depth
+
+    if _depth.is_depth_input(path) or fmt_suffix(path) in (".ply", ".obj"):
+        fmt = "folder" if Path(path).is_dir() else (fmt_suffix(path).lstrip(".") or "glob")
+        return {"file": str(path), "format": fmt,
+                **_depth.describe_depth(path, camera=camera, size=size, depth_scale=depth_scale)}
     path = Path(path)
     if not path.exists():
         raise FormatError(path, "no such file")
@@ -238,6 +249,9 @@ def describe(path, asf=None) -> dict:
             info.update(sensors=" ".join(u["sensors"]), samples=u["samples"], rate_hz=u["rate"],
                         duration_s=round(u["samples"] / u["rate"], 3), fields=" ".join(u["fields"]),
                         frame=u["frame"], units="q [wxyz], acc m/s^2, gyr rad/s, mag uT, pos m")
+        if "depth" in d["groups"]:
+            dd = _depth.describe_depth(path, camera=camera)
+            info.update({k if k.startswith("depth") else f"depth_{k}": v for k, v in dd.items() if k != "kind"})
         return info
     if ext in (".amc", ".bvh"):
         m = load_motion(path, asf=asf)
