@@ -58,7 +58,8 @@ def test_acceleration_is_second_derivative_of_position(hdm05_bd):
     n = 240
     t = np.arange(n) * DT
     A, f = 0.3, 1.0
-    s = simulate_imu(_root_motion(sk, n, trans=A * np.sin(2 * np.pi * f * t)), "thesis-ch3")
+    # the finite-difference scheme itself: raw differences (the default 10 Hz low-pass is off)
+    s = simulate_imu(_root_motion(sk, n, trans=A * np.sin(2 * np.pi * f * t)), "thesis-ch3", smooth_hz=None)
     m_world = rot.rotate(s.q, s.acc) - [0, 0, GRAVITY]
     P = s.pos
     analytic = -(2 * np.pi * f) ** 2 * (P - P.mean(axis=0, keepdims=True))
@@ -71,7 +72,7 @@ def test_gyroscope_of_a_constant_rotation(hdm05_bd):
     sk, _ = hdm05_bd
     n = 120
     w = 3.0  # rad/s about world up
-    s = simulate_imu(_root_motion(sk, n, yaw=w * np.arange(n) * DT), "thesis-ch4")
+    s = simulate_imu(_root_motion(sk, n, yaw=w * np.arange(n) * DT), "thesis-ch4", smooth_hz=0)
     g_world = rot.rotate(s.q, s.gyr)
     # central difference of q: |ω| (1 - (ωΔt)²/24) exactly for a uniform rotation
     expect = w * (np.sin(w * DT / 2) / (w * DT / 2))
@@ -126,12 +127,15 @@ def test_marker_frame_recovers_a_rigid_motion():
     q = rot.normalize(rng.normal(size=(50, 4)))
     t = rng.normal(size=(50, 3))
     M = rot.rotate(q[:, None], local[None]) + t[:, None]
-    M[10, 2] = np.nan
+    M[10, 2] = np.nan  # three markers left: the frame is still fitted, to the same pose
+    M[20, :2] = np.nan  # two left: no frame
     qf, pf = marker_frame(M)
     rel = rot.multiply(rot.conjugate(q), qf)  # constant offset between true and fitted frame
-    ok = np.arange(50) != 10
+    ok = np.arange(50) != 20
     np.testing.assert_allclose(rot.angle_between(rel[ok], rel[0]), 0, atol=1e-7)
-    assert np.isnan(qf[10]).all() and np.isnan(pf[10]).all()
+    off = rot.rotate(rot.conjugate(q), pf - t)  # the frame origin is fixed on the body
+    np.testing.assert_allclose(off[ok], np.broadcast_to(off[0], off[ok].shape), atol=1e-9)
+    assert np.isnan(qf[20]).all() and np.isnan(pf[20]).all()
 
 
 def test_marker_sensors_agree_with_skeleton_sensors():

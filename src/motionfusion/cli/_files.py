@@ -80,15 +80,16 @@ def cmd_simulate_imu(a) -> int:
         if not a.markers:
             raise UserError(f"{a.motion}: a C3D file holds markers; name the marker groups of the sensors with "
                             "--markers hdm05-ch3 (or a JSON file {sensor: [markers…]})")
-        mk = read_c3d(a.motion)
+        mk = read_c3d(a.motion, up=a.c3d_up, progress=True)
         groups = marker_groups(a.markers)
-        for sensor, labels in groups.items():
+        labels_of = {k: v["markers"] if isinstance(v, dict) else v for k, v in groups.items()}  # v: labels or placed
+        for sensor, labels in labels_of.items():
             for lab in labels:
                 mk.index(lab)  # KeyError names the missing marker and the file
         m = None
         s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=smooth_hz, noise=noise,
-                                      rng=np.random.default_rng(a.seed))
-        s.bones = [f"markers:{'+'.join(v)}" for v in groups.values()]
+                                      rng=np.random.default_rng(a.seed))  # RigidityWarning on stderr
+        s.bones = [f"markers:{'+'.join(v)}" for v in labels_of.values()]
         a.sensors = a.markers
     else:
         m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
@@ -138,7 +139,9 @@ def register(sub, verb) -> None:
                     help="layout preset (thesis-ch3, thesis-ch4, thesis-ch6, tautges2011) or a JSON layout file")
     _bone_map_opt(sp)
     sp.add_argument("--markers", default=None,
-                    help="for C3D input: marker groups of the sensors (preset hdm05-ch3, or a JSON file)")
+                    help="for C3D input: marker groups of the sensors (preset hdm05-ch3, plug-in-gait, or a JSON file)")
+    sp.add_argument("--c3d-up", choices=("z", "y", "x"), default="z",
+                    help="vertical axis of the C3D lab frame, mapped to our z-up world (default z)")
     sp.add_argument("-o", "--output", required=True, help="output HDF5 file")
     sp.add_argument("--plot", help="also write a PNG figure of the signals")
     sp.add_argument("--smooth-hz", type=float, default=10.0,

@@ -132,6 +132,16 @@ MARKER_PRESETS = {
         "shank_l": ["LKNE", "LANK", "LSHN", "LHEE"],
         "shank_r": ["RKNE", "RANK", "RSHN", "RHEE"],
     },
+    # Vicon Plug-in Gait (full body): the same segments under PiG's names (pelvis LASI/RASI/
+    # LPSI/RPSI, shank LTIB), plus a trunk sensor on the thorax markers (X from T10 up to C7)
+    "plug-in-gait": {
+        "hip": ["LPSI", "T10", "RPSI", "LASI", "RASI"],
+        "trunk": ["T10", "C7", "CLAV", "STRN"],
+        "forearm_l": ["LELB", "LWRA", "LWRB", "LFRM"],
+        "forearm_r": ["RELB", "RWRA", "RWRB", "RFRM"],
+        "shank_l": ["LKNE", "LANK", "LTIB", "LHEE"],
+        "shank_r": ["RKNE", "RANK", "RTIB", "RHEE"],
+    },
 }
 
 
@@ -150,8 +160,13 @@ def marker_groups(spec) -> dict:
         doc = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise FormatError(path, f"not JSON ({e})") from None
-    if not isinstance(doc, dict) or not all(isinstance(v, list) and len(v) >= 3 for v in doc.values()):
-        raise FormatError(path, 'expected {"sensor": ["MARKER1", "MARKER2", "MARKER3", …], …} with ≥3 markers each')
+    def _ok(v):  # a label list, or {"markers": [...], "offset": [x, y, z] m, "rotation": [w, x, y, z] | rotvec}
+        return (isinstance(v, list) and len(v) >= 3) or (isinstance(v, dict) and isinstance(v.get("markers"), list)
+                                                          and len(v["markers"]) >= 3)
+
+    if not isinstance(doc, dict) or not all(_ok(v) for v in doc.values()):
+        raise FormatError(path, 'expected {"sensor": ["MARKER1", "MARKER2", "MARKER3", …], …} with ≥3 markers each '
+                                '(or {"sensor": {"markers": [...], "offset": [x, y, z], "rotation": [w, x, y, z]}})')
     return doc
 
 
