@@ -55,10 +55,12 @@ from motionfusion.body import load, retarget  # noqa: E402
 from motionfusion.body.recording import camera_intrinsics  # noqa: E402
 from motionfusion.io.asf_amc import read_asf, read_amc  # noqa: E402
 from motionfusion.motion import Motion  # noqa: E402
-from motionfusion.sensors.depth import segment_foreground  # noqa: E402
 from motionfusion.sensors.depth_camera import look_at  # noqa: E402
 from motionfusion.sensors.imu_realism import orientation_error_deg, realistic_imu  # noqa: E402
-from motionfusion.tracking.fusion import FusionOptions, PoseDatabase, FusionTracker  # noqa: E402
+from motionfusion.tracking.extrema import frame_grid, geodesic_extrema  # noqa: E402
+from motionfusion.tracking.fusion import FusionOptions, FusionTracker  # noqa: E402
+from motionfusion.tracking.posedb import build_posedb  # noqa: E402
+from motionfusion.tracking.tracker import Tracker, TrackerOptions  # noqa: E402
 from motionfusion.tracking.imu_calibration import apply_imu_calibration, estimate_imu_calibration, imu_at_times  # noqa: E402
 from motionfusion.tracking.inertial import extrema_reference, sensor_order  # noqa: E402
 
@@ -82,14 +84,16 @@ SEQUENCES = {
     "D5": ([("hdm", "sneak2StepsLStart")], 90.0),
     "D6": ([("hdm", "jogLeftCircle4StepsRstart")], 45.0),
 }
+#: variant → FusionOptions fields (None: the depth tracker alone, generic mean body)
 VARIANTS = {
-    "baak": dict(imu=False, lookup="depth", heading="depth", visibility=False, fusion="select"),
+    "baak": None,
     "dDB": dict(lookup="depth"),
     "iDB": dict(lookup="inertial"),
     "hDB": dict(lookup="hybrid"),
-    "hDB+orient": dict(lookup="hybrid", fusion="both"),
-    "dDB+orient": dict(lookup="depth", fusion="energy"),
+    "hDB+orient": dict(lookup="hybrid", orientation=True),
+    "dDB+orient": dict(lookup="depth", orientation=True),
 }
+TRACKER = TrackerOptions(floor="fit")
 
 
 def hdm_clip(cls, actor, take=0):
@@ -108,14 +112,14 @@ def source_motion(spec, frames_each):
     return m[:n]
 
 
-def build_database(body, phi, step=12):
-    chans = []
+def build_database(body, phi, rate=10.0):
+    """The depth tracker's pose database on the body φ: every HDM05 clip of the DB actors at ``rate``."""
+    motions = []
     for cls_dir in sorted((HDM / "amc").iterdir()):
         for actor in DB_ACTORS:
             for f in sorted(cls_dir.glob(f"HDM_{actor}_*.amc")):
-                m = read_amc(f, read_asf(HDM / "asf" / f"HDM_{actor}.asf"), rate=120.0)
-                chans.append(retarget(m, body, phi).channels[::step])
-    return PoseDatabase.build(body, phi, np.concatenate(chans))
+                motions.append(read_amc(f, read_asf(HDM / "asf" / f"HDM_{actor}.asf"), rate=120.0))
+    return build_posedb(motions, body, phi, rate=rate)
 
 
 def joint_error_mm(body, phi_est, ch_est, truth_joints, truth_q):
@@ -123,7 +127,7 @@ def joint_error_mm(body, phi_est, ch_est, truth_joints, truth_q):
     sk = body.skeleton(phi_est)
     _, p = sk.forward_kinematics(ch_est)
     idx = [body.bone_index(n) for n in JOINTS]
-    d = p[:, idx] - truth_joints[:, idx]
+    d = p[:, idx] - truth_joints[:, idx]  # failed frames (NaN) are left out
     local = rot.rotate(rot.conjugate(truth_q[:, idx]), d)
     ok = np.all(np.isfinite(local), axis=(1, 2))
     off = np.mean(local[ok], axis=0)
@@ -215,18 +219,37 @@ def make_sequence(name, body, phi, frames_each, seed):
                 cal_yaw_err_deg=float(np.degrees(yaw_err)))
 
 
-def track(seq, body, phi_track, db, variant, eps_ref, masks):
-    opts = FusionOptions(**VARIANTS[variant])
-    use_imu = opts.imu
-    tr = FusionTracker(body, phi_track, db, seq["intr"], seq["cam"], opts, eps_ref=eps_ref,
-                       calibration_pose=seq["cal_pose"] if use_imu else None, q_calibration=seq["q_cal"] if use_imu else None)
-    res = []
+def track(seq, body, phi_track, db, variant, eps_ref):
+    """(channels (N, C), per-frame fusion info or None, seconds) of one variant on one sequence."""
+    kw = VARIANTS[variant]
+    infos = []
     t0 = time.perf_counter()
-    for n in range(seq["depth"].shape[0]):
-        res.append(tr.step(seq["depth"][n], seq["q"][n] if use_imu else None, masks[n]))
+    if kw is None:
+        tr = Tracker(body, phi_track, db, seq["intr"], seq["cam"], options=TRACKER)
+        res = [tr.step(z) for z in seq["depth"]]
+    else:
+        opts = FusionOptions(tracker=TRACKER, **kw)
+        tr = FusionTracker(body, phi_track, db, seq["intr"], seq["cam"], opts, eps_ref=eps_ref,
+                           calibration_pose=seq["cal_pose"], q_calibration=seq["q_cal"])
+        res = []
+        for n in range(seq["depth"].shape[0]):
+            r, info = tr.step(seq["depth"][n], seq["q"][n])
+            res.append(r)
+            infos.append(info)
     dt = time.perf_counter() - t0
     ch = np.stack([r.channels for r in res])
-    return ch, res, dt
+    return ch, infos or None, dt
+
+
+def subject_eps_ref(seq, body, phi, db):
+    """ε̄ of the subject: geodesic extrema distances of the first 10 frames of a frontal sequence."""
+    tr = Tracker(body, phi, db, seq["intr"], seq["cam"], options=TRACKER)
+    geo = []
+    for z in seq["depth"][:10]:
+        g = frame_grid(z, seq["intr"], seq["cam"], tr.foreground(z), options=TRACKER.extrema)
+        ex = geodesic_extrema(z, seq["intr"], seq["cam"], grid=g, label=False, options=TRACKER.extrema)
+        geo.append(np.pad(ex.geodesic[:5], (0, 5 - min(5, len(ex.geodesic))), constant_values=np.nan))
+    return extrema_reference(geo)
 
 
 def main(argv=None):
@@ -249,7 +272,7 @@ def main(argv=None):
     t = time.perf_counter()
     db = build_database(body, phi)
     db_generic = build_database(body, None)
-    print(f"pose database: {len(db)} poses ({time.perf_counter() - t:.1f} s)", file=sys.stderr)
+    print(f"pose database: {db.n_poses} poses ({time.perf_counter() - t:.1f} s)", file=sys.stderr)
     seqs = {}
     for name in a.sequences:
         t = time.perf_counter()
@@ -257,14 +280,8 @@ def main(argv=None):
         print(f"{name}: {seqs[name]['depth'].shape[0]} frames, IMU filter error {seqs[name]['imu_err_deg']:.1f}°, "
               f"calibration yaw error {seqs[name]['cal_yaw_err_deg']:.2f}° ({time.perf_counter() - t:.1f} s)",
               file=sys.stderr)
-    from motionfusion.tracking.extrema import geodesic_extrema
     ref_seq = seqs.get("D1") or next(iter(seqs.values()))
-    masks = {k: np.stack([segment_foreground(d, s["intr"], s["cam"], floor=((0.0, 0.0, 1.0), 0.0))
-                          for d in s["depth"]]) for k, s in seqs.items()}
-    k0 = next(k for k, s in seqs.items() if s is ref_seq)
-    geo = [geodesic_extrema(ref_seq["depth"][i], ref_seq["intr"], ref_seq["cam"], masks[k0][i], label=False).geodesic[:5]
-           for i in range(min(10, ref_seq["depth"].shape[0]))]
-    eps_ref = extrema_reference([np.pad(g, (0, 5 - len(g)), constant_values=np.nan) for g in geo])
+    eps_ref = subject_eps_ref(ref_seq, body, phi, db)
     results = {v: {} for v in a.variants}
     frames_total = 0
     time_total = {v: 0.0 for v in a.variants}
@@ -272,12 +289,13 @@ def main(argv=None):
     for name, s in seqs.items():
         for v in a.variants:
             generic = v == "baak"
-            ch, res, dt = track(s, body, None if generic else phi, db_generic if generic else db, v, eps_ref, masks[name])
+            ch, infos, dt = track(s, body, None if generic else phi, db_generic if generic else db, v, eps_ref)
             err = joint_error_mm(body, None if generic else phi, ch, s["joints"], s["q_truth"])
-            results[v][name] = round(float(np.mean(err)), 1)
+            results[v][name] = round(float(np.nanmean(err)), 1)
             time_total[v] += dt
-            extra[v][name] = {"inertial_share": round(float(np.mean([r.lookup == "inertial" for r in res])), 3),
-                              "db_start_share": round(float(np.mean([r.start == "db" for r in res])), 3)}
+            if infos:
+                extra[v][name] = {"inertial_share": round(float(np.mean([i.lookup == "inertial" for i in infos])), 3)}
+            print(f"  {name} {v}: {results[v][name]:.1f} mm, {len(ch) / dt:.1f} fps", file=sys.stderr)
         frames_total += s["depth"].shape[0]
     # table
     names = list(seqs)
@@ -285,7 +303,7 @@ def main(argv=None):
     out = {"joint_error_mm": results, "joint_error_mm_mean": {}, "joint_error_mm_hard": {}, "fps": {},
            "frames": frames_total, "imu_orientation_error_deg": {n: round(s["imu_err_deg"], 2) for n, s in seqs.items()},
            "calibration_yaw_error_deg": {n: round(s["cal_yaw_err_deg"], 3) for n, s in seqs.items()},
-           "lookup_stats": extra, "database_poses": len(db), "test_actor": TEST_ACTOR, "db_actors": list(DB_ACTORS)}
+           "lookup_stats": extra, "database_poses": db.n_poses, "test_actor": TEST_ACTOR, "db_actors": list(DB_ACTORS)}
     for v in a.variants:
         e = [results[v][n] for n in names]
         hard = [results[v][n] for n in ("D5", "D6") if n in results[v]]

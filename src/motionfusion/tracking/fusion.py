@@ -53,12 +53,13 @@ from .. import rotations as rot
 from ..body.model import PART_NAMES
 from ..errors import ParameterError
 from ..progress import track as progress_track
+from ..sensors.depth_camera import CameraPose
 from ..sensors.layouts import layout as resolve_layout
 from . import _tracking_kernels as K
 from .extrema import LABELS, estimate_heading, frame_grid, geodesic_extrema
 from .inertial import (DEFAULT_TAU1, DEFAULT_TAU2, InertialIndex, extrema_reliability, heading_angle,
                        inertial_features, orientation_discrepancy, relative_orientations, select_lookup, sensor_order)
-from .optimize import CameraPoseLike, FrameData, OptimOptions, OptimResult, _correspond, energy, optimize_pose, \
+from .optimize import FrameData, OptimOptions, OptimResult, _correspond, energy, optimize_pose, \
     part_visibility, visible_samples
 from .posedb import PoseDatabase, _rz
 from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult
@@ -190,7 +191,8 @@ def optimize_pose_imu(rig, ch0, fd: FrameData, *, sensors: SensorRig, q_target, 
         raise ParameterError("optimize_pose_imu: the start pose has NaN channels")
     o = options
     if vis is None:
-        vis = visible_samples(rig, ch, fd.intrinsics, CameraPoseLike(fd.cam_R, fd.cam_t), o.visibility_scale)[0]
+        cam = CameraPose(rot.from_matrix(fd.cam_R), fd.cam_t)
+        vis = visible_samples(rig, ch, fd.intrinsics, cam, o.visibility_scale)[0]
     active = np.asarray(active if active is not None else np.arange(rig.n_channels), np.int64)
     cols = rig.dof_columns(active)
     col_ch = rig.dof_channel[cols]
@@ -253,6 +255,8 @@ class FusionFrame:
     active_parts: tuple = ()
     db_depth: int = -1
     db_inertial: int = -1
+    chi_depth: np.ndarray | None = None  #: the placed depth-lookup hypothesis χ_I^DB (C,)
+    chi_inertial: np.ndarray | None = None  #: the placed inertial-lookup hypothesis χ_S^DB (C,)
 
 
 class FusionTracker:
@@ -381,8 +385,10 @@ class FusionTracker:
             if k_imu >= 0:
                 chi_s = self._inertial_hypothesis(k_imu, grid, q_imu[0])
         info.db_inertial = k_imu
+        info.chi_inertial = chi_s
         if lk is not None:
             info.db_depth = lk[1]
+            info.chi_depth = lk[0]
         if self.eps_ref is not None and len(ex.geodesic):
             info.eps = float(extrema_reliability(ex.geodesic[:5], self.eps_ref))
         if lk is not None and qrel_s is not None:

@@ -304,7 +304,7 @@ def _top5(dist) -> np.ndarray:
 
 
 def extrema_reference(distances) -> np.ndarray:
-    """ε̄ (5,) of one subject from a calibration window of extrema distances (N, K ≥ 5).
+    """ε̄ (5,) of one subject from a calibration window of extrema distances (N, K) or N rows of any length.
 
     Per frame the distances are sorted in decreasing order; ε̄_i is the median of rank i over
     the frames that have five finite extrema.
@@ -316,7 +316,8 @@ def extrema_reference(distances) -> np.ndarray:
     >>> ref.round(2).tolist()
     [0.9, 0.8, 0.7, 0.7, 0.6]
     """
-    d = _top5(np.atleast_2d(distances))
+    d = np.stack([_top5(np.asarray(row, dtype=float).reshape(-1)) for row in distances]) \
+        if not isinstance(distances, np.ndarray) else _top5(np.atleast_2d(distances))
     ok = np.all(np.isfinite(d), axis=1)
     if not ok.any():
         raise ParameterError("extrema_reference: no frame of the calibration window has five extrema")
