@@ -17,8 +17,9 @@ body parts, :mod:`motionfusion.bodyparts`):
   vertex error has no counterpart here);
 * ``frames``.
 
-Across skeletons the orientation errors compare *bone directions* (joint → child joint), since
-the two rigs' bone frames differ; on the same skeleton they are quaternion angles.
+Across skeletons the orientation errors compare *segment directions* (a named joint → the next
+named joint, :data:`SEGMENTS`; the SIP error uses the upper-arm and thigh segments), since the
+two rigs' bone frames differ; on the same skeleton they are quaternion angles.
 
 Against markers (:func:`marker_errors`): named joints of the motion (a bone or part name for
 the joint, ``NAME:tip`` for the bone's end) against the mean of one or more markers; per frame
@@ -44,7 +45,7 @@ from ..errors import ParameterError, UnknownNameError
 from ..motion import Motion
 
 __all__ = ["motion_errors", "marker_errors", "jitter", "root_aligned", "SIP_PARTS", "COMMON_PARTS",
-           "yaw_procrustes"]
+           "yaw_procrustes", "SEGMENTS"]
 
 #: the sensor-independent parts of DIP's SIP error: upper arms and thighs
 SIP_PARTS = ("upper_arm_l", "upper_arm_r", "thigh_l", "thigh_r")
@@ -112,23 +113,40 @@ def _correspondence(a: Motion, b: Motion, parts=COMMON_PARTS):
     return np.array(ia), np.array(ib), names, False
 
 
+#: segments compared by direction across skeletons: (part, distal part) — the bone from one joint to the next
+SEGMENTS = (("upper_arm_l", "forearm_l"), ("forearm_l", "hand_l"), ("upper_arm_r", "forearm_r"),
+            ("forearm_r", "hand_r"), ("thigh_l", "shank_l"), ("shank_l", "foot_l"), ("thigh_r", "shank_r"),
+            ("shank_r", "foot_r"), ("lower_back", "upper_back"), ("upper_back", "neck"), ("neck", "head"))
+
+
+def _segment_dirs(motion: Motion, P, segments):
+    """Unit directions (N, len(segments), 3) from each segment's joint to its distal joint."""
+    from ..bodyparts import bone_for
+
+    sk = motion.skeleton
+    out = []
+    for a, b in segments:
+        v = P[:, bone_for(sk, b)] - P[:, bone_for(sk, a)]
+        out.append(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
+    return np.stack(out, axis=1)
+
+
+def _shared_segments(sa, sb, segments):
+    from ..bodyparts import bone_for
+
+    out = []
+    for seg in segments:
+        try:
+            for sk in (sa, sb):
+                bone_for(sk, seg[0]), bone_for(sk, seg[1])
+        except KeyError:
+            continue
+        out.append(seg)
+    return out
+
+
 def _common_rate(pred: Motion, truth: Motion) -> Motion:
     return truth if abs(truth.rate - pred.rate) < 1e-9 else truth.resample(pred.rate)
-
-
-def _bone_dirs(motion: Motion, P, idx):
-    """Direction of each listed bone (joint → first child joint, else → tip), (N, len(idx), 3)."""
-    sk = motion.skeleton
-    Q = motion.forward_kinematics()[0]
-    out = np.empty(P.shape[:1] + (len(idx), 3))
-    for i, b in enumerate(idx):
-        ch = sk.children(int(b))
-        if ch:
-            v = P[:, ch[0]] - P[:, b]
-        else:
-            v = rot.rotate(Q[:, b], sk.tips[b])
-        out[:, i] = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
-    return out
 
 
 def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
@@ -175,19 +193,18 @@ def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
                 if any(a.skeleton.dof_kind[k] == 0 for k in a.skeleton.bone_dofs(bb))]
         ang = np.degrees(rot.angle_between(Qa[sel][:, rotb], Qb[sel][:, rotb]))
         sip = np.degrees(rot.angle_between(Qa[sel][:, sip_a], Qb[sel][:, sip_a])) if sip_a else np.full(1, np.nan)
-    else:
+    else:  # different rigs: directions of the segments between named joints
         qh_a = _yaw(-_heading(a, a.forward_kinematics()[1]))[:, None]
         qh_b = _yaw(-_heading(b, b.forward_kinematics()[1]))[:, None]
         Pwa, Pwb = a.forward_kinematics()[1], b.forward_kinematics()[1]
-        da = rot.rotate(qh_a, _bone_dirs(a, Pwa, ia))[sel]
-        db = rot.rotate(qh_b, _bone_dirs(b, Pwb, ib))[sel]
+        segs = _shared_segments(a.skeleton, b.skeleton, SEGMENTS)
+        if not segs:
+            raise ParameterError("motion_errors: the two skeletons share no limb segment to compare")
+        da = rot.rotate(qh_a, _segment_dirs(a, Pwa, segs))[sel]
+        db = rot.rotate(qh_b, _segment_dirs(b, Pwb, segs))[sel]
         ang = np.degrees(np.arccos(np.clip(np.sum(da * db, -1), -1, 1)))
-        if sip_a and len(sip_a) == len(sip_b):
-            sa = rot.rotate(qh_a, _bone_dirs(a, Pwa, sip_a))[sel]
-            sb = rot.rotate(qh_b, _bone_dirs(b, Pwb, sip_b))[sel]
-            sip = np.degrees(np.arccos(np.clip(np.sum(sa * sb, -1), -1, 1)))
-        else:
-            sip = np.full(1, np.nan)
+        sip_cols = [i for i, sg in enumerate(segs) if sg[0] in SIP_PARTS]
+        sip = ang[:, sip_cols] if sip_cols else np.full(1, np.nan)
     Pw = a.forward_kinematics()[1][:, ia]
     return {
         "joint_position_error_cm": float(100 * np.nanmean(d)),

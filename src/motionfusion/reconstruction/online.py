@@ -70,7 +70,7 @@ from .features import FEATURES, frame_features, heading_angle, root_sensor_index
 from .knowledge import DEFAULT_WINDOW, KnowledgeBase, Prepared
 
 __all__ = ["ReconstructionParams", "Reconstructor", "ReconstructionResult", "reconstruct", "mean_pose_motion",
-           "SYNTHESIS"]
+           "match_stream_sensors", "SYNTHESIS"]
 
 SYNTHESIS = ("nn", "average", "gn")
 GRAVITY = np.array([0.0, 0.0, 9.81])
@@ -121,9 +121,9 @@ class ReconstructionParams:
     gn_iterations: int = 2
     window: tuple = DEFAULT_WINDOW
     sigma_pos: float = 0.05
-    sigma_vel: float = 0.5
-    sigma_acc: float = 10.0
-    sigma_ctrl: float = 4.0
+    sigma_vel: float = 1.0
+    sigma_acc: float = 100.0
+    sigma_ctrl: float = 20.0
     sigma_dir: float = 0.1
     sigma_reg: float = 0.3
     index: str = "kdtree"
@@ -463,8 +463,61 @@ class Reconstructor:
         self._root_xy = np.array([p[0, 0], p[0, 1], 0.0])
 
 
-def _stream_inputs(stream: ImuStream, rec: Reconstructor):
-    names = match_sensor_names(stream.names, rec.sensor_names)
+#: a layout sensor's place word → words of stream sensors that stand for it (most specific first)
+_PLACE_WORDS = {"wrist": ("wrist", "hand", "forearm", "lowerarm"), "ankle": ("ankle", "foot", "shank", "lowerleg", "shin"),
+                "forearm": ("forearm", "lowerarm", "wrist"), "shank": ("shank", "lowerleg", "shin", "leg", "calf"),
+                "thigh": ("thigh", "upperleg"), "pelvis": ("pelvis", "hip", "hips", "sacrum", "lowerback"),
+                "head": ("head",), "trunk": ("trunk", "sternum", "chest", "upperback")}
+
+
+def match_stream_sensors(available, wanted, sensor_map=None) -> list[str]:
+    """For each layout sensor in ``wanted``, the stream sensor of ``available`` at that place.
+
+    Order of rules: ``sensor_map`` (layout name → stream name), exact names and the aliases of
+    :data:`motionfusion.sensors.layouts.SENSOR_ALIASES`, then normalized names
+    (:func:`motionfusion.bodyparts.normalize_name`: side and place word, e.g. Kiel's
+    ``leftAnkle`` for ``ankle_l``, ``leftForeArm`` for ``wrist_l`` when no wrist sensor exists).
+
+    Examples
+    --------
+    >>> match_stream_sensors(["leftForeArm", "rightForeArm", "leftAnkle", "rightAnkle", "leftFoot"],
+    ...                      ["wrist_l", "wrist_r", "ankle_l", "ankle_r"])
+    ['leftForeArm', 'rightForeArm', 'leftAnkle', 'rightAnkle']
+    """
+    from ..bodyparts import normalize_name
+    from ..errors import UnknownNameError
+
+    sensor_map = dict(sensor_map or {})
+    norm = {a: normalize_name(a) for a in available}
+    out = []
+    for w in wanted:
+        if w in sensor_map:
+            if sensor_map[w] not in available:
+                raise UnknownNameError(f"sensor map: {sensor_map[w]!r} (for {w!r}) is not in the stream "
+                                       f"({', '.join(available)})")
+            out.append(sensor_map[w])
+            continue
+        try:
+            out.append(match_sensor_names(list(available), [w])[0])
+            continue
+        except KeyError:
+            pass
+        side, word = normalize_name(w)
+        hit = None
+        for cand in _PLACE_WORDS.get(word, (word,)):
+            hits = [a for a, (sd, wd) in norm.items() if wd == cand and sd == side and a not in out]
+            if hits:
+                hit = hits[0]
+                break
+        if hit is None:
+            raise UnknownNameError(f"no stream sensor for the layout's {w!r} among {', '.join(available)}; "
+                                   f"name it in a sensor map {{\"{w}\": \"SENSOR\"}} (--sensor-map)")
+        out.append(hit)
+    return out
+
+
+def _stream_inputs(stream: ImuStream, rec: Reconstructor, sensor_map=None):
+    names = match_stream_sensors(stream.names, rec.sensor_names, sensor_map)
     s = stream.select(names) if names != stream.names else stream
     if abs(s.rate - rec.kb.rate) > 1e-9:
         s = s.resample(rec.kb.rate)
@@ -476,7 +529,7 @@ def _stream_inputs(stream: ImuStream, rec: Reconstructor):
 
 def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: str, skeleton=None,
                 params: ReconstructionParams | None = None, reconstructor: Reconstructor | None = None,
-                progress=False) -> ReconstructionResult:
+                sensor_map=None, progress=False) -> ReconstructionResult:
     """Reconstruct a motion from a sensor stream, sample by sample (online).
 
     Parameters
@@ -489,6 +542,8 @@ def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: s
         As in :class:`Reconstructor`.
     reconstructor : Reconstructor, optional
         Reuse one (its k-d tree and prepared poses); it is reset first.
+    sensor_map : dict, optional
+        Layout sensor → stream sensor names (:func:`match_stream_sensors`).
 
     Returns
     -------
@@ -499,7 +554,7 @@ def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: s
 
     rec = reconstructor or Reconstructor(kb, layout, feature, skeleton=skeleton, params=params)
     rec.reset()
-    s = _stream_inputs(stream, rec)
+    s = _stream_inputs(stream, rec, sensor_map)
     F = frame_features(s, rec.feature, root_forward=rec.root_forward)
     N = s.n_samples
     out = np.empty((N, rec.sk.n_channels))

@@ -1,0 +1,235 @@
+"""CLI verbs — Motion reconstruction from a few body-worn sensors (thesis §3.5): kb build, reconstruct,
+evaluate-motion.
+
+The knowledge base has a verb of its own (``kb build``) rather than ``db build --for-reconstruction``:
+it holds different things (every frame's pose and the features of several sensor layouts, no
+labels or DTW features) in a different HDF5 group, and needs no label column — a folder of BVH
+files is enough.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ._common import UserError, log, print_table
+
+EXAMPLES = {
+    "kb": "motionfusion kb build ../shared/data/mocap_hdm05_cut/labels.csv --actor-column actor -o kb.h5\n"
+          "  motionfusion kb build '../shared/data/mocap_bandai_namco_1/*walk*.bvh' -o bandai_walk_kb.h5",
+    "reconstruct": "motionfusion reconstruct imu.h5 --db kb.h5 --sensors tautges2011 --features ghat -o motion.bvh\n"
+                   "  motionfusion reconstruct sub-01_tracksys-imu_motion.tsv --db kb.h5 --features a -o rec.h5",
+    "evaluate-motion": "motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --format json\n"
+                       "  motionfusion evaluate-motion rec.h5 --truth omc_motion.tsv --marker-map map.json",
+}
+
+
+def _motion_inputs(items, label_column, actor_column):
+    """Motions from a clip CSV or from motion files / globs; with file/label/actor per clip."""
+    import glob
+
+    from ..io.formats import load_clip, load_motion
+
+    if len(items) == 1 and items[0].lower().endswith(".csv"):
+        from ..retrieval.database import read_clip_list
+
+        import csv
+
+        with open(items[0], newline="") as fh:
+            head = next(csv.reader(fh), [])
+        col = label_column or ("file" if "file" in head else head[0])
+        rows = read_clip_list(items[0], col)
+        if actor_column and actor_column not in rows[0]:
+            raise UserError(f"{items[0]}: no column {actor_column!r} (columns: {', '.join(rows[0])})")
+        info = [{"file": r["file"], "label": r.get(label_column, "") if label_column else "",
+                 "actor": r.get(actor_column, "") if actor_column else ""} for r in rows]
+        return (load_clip(r) for r in rows), info, len(rows)
+    files = []
+    for it in items:
+        hits = sorted(glob.glob(it))
+        files += hits if hits else [it]
+    info = [{"file": f, "label": "", "actor": ""} for f in files]
+    return (load_motion(f) for f in files), info, len(files)
+
+
+def cmd_kb(a) -> int:
+    from ..reconstruction.knowledge import KnowledgeBase
+
+    if a.action != "build":
+        raise UserError(f"kb: unknown action {a.action!r}; expected 'build'")
+    if not a.inputs:
+        raise UserError("kb build: give a clip list (CSV) or motion files")
+    if not a.output:
+        raise UserError("kb build: -o KB.h5 is required")
+    from ..io.atomic import check_new
+
+    check_new([a.output], force=a.force)
+    motions, info, n = _motion_inputs(a.inputs, a.label_column, a.actor_column)
+    layouts = [s.strip() for s in a.layouts.split(",") if s.strip()]
+    motions = list(motions)
+    kb = KnowledgeBase.from_motions(motions, layouts=layouts, rate=a.kb_rate,
+                                    smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz, clips=info, progress=True)
+    kb.save(a.output, force=a.force, sources=a.inputs)
+    log(f"wrote {a.output}: {len(kb.clips)} clips, {kb.n_frames} frames at {kb.rate:g} Hz")
+    rows = [{"layout": lay, "sensors": ",".join(kb.sensors[lay]), "features": ",".join(fs),
+             "dims": ",".join(str(v.shape[1]) for v in fs.values())} for lay, fs in kb.features.items()]
+    print_table(rows, a.format)
+    return 0
+
+
+def _read_stream(path, units):
+    from ..io.bids import is_bids_motion, read_bids_imu
+    from ..io.formats import load_imu
+
+    if is_bids_motion(path):
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            s = read_bids_imu(path, units=units)
+        for w in caught:
+            log(f"warning: {w.message}")
+        return s
+    if units:
+        raise UserError("--units applies to BIDS motion files only")
+    return load_imu(path)
+
+
+def cmd_reconstruct(a) -> int:
+    import numpy as np
+
+    from ..io.atomic import check_new
+    from ..io.formats import load_motion, save_motion
+    from ..reconstruction.knowledge import KnowledgeBase
+    from ..reconstruction.online import ReconstructionParams, reconstruct
+
+    check_new([a.output] + ([a.preview] if a.preview else []), force=a.force)
+    if a.preview and not a.preview.lower().endswith(".png"):
+        raise UserError(f"{a.preview}: the preview is a PNG of skeleton frames (no video encoder is installed)")
+    kb = KnowledgeBase.load(a.db)
+    layout = a.sensors
+    if layout not in kb.features:
+        raise UserError(f"{a.db}: no features for layout {layout!r} (has {', '.join(kb.features)}); "
+                        f"rebuild with kb build --layouts {layout}")
+    stream = _read_stream(a.imu_file, a.units)
+    if a.features in ("ghat", "orientation") and stream.q is None:
+        if stream.gyr is None:
+            raise UserError(f"{a.imu_file}: --features {a.features} needs orientations, and the file has no "
+                            "gyroscope to estimate them; use --features a or ahat")
+        from ..sensors.orientation import orient_stream
+
+        log(f"estimating orientations with the '{a.orient}' filter")
+        stream = orient_stream(stream, a.orient)
+    sensor_map = json.loads(Path(a.sensor_map).read_text()) if a.sensor_map else None
+    skeleton = None
+    if a.skeleton:
+        skeleton = load_motion(a.skeleton, asf=a.asf, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up).skeleton
+    params = ReconstructionParams(k=a.k, graph=not a.no_graph, synthesis=a.synthesis, index=a.index)
+    res = reconstruct(stream, kb, layout=layout, feature=a.features, skeleton=skeleton, params=params,
+                      sensor_map=sensor_map, progress=True)
+    save_motion(a.output, res.motion, force=a.force)
+    log(f"wrote {a.output}")
+    if a.preview:
+        from ..viz.imu import plot_skeleton_frames
+
+        plot_skeleton_frames(res.motion, a.preview, force=a.force)
+        log(f"wrote {a.preview}")
+    s = res.seconds
+    print_table([{"frames": res.motion.n_frames, "rate_hz": res.motion.rate, "layout": layout, "feature": a.features,
+                  "graph": not a.no_graph, "synthesis": a.synthesis, "fps": round(res.fps, 1),
+                  "latency_ms_mean": round(1e3 * float(s.mean()), 3),
+                  "latency_ms_p95": round(1e3 * float(np.percentile(s, 95)), 3),
+                  "lookahead_frames": 0, "median_path_length": float(np.median(res.path_length))}], a.format)
+    return 0
+
+
+def cmd_evaluate_motion(a) -> int:
+    from ..evaluation.motion import marker_errors, motion_errors
+    from ..io.formats import load_motion
+
+    pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    truth_path = a.truth
+    low = truth_path.lower()
+    if low.endswith(".c3d") or low.endswith(".tsv") or low.endswith("_channels.tsv") or low.endswith(".json"):
+        if not a.marker_map:
+            raise UserError(f"{truth_path}: a marker file needs --marker-map MAP.json ({{\"joint\": \"MARKER\" | [...]}})")
+        if low.endswith(".c3d"):
+            from ..io.c3d import read_c3d
+
+            mk = read_c3d(truth_path)
+        else:
+            import warnings
+
+            from ..io.bids import read_bids_markers
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                mk = read_bids_markers(truth_path, units=a.units)
+            for w in caught:
+                log(f"warning: {w.message}")
+        try:
+            jm = json.loads(Path(a.marker_map).read_text())
+        except json.JSONDecodeError as e:
+            from ..errors import FormatError
+
+            raise FormatError(a.marker_map, f"not JSON ({e.msg})", e.lineno) from None
+        out = marker_errors(pred, mk, jm, time_offset=a.time_offset)
+    else:
+        truth = load_motion(truth_path, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+        out = motion_errors(pred, truth)
+    if a.format == "json":
+        print(json.dumps(out))
+    else:
+        flat = {k: (json.dumps(v) if isinstance(v, dict) else v) for k, v in out.items()}
+        print_table([flat], a.format)
+    return 0
+
+
+def register(sub, verb) -> None:
+    sp = verb("kb", "Knowledge base for reconstruction: every frame's pose and its virtual sensors' features",
+              cmd_kb)
+    sp.add_argument("action", choices=["build"], help="build: from a clip list (CSV) or motion files")
+    sp.add_argument("inputs", nargs="*", help="clip list CSV (file column) or motion files / globs (AMC, BVH, h5)")
+    sp.add_argument("-o", "--output", help="knowledge base (.h5)")
+    sp.add_argument("--layouts", default="tautges2011,dip6",
+                    help="sensor layouts, comma-separated (tautges2011, dip6, thesis-ch6, LAYOUT.json)")
+    sp.add_argument("--kb-rate", type=float, default=60.0, help="rate of poses and features in Hz (default 60)")
+    sp.add_argument("--smooth-hz", type=float, default=10.0, help="low-pass before differencing (0: none)")
+    sp.add_argument("--label-column", help="clip list: column with a label to keep per clip")
+    sp.add_argument("--actor-column", help="clip list: column with the actor (for leave-one-actor-out)")
+    sp.add_argument("--force", action="store_true", help="overwrite the output")
+
+    sp = verb("reconstruct", "Full-body motion from a few body-worn sensors, online (Tautges et al. 2011)",
+              cmd_reconstruct)
+    sp.add_argument("imu_file", help="IMU stream: .h5 (/imu), BIDS *_motion.tsv, IMU CSV, qmt .mat")
+    sp.add_argument("--db", required=True, help="knowledge base from 'kb build'")
+    sp.add_argument("--sensors", default="tautges2011", help="layout stored in the knowledge base "
+                    "(tautges2011: 4 accelerometers at wrists and ankles; dip6: the 6 IMUs of DIP/TransPose/PIP)")
+    sp.add_argument("--features", default="a", choices=["a", "ahat", "ghat", "orientation"],
+                    help="control feature (a: Tautges's accelerations; ahat/ghat: ch. 3; orientation: 6 IMUs)")
+    sp.add_argument("-o", "--output", required=True, help="output motion (.bvh, .h5)")
+    sp.add_argument("--preview", help="PNG of skeleton frames")
+    sp.add_argument("--skeleton", help="motion file whose skeleton the output uses (default: the knowledge base's)")
+    sp.add_argument("--asf", help="ASF of an AMC --skeleton")
+    sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH unit")
+    sp.add_argument("--bvh-up", choices=("y", "z"), default="y")
+    sp.add_argument("--sensor-map", help="JSON {layout sensor: stream sensor} where names do not match")
+    sp.add_argument("--units", help="BIDS input: units per channel type overriding metadata and detection, "
+                    "e.g. ACC=g")
+    sp.add_argument("--orient", default="ours", help="orientation filter for ghat/orientation without q")
+    sp.add_argument("--k", type=int, default=64, help="neighbours per sample")
+    sp.add_argument("--no-graph", action="store_true", help="per-frame nearest neighbours (no neighbourhood graph)")
+    sp.add_argument("--synthesis", default="gn", choices=["nn", "average", "gn"])
+    sp.add_argument("--index", default="brute", choices=["kdtree", "brute"], help="nearest-neighbour search")
+    sp.add_argument("--force", action="store_true", help="overwrite outputs")
+
+    sp = verb("evaluate-motion", "Errors of a reconstructed motion (joint position, SIP, angular, jitter)",
+              cmd_evaluate_motion)
+    sp.add_argument("motion", help="reconstructed motion (.bvh, .h5, .amc)")
+    sp.add_argument("--truth", required=True, help="true motion (AMC/BVH/h5) or markers (C3D, BIDS)")
+    sp.add_argument("--asf", help="ASF of an AMC truth")
+    sp.add_argument("--rate", type=float, help="rate of an AMC truth in Hz")
+    sp.add_argument("--bvh-unit", type=float, default=0.01)
+    sp.add_argument("--bvh-up", choices=("y", "z"), default="y")
+    sp.add_argument("--marker-map", help="JSON {joint or part[:tip]: marker | [markers]} for marker truth")
+    sp.add_argument("--time-offset", type=float, default=0.0, help="seconds added to the motion's times for markers")
+    sp.add_argument("--units", help="BIDS marker truth: unit override, e.g. POS=mm")
