@@ -21,7 +21,7 @@ from ._common import FORMATS, UserError, kv_rows, log, motion_opts, print_table
 __all__ = ["main", "UserError", "print_table", "kv_rows", "log", "motion_opts", "GROUPS"]
 
 #: verb-group modules, in the order their verbs appear in ``motionfusion --help``
-GROUPS = ["_files", "_orientation", "_retrieval", "_templates", "_reconstruction", "_depth", "_batch", "_demo"]
+GROUPS = ["_files", "_orientation", "_retrieval", "_templates", "_reconstruction", "_depth", "_tracking", "_batch", "_demo"]
 
 
 def _user_errors() -> tuple[type, ...]:

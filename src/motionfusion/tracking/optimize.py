@@ -179,13 +179,14 @@ class FrameData(NamedTuple):
     cam_R: np.ndarray  # camera → world rotation
     cam_t: np.ndarray  # camera centre
     intrinsics: object
+    pose: object = None  #: the CameraPose itself (for rendering the visibility)
 
     @classmethod
     def make(cls, grid, data, data_w, intrinsics, pose):
         G = np.ascontiguousarray(np.nan_to_num(grid.points))
         return cls(G, np.ascontiguousarray(grid.valid), int(grid.width), int(grid.step),
                    np.ascontiguousarray(data, dtype=float), np.ascontiguousarray(data_w, dtype=float),
-                   np.ascontiguousarray(pose.R), np.ascontiguousarray(pose.t, dtype=float), intrinsics)
+                   np.ascontiguousarray(pose.R), np.ascontiguousarray(pose.t, dtype=float), intrinsics, pose)
 
 
 def visible_samples(rig: BodyRig, ch, intrinsics, pose, scale: float = 0.25, tol: float = 0.03):
@@ -199,7 +200,7 @@ def visible_samples(rig: BodyRig, ch, intrinsics, pose, scale: float = 0.25, tol
     return vis[rig.samples], vis
 
 
-def _depth_test(V, zb, intr, pose, tol):
+def _depth_test(V, zb, intr, pose, tol, two_sided: bool = False):
     pc = pose.world_to_camera(V)
     Z = pc[:, 2]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -209,7 +210,8 @@ def _depth_test(V, zb, intr, pose, tol):
     ok = (Z > 0) & (i >= 0) & (i < H) & (j >= 0) & (j < W)
     out = np.zeros(len(V), bool)
     zr = zb[i[ok], j[ok]]
-    out[ok] = Z[ok] <= zr + tol
+    with np.errstate(invalid="ignore"):
+        out[ok] = (np.abs(Z[ok] - zr) <= tol) if two_sided else (Z[ok] <= zr + tol)
     return out
 
 
@@ -268,7 +270,9 @@ def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo
         raise ParameterError("optimize_pose: the start pose has NaN channels")
     o = options
     if vis is None:
-        vis = visible_samples(rig, ch, fd.intrinsics, CameraPoseLike(fd.cam_R, fd.cam_t), o.visibility_scale)[0]
+        if fd.pose is None:
+            raise ParameterError("optimize_pose: pass vis, or a FrameData with its camera pose")
+        vis = visible_samples(rig, ch, fd.intrinsics, fd.pose, o.visibility_scale)[0]
     if active is None:
         active = active_channels(rig.channel_names)
     active = np.asarray(active, np.int64)

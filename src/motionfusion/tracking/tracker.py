@@ -39,11 +39,12 @@ from ..errors import ParameterError
 from ..progress import track as _progress
 from ..sensors.depth_camera import CameraPose, as_pose, look_at
 from .extrema import LABELS, ExtremaOptions, estimate_heading, frame_grid, geodesic_extrema
-from .optimize import (DEFAULT_ACTIVE_BONES, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
+from .optimize import (DEFAULT_ACTIVE_BONES, _depth_test, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
                        part_visibility, visible_samples)
 from .posedb import PoseDatabase, _rz, pose_features
 
-__all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "track", "WINNERS", "default_camera_pose"]
+__all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "Foreground", "track", "WINNERS",
+           "default_camera_pose"]
 
 WINNERS = ("none", "previous", "database")
 
@@ -130,6 +131,60 @@ def default_camera_pose() -> CameraPose:
     return look_at([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
 
 
+class Foreground:
+    """Foreground of depth frames of one static camera: measured, not background, above the floor.
+
+    The floor plane is fitted by RANSAC (normal within 20° of up, 3 cm inliers) on the first frame
+    with enough points and reused (``floor="fit"``); if fewer than 5 % of the points are inliers,
+    or more than 2 % lie below it, there is no floor in view and none is removed. A given plane ``(n, d)`` (world frame) is used
+    as is; ``floor=None`` removes none. Per pixel the plane distance is ``z·a(i, j) + b`` with
+    ``a`` precomputed from the pixel rays, so removal costs one multiply-add per pixel.
+    """
+
+    def __init__(self, intrinsics, pose, *, floor="fit", floor_distance: float = 0.04, background=None, seed: int = 0):
+        self.intr = intrinsics
+        self.pose = as_pose(pose) if pose is not None else default_camera_pose()
+        self.fit = floor == "fit"
+        self.plane = None if (floor is None or isinstance(floor, str)) else floor
+        if isinstance(floor, str) and floor != "fit":
+            raise ParameterError(f"floor must be 'fit', None or (normal, offset), got {floor!r}")
+        self.floor_distance = float(floor_distance)
+        self.background = background
+        self.rng = np.random.default_rng(seed)
+        self.up = np.array([0.0, 0.0, 1.0])
+        self._a = None
+        self._b = 0.0
+
+    def __call__(self, z):
+        from ..sensors.depth import background_difference_mask, depth_to_points, fit_plane_ransac
+        from ..sensors.depth_camera import pixel_rays
+
+        z = np.asarray(z, dtype=float)
+        m = np.isfinite(z)
+        if self.background is not None:
+            m &= background_difference_mask(z, self.background)
+        if self.fit and self.plane is None and m.sum() > 500:
+            pts = depth_to_points(np.where(m, z, np.nan), self.intr, self.pose)[::2, ::2].reshape(-1, 3)
+            try:
+                n, d, inl = fit_plane_ransac(pts, self.rng, threshold=0.03, normal_hint=self.up, max_angle_deg=20.0)
+                fin = np.isfinite(pts[:, 0])
+                below = np.sum(pts[fin] @ n + d < -0.05)
+                # a floor holds ≥ 5 % of the points and has (almost) nothing below it; a horizontal
+                # slice through a body (no floor in view) has half of the body below it
+                ok = inl.sum() > 0.05 * fin.sum() and below < 0.02 * fin.sum()
+                self.plane = (n, d) if ok else False
+            except ParameterError:
+                self.plane = False  # no floor in view: do not try again
+        if self.plane is not None and self.plane is not False:
+            if self._a is None:
+                n, d = np.asarray(self.plane[0], float), float(self.plane[1])
+                self._a = pixel_rays(self.intr) @ (self.pose.R.T @ n)
+                self._b = float(n @ self.pose.t + d)
+            with np.errstate(invalid="ignore"):
+                m &= z * self._a + self._b > self.floor_distance
+        return m
+
+
 class Tracker:
     """Frame-by-frame tracker state (previous pose, floor plane). Use :func:`track` for a sequence."""
 
@@ -152,43 +207,16 @@ class Tracker:
         self.prev = None  # channels of the last tracked frame
         self.prev2 = None  # and of the one before (constant-velocity start)
         self.prev_front = None
-        self.plane = None if isinstance(self.o.floor, str) or self.o.floor is None else self.o.floor
+        self.segmenter = Foreground(self.intr, self.pose, floor=self.o.floor, floor_distance=self.o.floor_distance,
+                                    background=self.o.background, seed=self.o.seed)
         self.rng = np.random.default_rng(self.o.seed)
         self.lo, self.hi = np.asarray(posedb.lo, float), np.asarray(posedb.hi, float)
         self.up = np.array([0.0, 0.0, 1.0])
-        self._plane_a = None
-        self._plane_b = 0.0
 
     # -------------------------------------------------------------- segmentation
     def foreground(self, z):
-        from ..sensors.depth import background_difference_mask, depth_to_points, fit_plane_ransac
-
-        m = np.isfinite(z)
-        if self.o.background is not None:
-            m &= background_difference_mask(z, self.o.background)
-        if self.o.floor == "fit" and self.plane is None and m.sum() > 500:
-            pts = depth_to_points(z[::2, ::2], self.intr.scaled(0.5), self.pose, flat=False).reshape(-1, 3) \
-                if z.shape[0] % 2 == 0 and z.shape[1] % 2 == 0 else depth_to_points(z, self.intr, self.pose).reshape(-1, 3)
-            try:
-                n, d, inl = fit_plane_ransac(pts, self.rng, threshold=0.03, normal_hint=self.up, max_angle_deg=20.0)
-                if inl.sum() > 0.05 * np.isfinite(pts[:, 0]).sum():
-                    self.plane = (n, d)
-                else:
-                    self.plane = False  # no floor in view: do not try again
-            except ParameterError:
-                self.plane = False
-        if self.plane is not None and self.plane is not False:
-            if self._plane_a is None:
-                # distance to the plane of the point of pixel (i, j) at depth z: z·a(i, j) + b
-                from ..sensors.depth_camera import pixel_rays
-
-                n, d = np.asarray(self.plane[0], float), float(self.plane[1])
-                n_c = self.pose.R.T @ n
-                self._plane_a = pixel_rays(self.intr) @ n_c
-                self._plane_b = float(n @ self.pose.t + d)
-            with np.errstate(invalid="ignore"):
-                m &= z * self._plane_a + self._plane_b > self.o.floor_distance
-        return m
+        """Foreground mask (H, W) of a depth frame (see :class:`Foreground`)."""
+        return self.segmenter(z)
 
     # -------------------------------------------------------------- lookup
     def lookup(self, ex, grid, front, pred=None):
@@ -301,7 +329,11 @@ class Tracker:
         win = min(results, key=lambda k: results[k][1])
         ch, E, vis_all = results[win]
         joints = self.rig.joints(ch)
-        vis = part_visibility(self.rig, vis_all)
+        # reported visibility (eq. 6.2) counts a vertex only where the sensor measured it: seen in the
+        # model's z-buffer at the start pose AND within 10 cm of the measured depth at its pixel
+        V = self.rig.full_vertices(ch)
+        vis = part_visibility(self.rig, vis_all & _depth_test(V, np.where(mask, z, np.nan), self.intr, self.pose, 0.10,
+                                                              two_sided=True))
         lost = bool(E > o.lost_energy)
         self.prev2 = self.prev
         self.prev = ch

@@ -8,13 +8,14 @@ its non-interactive Agg backend.
 * :mod:`.orientation` — orientation error over time, body-worn sanity checks;
 * :mod:`.retrieval` — distance functions, confusion, true-match distributions (ch. 3);
 * :mod:`.templates` — feature matrices, templates, timelines (ch. 4);
-* :mod:`.depth` — colour-coded depth frames.
+* :mod:`.depth` — colour-coded depth frames;
+* :mod:`.tracking` — depth-tracker error figures (Fig. 5.11 style), preview videos, rerun recordings.
 
 Names are loaded on first use (``lazy_loader``), so importing the package does not import matplotlib.
 """
 import lazy_loader as _lazy
 
-_SUBMODULES = ["imu", "orientation", "retrieval", "templates", "depth"]
+_SUBMODULES = ["imu", "orientation", "retrieval", "templates", "depth", "tracking"]
 _ATTRS = {
     "imu": ["plot_imu", "plot_skeleton_frames"],
     "orientation": ["plot_orientation_errors", "plot_body_sanity"],
@@ -22,5 +23,6 @@ _ATTRS = {
     "templates": ["plot_feature_matrix", "plot_template", "plot_templates_overview", "plot_confusions",
                   "plot_timeline"],
     "depth": ["depth_to_rgb", "save_depth_png"],
+    "tracking": ["plot_tracking_errors", "save_track_preview", "save_rerun"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
