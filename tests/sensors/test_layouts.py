@@ -76,3 +76,36 @@ def test_bone_map_in_meta_overrides_and_errors_name_the_fix(hdm05_bd):
     sk.meta["bone_map"] = {"head": None}
     with pytest.raises(UnknownNameError, match=r"--bone-map"):
         layout(sk, "thesis-ch6")
+
+
+def test_plug_in_gait_marker_preset(tmp_path, capsys):
+    """HDM05's C3D under Plug-in Gait names (LFWT→LASI, LBWT→LPSI, LSHN→LTIB, …) gives the
+    hdm05-ch3 sensors exactly; the CLI takes the preset and --c3d-up."""
+    import warnings
+
+    ezc3d = pytest.importorskip("ezc3d")
+    from motionfusion.cli import main
+    from motionfusion.datasets import bundled
+    from motionfusion.io.c3d import read_c3d
+    from motionfusion.sensors.layouts import MARKER_PRESETS
+    from motionfusion.sensors.virtual import simulate_imu_from_markers
+
+    src = bundled("hdm05", "HDM_dg_06-03_03_120.c3d")
+    ren = {"LFWT": "LASI", "RFWT": "RASI", "LBWT": "LPSI", "RBWT": "RPSI", "LSHN": "LTIB", "RSHN": "RTIB"}
+    c = ezc3d.c3d(str(src))
+    labels = [str(x) for x in c["parameters"]["POINT"]["LABELS"]["value"]]
+    c["parameters"]["POINT"]["LABELS"]["value"] = [ren.get(x.split(":")[-1], x.split(":")[-1]) for x in labels]
+    pig = tmp_path / "pig.c3d"
+    c.write(str(pig))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = simulate_imu_from_markers(read_c3d(src), 120.0, MARKER_PRESETS["hdm05-ch3"])
+        groups = {k: v for k, v in MARKER_PRESETS["plug-in-gait"].items() if k != "trunk"}
+        b = simulate_imu_from_markers(read_c3d(pig), 120.0, groups)
+    np.testing.assert_allclose(b.acc, a.acc, atol=1e-9)
+    np.testing.assert_allclose(b.q, a.q, atol=1e-12)
+    code = main(["simulate-imu", str(pig), "--markers", "plug-in-gait", "--c3d-up", "z", "-o", str(tmp_path / "s.h5"),
+                 "--format", "json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "trunk" in out and "markers:T10+C7+CLAV+STRN" in out
