@@ -27,7 +27,9 @@ import numba
 import numpy as np
 
 # fast-math flags that keep NaN/inf semantics (the kernel tests for NaN samples): contraction to
-# FMA and reassociation let LLVM vectorize the small matrix loops
+# FMA and reassociation let LLVM vectorize the small matrix loops. The step functions are
+# inlined into the loop (inline="always"): a call would pass the 36-field Params by value and
+# cost a quarter of the throughput.
 _FM = {"contract", "reassoc", "nsz", "arcp"}
 
 # bits of the ``flags`` array (mirrored as FLAG_* in orientation.py)
@@ -187,7 +189,7 @@ def quat_from_acc_mag(ax, ay, az, mx, my, mz, use_mag):
     return w / n, x / n, y / n, z / n
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def rotate(qw, qx, qy, qz, vx, vy, vz):
     """q[v] = v + 2w(u×v) + 2u×(u×v)."""
     tx = 2.0 * (qy * vz - qz * vy)
@@ -198,7 +200,7 @@ def rotate(qw, qx, qy, qz, vx, vy, vz):
             vz + qw * tz + (qx * ty - qy * tx))
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def qmul(aw, ax, ay, az, bw, bx, by, bz):
     return (aw * bw - ax * bx - ay * by - az * bz,
             aw * bx + ax * bw + ay * bz - az * by,
@@ -206,13 +208,17 @@ def qmul(aw, ax, ay, az, bw, bx, by, bz):
             aw * bz + ax * by - ay * bx + az * bw)
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def qexp(rx, ry, rz):
-    """Quaternion of the rotation vector r (exact; Taylor series near zero)."""
+    """Quaternion of the rotation vector r (exact; Taylor series for |r| < 0.01 rad).
+
+    The series of sin(θ/2)/θ and cos(θ/2) to θ⁴ are exact to < 1e-17 there (the next terms
+    are θ⁶/645120 and θ⁶/46080), and most per-sample rotations and corrections are that small.
+    """
     th2 = rx * rx + ry * ry + rz * rz
-    if th2 < 1e-12:
-        k = 0.5 - th2 / 48.0
-        w = 1.0 - th2 / 8.0
+    if th2 < 1e-4:
+        k = 0.5 - th2 * (1.0 / 48.0 - th2 / 3840.0)
+        w = 1.0 - th2 * (0.125 - th2 / 384.0)
     else:
         th = math.sqrt(th2)
         k = math.sin(0.5 * th) / th
@@ -220,7 +226,7 @@ def qexp(rx, ry, rz):
     return w, k * rx, k * ry, k * rz
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def scalar_update(P, dx, i, z, r, W, gxy, gz, gb):
     """Kalman update for the scalar measurement z = δx[i] + noise (variance r), in place.
 
@@ -235,9 +241,29 @@ def scalar_update(P, dx, i, z, r, W, gxy, gz, gb):
     if not s > 0.0:
         return False
     nu = z - dx[i]
-    gam = (gxy, gxy, gz, gb, gb, gb)
     for a in range(6):
         W[a] = P[a, i]
+    if gxy == 1.0 and gz == 1.0 and gb == 1.0:
+        # ordinary update (γ ≡ 1): the common case, without the γ arithmetic
+        for a in range(6):
+            ka = W[a] / s
+            dx[a] += ka * nu
+            for b in range(6):
+                P[a, b] -= ka * W[b]
+        return True
+    if gxy == 0.0 and gb == 0.0 and gz == 1.0 and i == 2:
+        # heading only (the magnetometer with mag_bias_gain = 0): γ_a + γ_b − γ_a γ_b is 1 in
+        # row and column 2 and 0 elsewhere
+        k2 = W[2] / s
+        dx[2] += k2 * nu
+        for a in range(6):
+            if a != 2:
+                d = W[a] / s * W[2]
+                P[a, 2] -= d
+                P[2, a] -= d
+        P[2, 2] -= k2 * W[2]
+        return True
+    gam = (gxy, gxy, gz, gb, gb, gb)
     for a in range(6):
         ka = W[a] / s
         dx[a] += gam[a] * ka * nu
@@ -246,7 +272,7 @@ def scalar_update(P, dx, i, z, r, W, gxy, gz, gb):
     return True
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def step_coeffs(C, prm, h):
     """Low-pass coefficients 1 − exp(−Δt/τ) for this Δt, recomputed only when Δt changes.
 
@@ -263,7 +289,7 @@ def step_coeffs(C, prm, h):
     C[5] = 1.0 - math.exp(-h / prm.mag_ref_tau)
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def initialize(S, P, prm, ax, ay, az, mx, my, mz, mag_ok, mn):
     """First usable accelerometer sample: q from eq. 2.8–2.12, prior covariance."""
     qw, qx, qy, qz = quat_from_acc_mag(ax, ay, az, mx, my, mz, mag_ok)
@@ -286,7 +312,7 @@ def initialize(S, P, prm, ax, ay, az, mx, my, mz, mag_ok, mn):
         S[MREF_OK] = 1.0
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def predict(S, P, A, T, prm, wx, wy, wz, gyr_ok, h):
     """Gyroscope step (eq. 2.13–2.17): q ← q ∘ exp((ω − b)Δt), P ← Φ P Φᵀ + Q.
 
@@ -378,7 +404,7 @@ def predict(S, P, A, T, prm, wx, wy, wz, gyr_ok, h):
     return fl, gap
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def rest_update(S, P, dx, W, C, prm, wx, wy, wz, ax, ay, az, h):
     """Rest detection → zero-rate update z = ω − b of the bias (gated on the low-passed rate)."""
     if S[LP_INIT] == 0.0:
@@ -441,7 +467,7 @@ def rest_update(S, P, dx, W, C, prm, wx, wy, wz, ax, ay, az, h):
     return F_REST
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def gravity_update(S, P, dx, W, C, prm, ax, ay, az, h):
     """Inclination from ā_E, the two-stage low-pass of a_E = q[a] (eq. 2.8–2.10).
 
@@ -476,15 +502,21 @@ def gravity_update(S, P, dx, W, C, prm, ax, ay, az, h):
         return 0
     # rotation vector taking the measured up direction onto e_z, in the earth frame:
     # (ā × e_z)·θ/sin θ = (ā_y, −ā_x, 0)·θ/(‖ā‖ sin θ)
-    sn = math.sqrt(lx * lx + ly * ly)
-    f = math.atan2(sn, lz) / sn if sn > 1e-12 else 1.0 / ln
+    sn2 = lx * lx + ly * ly
+    if lz > 0.0 and sn2 < 1e-4 * lz * lz:
+        # θ/sin θ · 1/‖ā‖ = atan(u)/u / lz with u = sn/lz < 0.01: series to u⁴ (error < 1e-14)
+        u2 = sn2 / (lz * lz)
+        f = (1.0 - u2 * (1.0 / 3.0 - u2 / 5.0)) / lz
+    else:
+        sn = math.sqrt(sn2)
+        f = math.atan2(sn, lz) / sn if sn > 1e-12 else 1.0 / ln
     r = prm.acc_noise * prm.acc_noise / h
     scalar_update(P, dx, 0, ly * f, r, W, 1.0, 1.0, prm.motion_bias_gain)
     scalar_update(P, dx, 1, -lx * f, r, W, 1.0, 1.0, prm.motion_bias_gain)
     return F_ACC
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def hard_iron_update(S, H, C, prm, mx, my, mz, h):
     """Recursive least-squares sphere fit |μ − o|² = r² of the magnetometer, in place.
 
@@ -541,7 +573,7 @@ def hard_iron_update(S, H, C, prm, mx, my, mz, h):
                        and var < prm.mag_norm_th * prm.mag_norm_th) else 0.0
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
     """Heading from the horizontal field (eq. 2.11–2.12) with disturbance handling.
 
@@ -659,8 +691,14 @@ def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
         kmax = h / prm.mag_tau_min
         if P[2, 2] > kmax * (P[2, 2] + r):
             r = P[2, 2] * (1.0 / kmax - 1.0)
-    # heading error: angle of the horizontal field east of North
-    psi = math.atan2(ex, ey)
+    # heading error: angle of the horizontal field east of North (series of atan for the
+    # usual small error, |u| < 0.01: error < 1e-14 rad)
+    if ey > 0.0 and ex * ex < 1e-4 * ey * ey:
+        u = ex / ey
+        u2 = u * u
+        psi = u * (1.0 - u2 * (1.0 / 3.0 - u2 / 5.0))
+    else:
+        psi = math.atan2(ex, ey)
     if scalar_update(P, dx, 2, psi, r, W, 0.0, 1.0, prm.mag_bias_gain):
         S[HEADING_KNOWN] = 1.0
         if P[2, 2] < 2.0 * prm.gyr_noise * prm.mag_noise:
@@ -669,7 +707,7 @@ def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
     return fl
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def apply_correction(S, P, dx, prm, corrected):
     """q ← exp(δθ) ∘ q, b ← b + δb (clipped), then keep P symmetric and bounded."""
     if corrected:
