@@ -102,6 +102,21 @@ def test_matches_lie_in_one_clip_and_are_disjoint(db_path):
             np.testing.assert_array_equal(start[c.start:c.stop][fin], s_ref[fin] + c.start)
 
 
+def test_db_build_progress_counts_frames(tmp_path, monkeypatch):
+    import motionfusion.sensors.virtual as virtual
+
+    monkeypatch.setattr(virtual, "FK_CHUNK", 50)  # so that one clip reports several steps
+    rows = read_clip_list(CLIPS, "hdm05_class")[:2]
+    seen = []
+    build_database(rows, tmp_path / "two.h5", "hdm05_class", progress=lambda d, n, s: seen.append((d, n)))
+    from motionfusion.io.formats import load_motion
+
+    frames = [load_motion(r["path"], asf=r["asf_path"]).n_frames for r in rows]
+    assert seen[-1] == (sum(frames), sum(frames))
+    done = [d for d, _ in seen]
+    assert done == sorted(done) and len(seen) > 4  # within-clip steps, not one per clip
+
+
 def test_reset_equals_a_fresh_search():
     from motionfusion.retrieval.dtw import SubsequenceDTW
 

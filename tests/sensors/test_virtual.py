@@ -173,3 +173,18 @@ def test_layout_aliases_and_custom_files(tmp_path, hdm05_bd):
         layout(sk, "thesis-ch9")
     with pytest.raises(KeyError, match="no bone for 'tail'"):
         layout(sk, [{"bone": "tail"}])
+
+
+def test_chunked_kinematics_are_bit_identical(hdm05_bd):
+    from motionfusion.motion import Motion
+    from motionfusion.sensors.layouts import layout
+    from motionfusion.sensors.virtual import sensor_trajectories
+
+    sk, m = hdm05_bd
+    specs = layout(sk, "thesis-ch3")
+    fresh = lambda: Motion(sk, m.channels, m.rate)  # noqa: E731  (no cached kinematics)
+    q0, p0 = sensor_trajectories(fresh(), specs, chunk=10**9)
+    seen = []
+    q1, p1 = sensor_trajectories(fresh(), specs, chunk=7, progress=lambda d, n, s: seen.append(d))
+    assert np.array_equal(q0, q1) and np.array_equal(p0, p1)
+    assert len(seen) == -(-m.n_frames // 7)

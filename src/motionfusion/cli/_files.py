@@ -94,7 +94,8 @@ def cmd_simulate_imu(a) -> int:
     else:
         m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
         _apply_bone_map(m, a.bone_map)
-        s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed))
+        s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed),
+                         progress=True)
     with atomic_path(out, force=a.force) as tmp:  # the container appears only once the figure is drawn too
         hdf5.write_h5(tmp, motion=m, imu=s, force=True, sources=[a.motion])
         if a.plot:

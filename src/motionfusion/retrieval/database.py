@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from ..errors import FormatError, ParameterError, UnknownNameError
 from ..features.inertial import FEATURES, compute
@@ -80,7 +79,7 @@ def read_clip_list(csv_path, label_column: str) -> list[dict]:
 
 def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: float | None = DEFAULT_SMOOTH_HZ,
                 noise: NoiseModel | None = None, rng=None, speed: float = 1.0,
-                estimate_orientation: str | None = None) -> ImuStream:
+                estimate_orientation: str | None = None, progress=False) -> ImuStream:
     """Virtual IMUs of a clip at the retrieval rate.
 
     ``speed`` re-times the motion physically (2 = twice as fast) by resampling the motion
@@ -94,7 +93,7 @@ def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: 
     if speed != 1.0:
         src = Motion(motion.skeleton, motion.channels, motion.rate * speed, motion.labels, motion.name,
                      dict(motion.meta)).resample(motion.rate)
-    s = simulate_imu(src, sensors, smooth_hz=smooth_hz, noise=noise, rng=rng)
+    s = simulate_imu(src, sensors, smooth_hz=smooth_hz, noise=noise, rng=rng, progress=progress)
     if estimate_orientation:
         from ..sensors.orientation import orient_stream
 
@@ -125,9 +124,21 @@ def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3
     feats = {f: [] for f in FEATURES}
     clips: list[Clip] = []
     pos = 0
-    for r in tqdm(rows, desc="building database", unit="clip", disable=not progress):
+    from ..progress import meter
+    from ..sensors.virtual import FK_CHUNK
+
+    bar = meter(progress=progress, total=0, desc="building database", unit="frame")  # frames, not clips:
+    for r in rows:                                                                # one long clip moves too
         m = load_motion(r["path"], asf=r.get("asf_path"))
-        s = clip_stream(m, sensors, rate, smooth_hz, noise, np.random.default_rng([seed, clip_offset + len(clips)]))
+        bar.add_total(m.n_frames)
+        base = bar.done
+
+        def within(done, total, desc, base=base, n=m.n_frames):  # kinematics chunks of this clip
+            bar.update(min(n, done * FK_CHUNK) - (bar.done - base))
+
+        s = clip_stream(m, sensors, rate, smooth_hz, noise, np.random.default_rng([seed, clip_offset + len(clips)]),
+                        progress=within if progress else False)
+        bar.update(m.n_frames - (bar.done - base))
         for f, v in stream_features(s).items():
             feats[f].append(v.astype(np.float32))
         n = s.n_samples
@@ -135,6 +146,7 @@ def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3
         extra["rate_source"] = str(m.rate)
         clips.append(Clip(r["file"], str(r[label_column]), pos, pos + n, extra))
         pos += n
+    bar.close()
     if not clips:
         raise ParameterError("build_database: no clips")
     layout_desc = sensors if isinstance(sensors, str) else "custom"

@@ -148,18 +148,44 @@ def imu_from_trajectory(q, p, rate: float, names, *, smooth_hz: float | None = N
                      bones=bones, meta=info)
 
 
-def sensor_trajectories(motion: Motion, sensors: list[SensorSpec]) -> tuple[np.ndarray, np.ndarray]:
-    """Global orientation (N,S,4) and position (N,S,3) of each sensor over the motion."""
-    Q, P = motion.forward_kinematics()
+#: frames per forward-kinematics chunk: the full (N, B, 7) bone trajectories of an hour at 120 Hz
+#: take 0.75 GB, the sensors' (N, S, 7) a fraction of it
+FK_CHUNK = 20000
+
+
+def sensor_trajectories(motion: Motion, sensors: list[SensorSpec], *, chunk: int | None = None,
+                        progress=False) -> tuple[np.ndarray, np.ndarray]:
+    """Global orientation (N,S,4) and position (N,S,3) of each sensor over the motion.
+
+    Forward kinematics runs in chunks of ``chunk`` frames (every frame on its own, so the result
+    is the same bit for bit) and only the sensors' bones are kept, unless the motion already has
+    its kinematics cached.
+    """
+    from ..progress import track
+
     b = np.array([s.bone for s in sensors])
-    qb = Q[:, b]
-    q = rot.multiply(qb, np.stack([s.rotation for s in sensors]))
-    p = P[:, b] + rot.rotate(qb, np.stack([s.position for s in sensors]))
+    rq = np.stack([s.rotation for s in sensors])
+    rp = np.stack([s.position for s in sensors])
+
+    def place(Q, P):
+        qb = Q[:, b]
+        return rot.multiply(qb, rq), P[:, b] + rot.rotate(qb, rp)
+
+    N = motion.n_frames
+    chunk = FK_CHUNK if chunk is None else int(chunk)
+    if getattr(motion, "_fk", None) is not None or N <= chunk:
+        return place(*motion.forward_kinematics())
+    q = np.empty((N, len(sensors), 4))
+    p = np.empty((N, len(sensors), 3))
+    starts = range(0, N, int(chunk))
+    for a in track(starts, progress=progress, desc="kinematics", unit="chunk"):
+        e = min(N, a + int(chunk))
+        q[a:e], p[a:e] = place(*motion.skeleton.forward_kinematics(motion.channels[a:e]))
     return q, p
 
 
 def simulate_imu(motion: Motion, sensors="thesis-ch3", *, smooth_hz: float | None = DEFAULT_SMOOTH_HZ,
-                 gravity: float = GRAVITY, earth_field=EARTH_FIELD, noise=None, rng=None) -> ImuStream:
+                 gravity: float = GRAVITY, earth_field=EARTH_FIELD, noise=None, rng=None, progress=False) -> ImuStream:
     """Virtual IMUs on a motion (thesis §2.2.5).
 
     Parameters
@@ -175,10 +201,12 @@ def simulate_imu(motion: Motion, sensors="thesis-ch3", *, smooth_hz: float | Non
         Adds white noise, bias and bias drift (:mod:`motionfusion.sensors.noise`).
     rng : numpy.random.Generator, optional
         Random source for the noise (default: ``np.random.default_rng(0)``).
+    progress : bool or callable
+        Progress of the forward kinematics (chunks of :data:`FK_CHUNK` frames).
     """
     specs = sensors if isinstance(sensors, list) and sensors and isinstance(sensors[0], SensorSpec) \
         else layout(motion.skeleton, sensors)
-    q, p = sensor_trajectories(motion, specs)
+    q, p = sensor_trajectories(motion, specs, progress=progress)
     stream = imu_from_trajectory(
         q, p, motion.rate, [s.name for s in specs], smooth_hz=smooth_hz, gravity=gravity,
         earth_field=earth_field, bones=[s.bone_name for s in specs],
