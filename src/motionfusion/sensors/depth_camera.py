@@ -49,10 +49,11 @@ Presets
     model ignores. Range 0.1–5.0 m.
 
 Frame rates (:data:`PRESET_RATES`, what ``motionfusion render`` renders at by default): the
-Kinect v1 streams depth at 30 Hz (640×480 and 320×240; the thesis' tracker runs on it at
-30 fps, §6.1). The SR4000's rate depends on its integration time: the data sheet quotes up to
-about 50 fps; we use 30 Hz, the rate the thesis' evaluation on the Stanford ToF data runs its
-tracker at (§6.6) — override with ``--rate``.
+Kinect v1 streams depth at 30 Hz (640×480 and 320×240; thesis §6.1: "a Microsoft Kinect running
+at 30 fps"). The SR4000's rate depends on its integration time and modulation settings: Mesa
+quotes up to about 50 fps (a figure recalled from the data sheet, not re-checked here); we use
+30 Hz, which is also the rate the thesis' tracker runs at ("around 30 fps", §6.5), so ToF and
+Kinect test material have the same clock — override with ``--rate``.
 
 Short names (:data:`CAMERA_ALIASES`): ``kinect1`` (= ``kinect1-640``), ``kinect1-320``,
 ``sr4000`` (= ``tof``); :func:`preset` accepts them and the full names.
