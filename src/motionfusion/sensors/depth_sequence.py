@@ -23,6 +23,8 @@ Examples
 (76800, 3)
 >>> round(seq.valid_fraction(), 3)
 1.0
+>>> seq.cloud(0).frame     # no pose: the points stay in the camera frame
+'camera'
 """
 from __future__ import annotations
 
@@ -124,6 +126,14 @@ class DepthSequence:
     def points(self, i: int, *, world: bool = True) -> np.ndarray:
         """Valid pixels of frame ``i`` as (P, 3) points, in the world frame (or the camera's)."""
         return depth_to_points(self.frame(i), self.intrinsics, self.pose if world else None, flat=True)
+
+    def cloud(self, i: int, *, world: bool = True, normals: bool = False):
+        """Frame ``i`` as a :class:`~motionfusion.sensors.point_cloud.PointCloud` (world frame if the
+        sequence has a pose and ``world``, else the camera's)."""
+        from .point_cloud import PointCloud
+
+        return PointCloud.from_depth(self.frame(i), self.intrinsics, self.pose if world else None, normals=normals,
+                                     source=f"{self.meta.get('source', 'depth')} frame {i}")
 
     def valid_fraction(self) -> float:
         """Fraction of pixels with a measurement over all frames."""
