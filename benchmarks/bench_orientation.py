@@ -33,7 +33,8 @@ BROAD's attached/stationary magnet trials that are not in ``shared/`` — and on
 The last line is one JSON object: ``total_rmse_deg`` / ``heading_rmse_deg`` /
 ``inclination_rmse_deg`` (estimator → trial → deg), ``mean_total_rmse_deg``,
 ``cv_mean_total_rmse_deg``, ``cv_total_rmse_deg`` (estimator → trial, held-out), ``cv_folds``,
-``samples_per_s`` (estimator → samples/s, one core, best of 3, end-to-end call), synthetic and
+``samples_per_s`` (estimator → samples/s: CPU time of the calling thread, pinned to one core,
+best of 3, end-to-end call — robust to other load on a shared machine), synthetic and
 robustness figures, reference values and ratios.
 
 Usage: ``python benchmarks/bench_orientation.py [--skip-madgwick] [--data DIR]``
@@ -172,9 +173,9 @@ def main():
         for key, (method, p, reps) in runs.items():
             best = np.inf
             for _ in range(reps):
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 q = run(tr, method, p)
-                best = min(best, time.perf_counter() - t0)
+                best = min(best, time.thread_time() - t0)
             res[key][tr.name] = score(tr, q)
             tim[key][0] += len(q)
             tim[key][1] += best
