@@ -16,11 +16,11 @@ Features: the five end effectors relative to c in the normalized frame (15-D, "f
 frames where the feet are not seen (upper bodies, like the Skeltrack data), the hands relative
 to the head (6-D, "upper"). Both go into k-d trees.
 
-**k-d tree: scipy's ``cKDTree``.** pykdtree is faster to build and for large batches, but the
-tracker asks one point at a time, where the call overhead dominates: ``benchmarks/bench_tracking.py``
-measures single 15-D queries into 50 000 poses at ~20–40 µs for either, build at ~30 ms
-(cKDTree) vs ~10 ms (pykdtree); cKDTree needs no extra dependency and supports
-``distance_upper_bound``. Set ``kdtree="pykdtree"`` to use pykdtree where installed.
+**k-d tree: pykdtree where installed, else scipy's ``cKDTree``** (``kdtree="auto"``). The tracker
+asks one 15-D point at a time, where per-call overhead dominates; ``benchmarks/bench_tracking.py``
+measures both on the same database and queries (same answers): single queries into ~12 000 poses
+take ≈6 µs with pykdtree vs ≈18 µs with cKDTree, builds ≈0.6 ms vs ≈1.6 ms, on one core. Either
+is far below the per-frame budget; ``kdtree="scipy"`` forces cKDTree (no extra dependency).
 
 At query time the observed centre is the centroid of the seen (front) surface; the database
 stores the typical offset from that centroid to c (``centre_offset``: along the viewing direction
@@ -140,7 +140,7 @@ class PoseDatabase:
     hi: np.ndarray
     centre_offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
     meta: dict = field(default_factory=dict)
-    kdtree: str = "scipy"
+    kdtree: str = "auto"
 
     def __post_init__(self):
         self._trees = None
@@ -152,10 +152,19 @@ class PoseDatabase:
     def _tree(self, which: str):
         if self._trees is None:
             full, upper = pose_features(self.effectors)
-            if self.kdtree == "pykdtree":
+            kind = self.kdtree
+            if kind == "auto":
+                try:
+                    import pykdtree.kdtree  # noqa: F401
+
+                    kind = "pykdtree"
+                except ImportError:
+                    kind = "scipy"
+            if kind == "pykdtree":
                 from pykdtree.kdtree import KDTree
 
-                self._trees = {"full": KDTree(np.ascontiguousarray(full)), "upper": KDTree(np.ascontiguousarray(upper))}
+                self._trees = {"full": KDTree(np.ascontiguousarray(full, dtype=float)),
+                               "upper": KDTree(np.ascontiguousarray(upper, dtype=float))}
             else:
                 from scipy.spatial import cKDTree
 
@@ -164,7 +173,7 @@ class PoseDatabase:
 
     def query(self, feature, which: str = "full", k: int = 1):
         """(distances (k,), indices (k,)) of the nearest poses to one feature vector."""
-        f = np.asarray(feature, dtype=float).reshape(1, -1)
+        f = np.ascontiguousarray(np.asarray(feature, dtype=float).reshape(1, -1))
         t = self._tree(which)
         d, i = t.query(f, k=k)
         return np.atleast_1d(np.asarray(d, float).ravel()), np.atleast_1d(np.asarray(i).ravel()).astype(np.int64)
@@ -319,7 +328,7 @@ def write_posedb(path, db: PoseDatabase, *, force: bool = False, sources=()) -> 
         g.create_dataset("hi", data=np.asarray(db.hi, float)).attrs["units"] = "rad, m"
 
 
-def read_posedb(path, *, kdtree: str = "scipy") -> PoseDatabase:
+def read_posedb(path, *, kdtree: str = "auto") -> PoseDatabase:
     """Read a pose database written by :func:`write_posedb`."""
     from ..io import hdf5
 
