@@ -219,9 +219,10 @@ def make_sequence(name, body, phi, frames_each, seed):
                 cal_yaw_err_deg=float(np.degrees(yaw_err)))
 
 
-def track(seq, body, phi_track, db, variant, eps_ref):
+def track(seq, body, phi_track, db, variant, eps_ref, **override):
     """(channels (N, C), per-frame fusion info or None, seconds) of one variant on one sequence."""
     kw = VARIANTS[variant]
+    kw = None if kw is None else {**kw, **override}
     infos = []
     t0 = time.perf_counter()
     if kw is None:
@@ -241,6 +242,41 @@ def track(seq, body, phi_track, db, variant, eps_ref):
     return ch, infos or None, dt
 
 
+def hypothesis_errors(body, phi, infos, seq):
+    """Per frame: raw 16-joint error (mm) of the placed depth and inertial hypotheses, ε and Δ."""
+    idx = [body.bone_index(n) for n in JOINTS]
+    sk = body.skeleton(phi)
+    out = []
+    for key in ("chi_depth", "chi_inertial"):
+        ch = np.stack([getattr(i, key) if getattr(i, key) is not None else np.full(body.n_channels, np.nan)
+                       for i in infos])
+        _, p = sk.forward_kinematics(np.nan_to_num(ch))
+        e = np.linalg.norm(p[:, idx] - seq["joints"][:, idx], axis=-1).mean(axis=1) * 1000.0
+        out.append(np.where(np.all(np.isfinite(ch), axis=1), e, np.inf))
+    return out[0], out[1], np.array([i.eps for i in infos]), np.array([i.delta for i in infos])
+
+
+TAU1_GRID = np.array([0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.15, 1.3, 1.5, 2.0, np.inf])
+TAU2_GRID = np.array([0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 4.0, np.inf])
+
+
+def tune_taus(stats):
+    """(τ₁, τ₂) minimizing the mean error of the hypothesis eq. 6.8 selects, over the given frames."""
+    eD = np.concatenate([s[0] for s in stats])
+    eI = np.concatenate([s[1] for s in stats])
+    eps = np.concatenate([s[2] for s in stats])
+    dl = np.concatenate([s[3] for s in stats])
+    best = (np.inf, 1.15, 4.0)
+    for t1 in TAU1_GRID:
+        for t2 in TAU2_GRID:
+            sel = (eps < t1) & (dl < t2)
+            e = np.where(sel, eD, eI)
+            m = float(np.mean(np.minimum(e, 1000.0)))
+            if m < best[0] - 1e-9:
+                best = (m, float(t1), float(t2))
+    return best[1], best[2]
+
+
 def subject_eps_ref(seq, body, phi, db):
     """ε̄ of the subject: geodesic extrema distances of the first 10 frames of a frontal sequence."""
     tr = Tracker(body, phi, db, seq["intr"], seq["cam"], options=TRACKER)
@@ -258,6 +294,8 @@ def main(argv=None):
     ap.add_argument("--sequences", nargs="*", default=list(SEQUENCES))
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-tune", dest="tune", action="store_false",
+                    help="skip the leave-one-sequence-out tuning of τ₁, τ₂ (variants hDB-tuned, hDB+orient-tuned)")
     a = ap.parse_args(argv)
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -282,10 +320,12 @@ def main(argv=None):
               file=sys.stderr)
     ref_seq = seqs.get("D1") or next(iter(seqs.values()))
     eps_ref = subject_eps_ref(ref_seq, body, phi, db)
-    results = {v: {} for v in a.variants}
+    tuned = [v + "-tuned" for v in ("hDB", "hDB+orient") if v in a.variants and "hDB" in a.variants and a.tune]
+    results = {v: {} for v in list(a.variants) + tuned}
+    hdb_stats = {}
     frames_total = 0
-    time_total = {v: 0.0 for v in a.variants}
-    extra = {v: {} for v in a.variants}
+    time_total = {v: 0.0 for v in results}
+    extra = {v: {} for v in results}
     for name, s in seqs.items():
         for v in a.variants:
             generic = v == "baak"
@@ -295,22 +335,41 @@ def main(argv=None):
             time_total[v] += dt
             if infos:
                 extra[v][name] = {"inertial_share": round(float(np.mean([i.lookup == "inertial" for i in infos])), 3)}
+            if v == "hDB":
+                hdb_stats[name] = hypothesis_errors(body, phi, infos, s)
             print(f"  {name} {v}: {results[v][name]:.1f} mm, {len(ch) / dt:.1f} fps", file=sys.stderr)
         frames_total += s["depth"].shape[0]
+    # τ₁, τ₂ tuned leave-one-sequence-out (on the other sequences' hypothesis errors), then tracked
+    taus = {}
+    for name, s in seqs.items():
+        if not tuned:
+            break
+        others = [hdb_stats[n] for n in seqs if n != name]
+        t1, t2 = tune_taus(others) if others else (1.15, 4.0)
+        taus[name] = [t1, t2]
+        for v in tuned:
+            ch, infos, dt = track(s, body, phi, db, v[:-6], eps_ref, tau1=t1, tau2=t2)
+            err = joint_error_mm(body, phi, ch, s["joints"], s["q_truth"])
+            results[v][name] = round(float(np.nanmean(err)), 1)
+            time_total[v] += dt
+            extra[v][name] = {"inertial_share": round(float(np.mean([i.lookup == "inertial" for i in infos])), 3),
+                              "tau1": t1, "tau2": t2}
+            print(f"  {name} {v} (τ₁={t1}, τ₂={t2}): {results[v][name]:.1f} mm", file=sys.stderr)
     # table
     names = list(seqs)
-    print(f"{'variant':<12}" + "".join(f"{n:>8}" for n in names) + f"{'mean':>8}{'D5/D6':>8}{'fps':>7}")
+    print(f"{'variant':<17}" + "".join(f"{n:>8}" for n in names) + f"{'mean':>8}{'D5/D6':>8}{'fps':>7}")
     out = {"joint_error_mm": results, "joint_error_mm_mean": {}, "joint_error_mm_hard": {}, "fps": {},
            "frames": frames_total, "imu_orientation_error_deg": {n: round(s["imu_err_deg"], 2) for n, s in seqs.items()},
            "calibration_yaw_error_deg": {n: round(s["cal_yaw_err_deg"], 3) for n, s in seqs.items()},
            "lookup_stats": extra, "database_poses": db.n_poses, "test_actor": TEST_ACTOR, "db_actors": list(DB_ACTORS)}
-    for v in a.variants:
+    out["tau_loso"] = taus
+    for v in results:
         e = [results[v][n] for n in names]
         hard = [results[v][n] for n in ("D5", "D6") if n in results[v]]
         out["joint_error_mm_mean"][v] = round(float(np.mean(e)), 1)
         out["joint_error_mm_hard"][v] = round(float(np.mean(hard)), 1) if hard else None
         out["fps"][v] = round(frames_total / time_total[v], 1)
-        print(f"{v:<12}" + "".join(f"{x:>8.1f}" for x in e) + f"{out['joint_error_mm_mean'][v]:>8.1f}"
+        print(f"{v:<17}" + "".join(f"{x:>8.1f}" for x in e) + f"{out['joint_error_mm_mean'][v]:>8.1f}"
               f"{(out['joint_error_mm_hard'][v] or float('nan')):>8.1f}{out['fps'][v]:>7.1f}")
     if "hDB" in results and "dDB" in results and "iDB" in results:
         out["hDB_better_than_dDB_and_iDB"] = {n: bool(results["hDB"][n] < min(results["dDB"][n], results["iDB"][n]))
