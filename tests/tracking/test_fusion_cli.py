@@ -48,7 +48,7 @@ def recording(tmp_path_factory):
 def test_track_with_the_recordings_imus(recording, capsys):
     d, seq, body, db = recording
     a = _parser().parse_args([str(seq), "--posedb", "db.h5", "-o", str(d / "track.h5"), "--imu", "--imu-still",
-                              "0.25", "--fusion", "both"])
+                              "0.25", "--fusion", "both", "--preview", str(d / "track.gif")])
     assert run_track_fused(a, read_depth(str(seq)), body, None, db) == 0
     res = read_track(d / "track.h5")
     assert res.mode == "fusion-hybrid+orientation"
@@ -62,6 +62,10 @@ def test_track_with_the_recordings_imus(recording, capsys):
     idx = [body.bone_index(n) for n in ("thorax", "head", "lradius", "rradius", "ltibia", "rtibia")]
     err = np.linalg.norm(res.joints[:, idx] - truth[:, idx], axis=-1)
     assert np.nanmean(err) < 0.08
+    from PIL import Image
+
+    with Image.open(d / "track.gif") as im:  # depth | model, 12 frames
+        assert im.n_frames == 12 and im.size == (640, 240)
     out = capsys.readouterr().out
     assert '"lookup_inertial"' in out or "lookup_inertial" in out
 

@@ -90,15 +90,15 @@ def run_track_fused(a, seq, body, phi, db) -> int:
     res.meta["imu_source"] = a.imu or a.sequence
     write_track(a.output, res, body=body, force=a.force, sources=[a.sequence, a.posedb] + ([a.imu] if a.imu else []))
     log(f"wrote {a.output}")
-    if a.preview:
-        from ..viz.tracking import save_track_preview
+    if a.preview:  # the depth tracker's preview + the IMUs and which lookup won
+        from ..viz.fusion import save_fusion_preview
 
-        save_track_preview(a.preview, seq, res, body, force=a.force, max_frames=a.preview_frames)
+        save_fusion_preview(a.preview, seq, res, body, q, force=a.force, max_frames=a.preview_frames)
         log(f"wrote {a.preview}")
     if a.rrd:
-        from ..viz.tracking import save_rerun
+        from ..viz.fusion import save_fusion_rerun
 
-        save_rerun(a.rrd, seq, res, body, force=a.force)
+        save_fusion_rerun(a.rrd, seq, res, body, q, force=a.force)
         log(f"wrote {a.rrd}")
     ok = ~res.failed
     vis = np.nanmean(res.visibility[ok], axis=0) if ok.any() else np.full(5, np.nan)

@@ -461,6 +461,9 @@ class FusionTracker:
         return res, info
 
 
+_PER_FRAME = ("channels", "joints", "energy", "visibility", "seconds", "failed", "lost", "db_index")
+
+
 def track_fused(seq, body, phi, posedb: PoseDatabase, q_imu=None, *, options: FusionOptions = FusionOptions(),
                 eps_ref=None, calibration_pose=None, q_calibration=None, progress=False) -> TrackResult:
     """Track a :class:`~motionfusion.sensors.depth_sequence.DepthSequence` with IMU orientations.
@@ -500,21 +503,13 @@ def track_fused(seq, body, phi, posedb: PoseDatabase, q_imu=None, *, options: Fu
     for i in progress_track(range(N), progress=progress, total=N, desc="tracking (fusion)"):
         q = None if q_imu is None else q_imu[i]
         r, info = tr.step(seq.frame(i), q)
-        out.channels[i] = r.channels
-        out.joints[i] = r.joints
-        out.energy[i] = r.energy
-        out.energy_previous[i] = r.energies.get("previous", np.nan)
-        out.energy_database[i] = r.energies.get("database", np.nan)
+        for f in _PER_FRAME:
+            getattr(out, f)[i] = getattr(r, f)
+        out.energy_previous[i], out.energy_database[i] = (r.energies.get(k, np.nan) for k in ("previous", "database"))
         out.winner[i] = WINNERS.index(r.winner)
-        out.visibility[i] = r.visibility
         k = min(len(r.extrema_labels), E)
-        out.extrema_labels[i, :k] = r.extrema_labels[:k]
-        out.extrema_uv[i, :k] = r.extrema_uv[:k]
-        out.extrema_xyz[i, :k] = r.extrema_xyz[:k]
-        out.seconds[i] = r.seconds
-        out.failed[i] = r.failed
-        out.lost[i] = r.lost
-        out.db_index[i] = r.db_index
+        for f in ("extrema_labels", "extrema_uv", "extrema_xyz"):
+            getattr(out, f)[i, :k] = np.asarray(getattr(r, f))[:k]
         fus["lookup"].append(info.lookup)
         fus["eps"].append(None if not np.isfinite(info.eps) else round(info.eps, 4))
         fus["delta"].append(None if not np.isfinite(info.delta) else round(info.delta, 4))
