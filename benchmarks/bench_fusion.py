@@ -28,7 +28,12 @@ D6 walking in circles (jogLeftCircle) with the camera at 45°, so the person tur
 
 Variants (Figure 6.8): ``baak`` depth only (generic mean body, depth heading, dDB, every
 parameter optimized), ``dDB``, ``iDB``, ``hDB`` (thesis fusion), ``hDB+orient`` (selection and
-the IMU orientation term), ``dDB+orient`` (orientation term without the selection).
+the IMU orientation term), ``dDB+orient`` (orientation term without the selection). With the
+thesis's τ₁ = 1.15, τ₂ = 4.0 and additionally ``hDB-tuned`` / ``hDB+orient-tuned``: τ₁, τ₂ chosen
+**leave-one-sequence-out** — for each sequence, the grid point that minimizes, over the *other*
+five sequences' frames, the error of the hypothesis eq. 6.8 selects (placed χ_I^DB vs χ_S^DB of
+the hDB run) — then tracked (``tau_loso`` in the JSON). The orientation weight λ_o and α are
+fixed (0.002 m², 0.5), not tuned on these sequences.
 Joint error: mean Euclidean distance over the thesis's 16 joints (lower/middle/upper back, head,
 shoulders, elbows, wrists, hips, knees, ankles), after subtracting each joint's mean offset in the
 local frame of the true joint's bone (thesis §6.6 / §5.3), in mm.
