@@ -137,3 +137,45 @@ def test_physics_toolbox_g_force_is_in_g(tmp_path):
     head = ["time", "gFx", "gFy", "gFz", "ax", "ay", "az", "wx", "wy", "wz"]
     rows = np.column_stack([t, acc / 9.80665, acc - [0, 0, 9.81], gyr])  # ax…: gravity-free, not taken
     _check(read_imu_csv(_write(tmp_path / "toolbox.csv", head, rows))[0], t, acc, gyr)
+
+
+def test_cli_outputs_by_extension(tmp_path, capsys):
+    """-o chooses the writer by extension (.h5/.hdf5 container, .csv layout) or refuses (exit 2)."""
+    import json
+
+    from motionfusion.cli import main
+    from motionfusion.datasets import bundled
+
+    amc = str(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"))
+
+    def run(*argv):
+        code = main([str(a) for a in argv])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    for bad in ("sim.png", "sim", "sim.txt"):
+        code, _, err = run("simulate-imu", amc, "-o", tmp_path / bad)
+        assert code == 2 and "unknown output format" in err and ".csv" in err, err
+        assert not (tmp_path / bad).exists()
+    code, _, err = run("simulate-imu", amc, "--sensors", "thesis-ch3", "-o", tmp_path / "sim.csv")
+    assert code == 0, err
+    s, _ = read_imu_csv(tmp_path / "sim.csv")
+    assert s.names == ["hip", "forearm_l", "forearm_r", "shank_l", "shank_r"] and s.n_samples == 161
+    code, out, err = run("info", tmp_path / "sim.csv", "--format", "json")
+    assert code == 0, err
+    assert json.loads(out)[0]["sensors"].split() == s.names
+    # orient: CSV in, CSV out with q
+    one = ImuStream(names=["hip"], rate=s.rate, acc=s.acc[:, :1], gyr=s.gyr[:, :1])
+    write_imu_csv(tmp_path / "hip.csv", one)
+    code, _, err = run("orient", tmp_path / "hip.csv", "--method", "madgwick", "-o", tmp_path / "q.png")
+    assert code == 2 and "unknown output format" in err
+    code, _, err = run("orient", tmp_path / "hip.csv", "--method", "madgwick", "-o", tmp_path / "q.csv")
+    assert code == 0, err
+    q, _ = read_imu_csv(tmp_path / "q.csv")
+    assert q.q is not None and np.allclose(np.linalg.norm(q.q[:, 0], axis=-1), 1.0)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".") or p.suffix == ".tmp"] == []
+    code, _, err = run("orient", tmp_path / "hip.csv", "--method", "madgwick", "-o", tmp_path / "q.csv")
+    assert code == 2 and "exists" in err  # no silent overwrite
+    # convert refuses a CSV motion output
+    code, _, err = run("convert", amc, tmp_path / "m.csv")
+    assert code == 2 and "unknown output format '.csv'" in err

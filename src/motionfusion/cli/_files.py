@@ -59,12 +59,14 @@ def cmd_convert(a) -> int:
 def cmd_simulate_imu(a) -> int:
     import numpy as np
 
-    from ..io import hdf5
     from ..io.atomic import atomic_path, check_new
     from ..io.formats import load_motion
     from ..sensors.noise import NoiseModel
     from ..sensors.virtual import simulate_imu
 
+    from ..io.formats import imu_output_format, save_imu
+
+    out_fmt = imu_output_format(a.output)  # -o sim.png: refused before the work (exit 2)
     out = check_new([a.output, a.plot], force=a.force)[0]
     from ..errors import check_positive
 
@@ -97,7 +99,7 @@ def cmd_simulate_imu(a) -> int:
         s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed),
                          progress=True)
     with atomic_path(out, force=a.force) as tmp:  # the container appears only once the figure is drawn too
-        hdf5.write_h5(tmp, motion=m, imu=s, force=True, sources=[a.motion])
+        save_imu(tmp, s, motion=m, force=True, sources=[a.motion], fmt=out_fmt)  # .h5 container or .csv
         if a.plot:
             from ..viz.imu import plot_imu
 
@@ -143,7 +145,8 @@ def register(sub, verb) -> None:
                     help="for C3D input: marker groups of the sensors (preset hdm05-ch3, plug-in-gait, or a JSON file)")
     sp.add_argument("--c3d-up", choices=("z", "y", "x"), default="z",
                     help="vertical axis of the C3D lab frame, mapped to our z-up world (default z)")
-    sp.add_argument("-o", "--output", required=True, help="output HDF5 file")
+    sp.add_argument("-o", "--output", required=True,
+                    help="output: .h5/.hdf5 (container with the motion) or .csv (motionfusion.io.imu_csv layout)")
     sp.add_argument("--plot", help="also write a PNG figure of the signals")
     sp.add_argument("--smooth-hz", type=float, default=10.0,
                     help="zero-phase low-pass cut-off before differencing, Hz (default 10, as db build and templates "

@@ -13,7 +13,20 @@ def cmd_orient(a) -> int:
 
     from ..jobs.orientation import orient_file
 
-    s = orient_file(a.imu_file, a.output, method=a.method, force=a.force, use_mag=not a.no_mag)
+    from ..io.formats import imu_output_format, save_imu
+
+    if imu_output_format(a.output) == "csv":  # -o q.csv: the CSV layout of motionfusion.io.imu_csv (q, acc, gyr, mag)
+        import tempfile
+        from pathlib import Path
+
+        from ..io.atomic import check_new
+
+        check_new([a.output], force=a.force)
+        with tempfile.TemporaryDirectory(dir=Path(a.output).resolve().parent) as d:
+            s = orient_file(a.imu_file, Path(d) / "q.h5", method=a.method, use_mag=not a.no_mag)
+        save_imu(a.output, s, force=a.force)
+    else:
+        s = orient_file(a.imu_file, a.output, method=a.method, force=a.force, use_mag=not a.no_mag)
     log(f"wrote {a.output} (q: sensor → ENU, method {a.method})")
     rows = []
     for i, n in enumerate(s.names):
@@ -42,7 +55,7 @@ def register(sub, verb) -> None:
               cmd_orient)
     sp.add_argument("imu_file", help="BROAD .hdf5, motionfusion .h5 (/imu), IMU .csv, or qmt .mat")
     sp.add_argument("--method", choices=("ours", "vqf", "vqf_offline", "fusion", "madgwick"), default="ours")
-    sp.add_argument("-o", "--output", required=True)
+    sp.add_argument("-o", "--output", required=True, help="output: .h5/.hdf5 (container) or .csv")
     sp.add_argument("--no-mag", action="store_true", help="6-D mode: ignore the magnetometer")
     sp.add_argument("--force", action="store_true")
 

@@ -166,6 +166,37 @@ def load_clip(row: dict, rate: float | None = None) -> Motion:
     return m
 
 
+IMU_FORMATS = (".h5", ".hdf5", ".csv")
+
+
+def imu_output_format(path) -> str:
+    """``"h5"`` or ``"csv"`` for an IMU output path by its extension; :class:`FormatError` for any other
+    (a ``-o sim.png`` would otherwise get HDF5 under a name no reader accepts). Check it before the work."""
+    ext = fmt_suffix(path)
+    if ext in (".h5", ".hdf5"):
+        return "h5"
+    if ext == ".csv":
+        return "csv"
+    raise FormatError(path, f"unknown output format {ext or '(no extension)'!r} for IMU streams; expected one of "
+                            f"{', '.join(IMU_FORMATS)} (.csv: the layout of motionfusion.io.imu_csv, one column group "
+                            "per sensor)")
+
+
+def save_imu(path, stream: ImuStream, *, motion: Motion | None = None, force: bool = False, sources=(),
+             fmt: str | None = None) -> Path:
+    """Write an IMU stream by extension: the HDF5 container (with ``motion`` if given) or CSV in the
+    :mod:`motionfusion.io.imu_csv` layout (every sensor, ``name/`` prefixes; the motion is not
+    stored). ``fmt`` (``"h5"``/``"csv"``) overrides the extension, e.g. for a temporary path."""
+    fmt = fmt or imu_output_format(path)
+    if fmt == "csv":
+        from .imu_csv import write_imu_csv
+
+        write_imu_csv(path, stream, t=stream.t, sensor=None, force=force)
+    else:
+        hdf5.write_h5(path, motion=motion, imu=stream, force=force, sources=list(sources))
+    return Path(path)
+
+
 def save_motion(path, motion: Motion, force: bool = False, target_asf=None, bvh_unit: float = 0.01,
                 bvh_up: str = "y") -> list[Path]:
     """Write a motion; returns the files written (AMC output may add its ASF)."""
