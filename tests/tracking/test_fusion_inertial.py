@@ -139,3 +139,35 @@ def test_selection_eq_6_8():
 def test_relative_orientations_shape_check():
     with pytest.raises(ParameterError):
         relative_orientations(np.ones((5, 4)))
+
+
+def test_imu_heading_is_robust_where_the_depth_estimate_fails(body):
+    """A person turning on the spot by 360° in front of the camera: the torso-based depth heading
+    (:func:`motionfusion.tracking.extrema.estimate_heading`, as the depth tracker uses it, with the
+    previous frame's front) loses the front when the body is sideways or turned away; eq. 6.1
+    from the filtered trunk IMU does not."""
+    from motionfusion.sensors.depth_camera import look_at, preset
+    from motionfusion.sensors.raster import render_depth
+    from motionfusion.tracking.extrema import estimate_heading, frame_grid
+
+    intr = preset("kinect_v1_320x240")
+    cam = look_at([3.0, 0.0, 1.1], [0.0, 0.0, 0.95])
+    sk = body.skeleton(None)
+    n = 6 * 120
+    yaw = np.concatenate([np.zeros(240), np.linspace(0, 2 * np.pi, n)])
+    ch = np.zeros((yaw.size, body.n_channels))
+    ch[:, body.channel_names.index("root.rz")] = yaw
+    imu = realistic_imu(Motion(sk, ch, 120.0), "thesis-ch6", rng=np.random.default_rng(3))
+    q = imu.q[:, sensor_order(imu.names)]
+    qv0 = pose_sensor_orientations(body, None, ch[239])[0, 0]
+    frames = np.arange(240, yaw.size, 24)  # 5 Hz
+    f_imu = heading_from_root(q[frames, 0], q[239, 0], qv0, [1.0, 0.0, 0.0])
+    err_imu = np.degrees(np.abs(np.angle(np.exp(1j * (heading_angle(f_imu) - yaw[frames])))))
+    prev, err_depth = None, []
+    for k in frames:
+        z, _ = render_depth(body.pose(None, ch[k]).vertices, body.decimated.faces, intr, cam, cull_backfaces=True)
+        f = estimate_heading(frame_grid(z, intr, cam), cam.t, previous=prev)
+        prev = f
+        err_depth.append(np.degrees(abs(np.angle(np.exp(1j * (heading_angle(f) - yaw[k]))))))
+    assert err_imu.max() < 10.0
+    assert max(err_depth) > 60.0  # the depth estimate flips or locks to the camera side somewhere
