@@ -22,9 +22,10 @@ Sequences (proxies for Table 6.1 where HDM05 lacks the motion):
 D1 arm rotations, bending, grabbing (rotateArmsBothBackward, depositFloorR, grabHighR);
 D2 kicking, fast arms, jumping (kickLFront, throwBasketball, hopBothLegs);
 D3 jumping jacks (CMU 13_29) and squats (squat1Reps);
-D4 arms touching the body (elbowToKnee);
-D5 walking / sneaking with the camera at the side (``--camera-azimuth 90``);
-D6 walking in circles (jogLeftCircle) with the camera at 45°, so the person turns away.
+D4 arms touching the body (elbowToKnee, two takes);
+D5 sneaking forward (two takes) with the camera at the side (``--camera-azimuth 90``);
+D6 jogging in a circle and side twists (CMU 13_29) with the camera at 45°, so the person turns
+away from it.
 
 Variants (Figure 6.8): ``baak`` depth only (generic mean body, depth heading, dDB, every
 parameter optimized), ``dDB``, ``iDB``, ``hDB`` (thesis fusion), ``hDB+orient`` (selection and
@@ -85,9 +86,9 @@ SEQUENCES = {
     "D1": ([("hdm", "rotateArmsBothBackward1Reps"), ("hdm", "depositFloorR"), ("hdm", "grabHighR")], 0.0),
     "D2": ([("hdm", "kickLFront1Reps"), ("hdm", "throwBasketball"), ("hdm", "hopBothLegs1hops")], 0.0),
     "D3": ([("cmu", "13_29.amc", (1, 468)), ("hdm", "squat1Reps")], 0.0),
-    "D4": ([("hdm", "elbowToKnee1RepsLelbowStart")], 0.0),
-    "D5": ([("hdm", "sneak2StepsLStart")], 90.0),
-    "D6": ([("hdm", "jogLeftCircle4StepsRstart")], 45.0),
+    "D4": ([("hdm", "elbowToKnee1RepsLelbowStart"), ("hdm", "elbowToKnee1RepsLelbowStart", 1)], 0.0),
+    "D5": ([("hdm", "sneak2StepsLStart"), ("hdm", "sneak2StepsLStart", 1)], 90.0),
+    "D6": ([("hdm", "jogLeftCircle4StepsRstart"), ("cmu", "13_29.amc", (469, 1212))], 45.0),
 }
 #: variant → FusionOptions fields (None: the depth tracker alone, generic mean body)
 VARIANTS = {
@@ -108,7 +109,7 @@ def hdm_clip(cls, actor, take=0):
 
 def source_motion(spec, frames_each):
     if spec[0] == "hdm":
-        m = hdm_clip(spec[1], TEST_ACTOR)
+        m = hdm_clip(spec[1], TEST_ACTOR, spec[2] if len(spec) > 2 else 0)
     else:
         m = read_amc(CMU / spec[1], read_asf(CMU / "13.asf"), rate=120.0)
         a, b = spec[2]
