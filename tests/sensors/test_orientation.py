@@ -2,7 +2,9 @@
 
 Real data: BROAD trials 02 and 32 (short excerpts) and the qmt body-worn recording, from
 ``../shared/data``. Bounds were measured on these excerpts and given a margin; each test
-also checks a variant that must fail the same bound (so the test can fail).
+also checks a variant that must fail the same bound (so the test can fail). The kernel-vs-twin
+tests are in ``test_orientation_twin.py``, the disturbances a body-worn user meets in
+``test_orientation_robustness.py``.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ from motionfusion import rotations as rot
 from motionfusion.sensors import orientation as ori
 from motionfusion.sensors.imu import ImuStream
 from motionfusion.sensors.orientation import (
-    DEFAULT_PARAMS, FLAG_ACC_USED, FLAG_GYR_INVALID, FLAG_INITIALIZED, FLAG_MAG_DISTURBED,
+    FLAG_ACC_USED, FLAG_GYR_INVALID, FLAG_MAG_DISTURBED,
     FLAG_HARD_IRON, FLAG_MAG_USED, FLAG_REST, estimate_orientation, orient_stream,
 )
 from motionfusion.errors import ParameterError

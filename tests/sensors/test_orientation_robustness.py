@@ -141,8 +141,9 @@ def test_accelerometer_saturation_is_ridden_through():
 def test_gyroscope_saturation_is_flagged():
     """Trial 07 (fast rotation, up to 24 rad/s), 20–80 s, clipped at ±21 rad/s (0.6 %).
 
-    Measured 2.45° (clean 1.74°, VQF 2.66°). The clipped rotation is lost; the filter flags
-    the samples and inflates the attitude variance so that acc and mag pull it back.
+    Measured 2.45° (clean 1.74°, VQF 2.66°; 2.42° without telling the filter the range — the
+    clipped rotation is lost either way, the inflated attitude variance does not win it back
+    here). What the range buys is the flag on exactly the saturated samples.
     """
     d = _trial("07_undisturbed_fast_rotation_B", 20.0, 80.0)
     lim = 21.0

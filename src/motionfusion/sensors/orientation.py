@@ -67,7 +67,6 @@ import math
 import warnings
 from dataclasses import replace
 
-import numba
 import numpy as np
 
 from .. import rotations as rot
