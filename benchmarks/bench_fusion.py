@@ -67,7 +67,8 @@ from motionfusion.tracking.extrema import frame_grid, geodesic_extrema  # noqa: 
 from motionfusion.tracking.fusion import FusionOptions, FusionTracker  # noqa: E402
 from motionfusion.tracking.posedb import build_posedb  # noqa: E402
 from motionfusion.tracking.tracker import Tracker, TrackerOptions  # noqa: E402
-from motionfusion.tracking.imu_calibration import apply_imu_calibration, estimate_imu_calibration, imu_at_times  # noqa: E402
+from motionfusion.tracking.imu_calibration import (apply_imu_calibration, estimate_imu_calibration,  # noqa: E402
+                                                   imu_at_times)
 from motionfusion.tracking.inertial import extrema_reference, sensor_order  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
@@ -301,7 +302,7 @@ def main(argv=None):
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-tune", dest="tune", action="store_false",
-                    help="skip the leave-one-sequence-out tuning of τ₁, τ₂ (variants hDB-tuned, hDB+orient-tuned)")
+                    help="skip the leave-one-sequence-out tuning of τ₁, τ₂ (hDB-tuned, hDB+orient-tuned)")
     a = ap.parse_args(argv)
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -365,7 +366,8 @@ def main(argv=None):
     names = list(seqs)
     print(f"{'variant':<17}" + "".join(f"{n:>8}" for n in names) + f"{'mean':>8}{'D5/D6':>8}{'fps':>7}")
     out = {"joint_error_mm": results, "joint_error_mm_mean": {}, "joint_error_mm_hard": {}, "fps": {},
-           "frames": frames_total, "imu_orientation_error_deg": {n: round(s["imu_err_deg"], 2) for n, s in seqs.items()},
+           "frames": frames_total,
+           "imu_orientation_error_deg": {n: round(s["imu_err_deg"], 2) for n, s in seqs.items()},
            "calibration_yaw_error_deg": {n: round(s["cal_yaw_err_deg"], 3) for n, s in seqs.items()},
            "lookup_stats": extra, "database_poses": db.n_poses, "test_actor": TEST_ACTOR, "db_actors": list(DB_ACTORS)}
     out["tau_loso"] = taus

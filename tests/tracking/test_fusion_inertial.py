@@ -6,7 +6,6 @@ from motionfusion import rotations as rot
 from motionfusion.body import load
 from motionfusion.errors import ParameterError
 from motionfusion.motion import Motion
-from motionfusion.sensors.noise import NoiseModel
 from motionfusion.sensors.imu_realism import realistic_imu
 from motionfusion.sensors.virtual import sensor_trajectories
 from motionfusion.sensors.layouts import layout

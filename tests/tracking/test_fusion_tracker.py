@@ -46,8 +46,9 @@ def test_orientation_term_jacobian_matches_finite_differences(body, rig):
     for k, c in enumerate(rig.dof_channel[cols]):
         d = np.zeros(body.n_channels)
         d[c] = h
-        rp = orientation_term(sr, rig.transforms(ch + d)[0], A, rig.dof_bone, rig.dof_kind, rig.desc, cols, target, w)[0]
-        rm = orientation_term(sr, rig.transforms(ch - d)[0], A, rig.dof_bone, rig.dof_kind, rig.desc, cols, target, w)[0]
+        args = (A, rig.dof_bone, rig.dof_kind, rig.desc, cols, target, w)
+        rp = orientation_term(sr, rig.transforms(ch + d)[0], *args)[0]
+        rm = orientation_term(sr, rig.transforms(ch - d)[0], *args)[0]
         Jn[:, k] = (rp - rm) / (2 * h)
     assert np.max(np.abs(J - Jn)) < 1e-6
     # the residual is zero at the target and sensors with NaN targets are switched off

@@ -6,7 +6,7 @@ from motionfusion.body import PART_NAMES, load
 from motionfusion.errors import ParameterError, UnknownNameError
 from motionfusion.sensors.depth_camera import look_at, preset
 from motionfusion.sensors.raster import visible_vertices
-from motionfusion.tracking.visibility import (active_channels, bone_parts, part_channels, part_visibility,
+from motionfusion.tracking.visibility import (part_active_channels, bone_parts, part_channels, triangle_part_visibility,
                                               render_visibility, visible_parts)
 
 INTR = preset("kinect_v1_320x240")
@@ -41,11 +41,11 @@ def test_part_channels_partition_every_channel_once(body):
 
 def test_active_channels_is_the_union_of_the_parts(body):
     pc = part_channels(body)
-    act = active_channels(body, ("body", "rleg"))
+    act = part_active_channels(body, ("body", "rleg"))
     assert np.array_equal(act, np.union1d(pc["body"], pc["rleg"]))
-    assert active_channels(body, ()).size == 0
+    assert part_active_channels(body, ()).size == 0
     with pytest.raises(UnknownNameError):
-        active_channels(body, ("tail",))
+        part_active_channels(body, ("tail",))
 
 
 def test_visible_parts_threshold_is_strict_and_ignores_nan():
@@ -65,7 +65,7 @@ def test_eq_6_2_matches_a_direct_count(body):
     for k in range(len(PART_NAMES)):
         sel = m.parts == k
         assert vis.fraction[k] == pytest.approx(vv[sel].mean())
-    assert np.allclose(part_visibility(vis.tri_index, body), vis.fraction)
+    assert np.allclose(triangle_part_visibility(vis.tri_index, body), vis.fraction)
 
 
 def test_side_view_hides_the_far_arm(body):

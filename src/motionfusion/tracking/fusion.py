@@ -19,7 +19,7 @@ Per depth frame (Figure 6.3 of the thesis):
    (heading *and* inclination: relative features cannot tell standing from lying, the trunk
    sensor can), and placed at the observed body centre.
 4. **Visibility model** (§6.2) of χ^DB: V_b (eq. 6.2, :func:`.optimize.part_visibility` of the
-   z-buffer depth test), 𝓑_vis = {b : V_b > τ₃}, χ_act = ⋃ χ_b (:func:`.visibility.active_channels`)
+   z-buffer depth test), 𝓑_vis = {b : V_b > τ₃}, χ_act = ⋃ χ_b (:func:`.visibility.part_active_channels`)
    restricted to the bones the depth tracker optimizes at all.
 5. **Generative step** (§6.3, :func:`.optimize.optimize_pose` with ``active`` = χ_act) from χ^DB and
    from the last pose; the lower energy (eq. 6.3) wins (**late fusion**, §6.5); channels outside
@@ -44,7 +44,7 @@ the inertial lookup, the IMU heading and the orientation term off for that frame
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -61,9 +61,9 @@ from .inertial import (DEFAULT_TAU1, DEFAULT_TAU2, InertialIndex, extrema_reliab
                        inertial_features, orientation_discrepancy, relative_orientations, select_lookup, sensor_order)
 from .optimize import FrameData, OptimOptions, OptimResult, _correspond, energy, optimize_pose, \
     part_visibility, visible_samples
-from .posedb import PoseDatabase, _rz
+from .posedb import PoseDatabase
 from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult
-from .visibility import DEFAULT_TAU3, active_channels as part_active_channels
+from .visibility import DEFAULT_TAU3, part_active_channels
 
 __all__ = ["FUSION_MODES", "LOOKUPS", "FusionOptions", "FusionFrame", "SensorRig", "orientation_term",
            "optimize_pose_imu", "FusionTracker", "track_fused", "fusion_options", "add_fusion_args"]
@@ -281,8 +281,9 @@ class FusionTracker:
         orientations then (role order): eq. 6.1's t₀. Without them the first tracked frame is t₀.
     """
 
-    def __init__(self, body, phi, posedb: PoseDatabase, intrinsics, camera_pose, options: FusionOptions = FusionOptions(),
-                 *, eps_ref=None, calibration_pose=None, q_calibration=None, sensors="thesis-ch6"):
+    def __init__(self, body, phi, posedb: PoseDatabase, intrinsics, camera_pose,
+                 options: FusionOptions = FusionOptions(), *, eps_ref=None, calibration_pose=None,
+                 q_calibration=None, sensors="thesis-ch6"):
         o = options
         if o.lookup not in LOOKUPS:
             raise ParameterError(f"lookup: expected one of {', '.join(LOOKUPS)}, got {o.lookup!r}")

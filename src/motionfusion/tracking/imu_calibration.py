@@ -46,7 +46,7 @@ import numpy as np
 from .. import rotations as rot
 from ..errors import ParameterError
 from ..sensors.calibration import Calibration
-from .inertial import ROLE_SENSORS, ROLES, pose_sensor_orientations, sensor_order
+from .inertial import ROLES, pose_sensor_orientations, sensor_order
 
 __all__ = ["mean_orientation", "facing_pose", "estimate_imu_calibration", "apply_imu_calibration", "imu_at_times",
            "angular_speed", "estimate_clock_offset"]

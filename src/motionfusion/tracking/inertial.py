@@ -277,7 +277,8 @@ def heading_from_root(q_root, q_root_t0, q_virtual_t0, f_t0) -> np.ndarray:
     dq = rot.multiply(rot.conjugate(np.asarray(q_root_t0, dtype=float)), q)  # Δq(t)
     qv0 = np.asarray(q_virtual_t0, dtype=float)
     qv = rot.multiply(qv0, dq)  # q_χ,root(t)
-    return rot.rotate(rot.multiply(qv, rot.conjugate(qv0)), np.broadcast_to(np.asarray(f_t0, dtype=float), q.shape[:-1] + (3,)))
+    f0 = np.broadcast_to(np.asarray(f_t0, dtype=float), q.shape[:-1] + (3,))
+    return rot.rotate(rot.multiply(qv, rot.conjugate(qv0)), f0)
 
 
 def heading_angle(front) -> np.ndarray:

@@ -28,8 +28,8 @@ from ..body.model import PART_NAMES, BodyModel
 from ..errors import ParameterError, UnknownNameError
 from ..sensors.raster import label_visibility, render_depth, visible_vertices
 
-__all__ = ["DEFAULT_TAU3", "Visibility", "bone_parts", "part_channels", "active_channels", "visible_parts",
-           "part_visibility", "render_visibility"]
+__all__ = ["DEFAULT_TAU3", "Visibility", "bone_parts", "part_channels", "part_active_channels", "visible_parts",
+           "triangle_part_visibility", "render_visibility"]
 
 #: τ₃ of §6.2: a part is visible when more than this fraction of its vertices is seen.
 DEFAULT_TAU3 = 0.10
@@ -127,7 +127,7 @@ def visible_parts(fraction, *, tau3: float = DEFAULT_TAU3) -> tuple[str, ...]:
     return tuple(p for p, v in zip(PART_NAMES, f) if np.isfinite(v) and v > tau3)
 
 
-def active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.ndarray:
+def part_active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.ndarray:
     """χ_act = ⋃_{b ∈ parts} χ_b as sorted channel indices (§6.3).
 
     Parameters
@@ -145,7 +145,7 @@ def active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.ndarr
     --------
     >>> from motionfusion.body import load
     >>> body = load()
-    >>> act = active_channels(body, ("body", "larm"))
+    >>> act = part_active_channels(body, ("body", "larm"))
     >>> "root.tx" in [body.channel_names[i] for i in act], "rradius.rx" in [body.channel_names[i] for i in act]
     (True, False)
     """
@@ -158,7 +158,7 @@ def active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.ndarr
     return np.unique(np.concatenate(idx)) if idx else np.zeros(0, dtype=np.int64)
 
 
-def part_visibility(tri_index, body: BodyModel, mesh: str = "decimated") -> np.ndarray:
+def triangle_part_visibility(tri_index, body: BodyModel, mesh: str = "decimated") -> np.ndarray:
     """V_b (eq. 6.2) per part from a triangle-id image of the body mesh, (5,) float.
 
     ``tri_index`` (H, W) indexes ``body.mesh(mesh).faces`` (−1 or ids ≥ the face count, e.g. a

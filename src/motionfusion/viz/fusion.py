@@ -79,7 +79,8 @@ def save_fusion_preview(path, seq, track, body, q_imu, *, force: bool = False, m
             d.ellipse([W + ua[s] - 3, va[s] - 3, W + ua[s] + 3, va[s] + 3], fill=col)
         lk = fus.get("lookup", [""] * N)[i] or "-"
         eps, dl = fus.get("eps", [None] * N)[i], fus.get("delta", [None] * N)[i]
-        txt = f"lookup: {lk}" + (f"  eps={eps:.2f}" if eps is not None else "") + (f"  D={dl:.2f}" if dl is not None else "")
+        txt = f"lookup: {lk}" + (f"  eps={eps:.2f}" if eps is not None else "")
+        txt += f"  D={dl:.2f}" if dl is not None else ""
         d.text((W + 4, seq.intrinsics.height - 14), txt, fill=(255, 220, 0) if lk == "inertial" else (120, 200, 255))
         frames.append(np.asarray(img))
     rate = float(track.rate) * len(idx) / max(N, 1)
