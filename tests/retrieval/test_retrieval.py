@@ -117,6 +117,29 @@ def test_db_build_progress_counts_frames(tmp_path, monkeypatch):
     assert done == sorted(done) and len(seen) > 4  # within-clip steps, not one per clip
 
 
+def test_clips_too_short_for_the_query_are_skipped_exactly(db_path):
+    from motionfusion.retrieval.dtw import SubsequenceDTW, subsequence_dtw
+    from motionfusion.retrieval.search import distance_function
+
+    with Database(db_path) as db:
+        lens = sorted(c.stop - c.start for c in db.clips)
+        K = 3 * lens[len(lens) // 2]  # half of the clips are shorter than a third of the query
+        c0 = db.clips[0]
+        X = np.tile(db.features("ghat", c0.start, c0.stop), (K // (c0.stop - c0.start) + 1, 1))[:K]
+        search = SubsequenceDTW(X)
+        assert search.min_match_length() == -(-(K - 1) // 3) + 1
+        delta, start = distance_function(db, X, "ghat")
+        for c in db.clips[:12]:
+            d_ref, s_ref = subsequence_dtw(X, db.features("ghat", c.start, c.stop))
+            np.testing.assert_array_equal(delta[c.start:c.stop], d_ref)
+            if c.stop - c.start < search.min_match_length():
+                assert np.isinf(d_ref).all() and (start[c.start:c.stop] == -1).all()
+        # a query one frame shorter than that bound does reach the longest clip
+        L = lens[-1]
+        assert SubsequenceDTW(np.zeros((3 * (L - 1) + 1, 2))).min_match_length() == L
+        assert SubsequenceDTW(np.zeros((50, 2)), step_sizes_sigma="classic").min_match_length() == 1
+
+
 def test_reset_equals_a_fresh_search():
     from motionfusion.retrieval.dtw import SubsequenceDTW
 

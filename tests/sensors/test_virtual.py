@@ -188,3 +188,16 @@ def test_chunked_kinematics_are_bit_identical(hdm05_bd):
     q1, p1 = sensor_trajectories(fresh(), specs, chunk=7, progress=lambda d, n, s: seen.append(d))
     assert np.array_equal(q0, q1) and np.array_equal(p0, p1)
     assert len(seen) == -(-m.n_frames // 7)
+
+
+def test_sensor_by_sensor_is_bit_identical(hdm05_bd, monkeypatch):
+    import motionfusion.sensors.virtual as virtual
+
+    _, m = hdm05_bd
+    for sm in (None, 10.0):
+        whole = simulate_imu(m, "thesis-ch3", smooth_hz=sm)
+        monkeypatch.setattr(virtual, "PER_SENSOR_ABOVE", 0)
+        split = simulate_imu(m, "thesis-ch3", smooth_hz=sm)
+        monkeypatch.undo()
+        for f in ("q", "acc", "gyr", "mag", "pos"):
+            assert np.array_equal(getattr(whole, f), getattr(split, f)), (sm, f)

@@ -98,6 +98,8 @@ def cmd_simulate_imu(a) -> int:
         _apply_bone_map(m, a.bone_map)
         s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed),
                          progress=True)
+    if s.n_samples > 100_000:
+        log(f"writing {out} ({s.n_samples} samples) …")
     with atomic_path(out, force=a.force) as tmp:  # the container appears only once the figure is drawn too
         save_imu(tmp, s, motion=m, force=True, sources=[a.motion], fmt=out_fmt)  # .h5 container or .csv
         if a.plot:

@@ -932,6 +932,26 @@ class SubsequenceDTW:
         self._D.fill(np.inf)
         self._S.fill(-1)
 
+    def skip(self, n: int):
+        """Pass over ``n`` database frames that cannot hold a match: ``(delta, start)`` = (+∞, −1)
+        for them, and the state is reset (no path runs through them).
+
+        For a clip too short for the query (see :meth:`min_match_length`) this gives exactly
+        what :meth:`update` would, without the O(K n) work.
+        """
+        n = int(n)
+        self.reset()
+        self.n_frames += n
+        return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+
+    def min_match_length(self) -> int:
+        """The fewest database frames any match of this query covers (1 when the steps allow a
+        step that does not advance along the database, e.g. the classic (1, 0))."""
+        if np.any((self._sm == 0) & (self._sn > 0)):
+            return 1
+        ratio = float(np.max(self._sn / np.maximum(self._sm, 1)))  # query frames per database frame
+        return int(np.ceil((self.K - 1) / ratio)) + 1 if ratio > 0 else 1
+
     def _run(self, XT, Y, C, use_matrix, n):
         out_d = np.empty(n, dtype=np.float64)
         out_s = np.empty(n, dtype=np.int64)

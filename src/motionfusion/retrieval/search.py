@@ -61,7 +61,12 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
     if hasattr(db, "shard_distance_functions"):  # a sharded database: shard by shard, on its scheduler
         return db.shard_distance_functions(X, feature, steps)
     search = SubsequenceDTW(X, step_sizes_sigma=steps)
-    starts_set = {c.start for c in db.clips}
+    # a clip shorter than the shortest possible match (a third of the query with the thesis
+    # steps) is passed over: its Δ is +∞ whatever the DTW, and a long query is cheap to refuse
+    min_len = search.min_match_length()
+    clip_len = {c.start: c.stop - c.start for c in db.clips}
+    starts_set = set(clip_len)
+    short = False
     clip_starts = np.array(sorted(starts_set), dtype=np.int64)
     ds, ss = [], []
     pos = 0
@@ -79,7 +84,8 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
             for a, b in zip(cuts[:-1], cuts[1:]):
                 if int(pos + a) in starts_set:
                     search.reset()
-                d, s = search.update(Y[a:b])
+                    short = clip_len[int(pos + a)] < min_len
+                d, s = search.skip(b - a) if short else search.update(Y[a:b])
                 ds.append(d)
                 ss.append(s)
                 bar.update(b - a)

@@ -123,13 +123,38 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def imu_from_trajectory(q, p, rate: float, names, *, smooth_hz: float | None = None,
-                        gravity: float = GRAVITY, earth_field=EARTH_FIELD, bones=None, meta=None) -> ImuStream:
+                        gravity: float = GRAVITY, earth_field=EARTH_FIELD, bones=None, meta=None,
+                        progress=False) -> ImuStream:
     """Simulate IMU readings from sensor orientations ``q (N,S,4)`` and positions ``p (N,S,3)``.
 
-    See the module docstring for the equations and the finite-difference scheme.
+    See the module docstring for the equations and the finite-difference scheme. Long inputs are
+    processed one sensor at a time (every sensor on its own anyway; the results are the same bit
+    for bit), so the working memory is that of one sensor's temporaries plus the outputs.
     """
-    q = rot.canonicalize_sequence(np.asarray(q, dtype=float))
+    q = np.asarray(q, dtype=float)
     p = np.asarray(p, dtype=float)
+    if q.ndim == 3 and q.shape[1] > 1 and q.shape[0] * q.shape[1] > PER_SENSOR_ABOVE:
+        out = {k: np.empty(p.shape[:2] + (4 if k == "q" else 3,)) for k in ("q", "acc", "gyr", "mag", "pos")}
+        from ..progress import track
+
+        for j in track(range(q.shape[1]), progress=progress, desc="sensors", unit="sensor"):
+            r = _imu_arrays(q[:, j:j + 1], p[:, j:j + 1], rate, smooth_hz, gravity, earth_field)
+            for k, v in r.items():
+                out[k][:, j:j + 1] = v
+    else:
+        out = _imu_arrays(q, p, rate, smooth_hz, gravity, earth_field)
+    info = {"simulated": True, "smooth_hz": smooth_hz, "gravity": gravity,
+            "earth_field_uT": list(map(float, earth_field)), "derivatives": "central 2nd order; acc ends repeat neighbour"}
+    info.update(meta or {})
+    return ImuStream(names=list(names), rate=rate, frame="F_GO", bones=bones, meta=info, **out)
+
+
+#: samples × sensors above which :func:`imu_from_trajectory` works sensor by sensor
+PER_SENSOR_ABOVE = 200_000
+
+
+def _imu_arrays(q, p, rate, smooth_hz, gravity, earth_field) -> dict:
+    q = rot.canonicalize_sequence(q)
     dt = 1.0 / rate
     if smooth_hz:
         p = _lowpass(p, rate, smooth_hz)
@@ -138,14 +163,12 @@ def imu_from_trajectory(q, p, rate: float, names, *, smooth_hz: float | None = N
     g = np.array([0.0, 0.0, gravity])
     qc = rot.conjugate(q)
     acc = rot.rotate(qc, m + g)
+    del m
     qdot = _first_derivative(q, dt)
     gyr = 2.0 * rot.multiply(qc, qdot)[..., 1:]
+    del qdot
     mag = rot.rotate(qc, np.broadcast_to(np.asarray(earth_field, dtype=float), p.shape))
-    info = {"simulated": True, "smooth_hz": smooth_hz, "gravity": gravity,
-            "earth_field_uT": list(map(float, earth_field)), "derivatives": "central 2nd order; acc ends repeat neighbour"}
-    info.update(meta or {})
-    return ImuStream(names=list(names), rate=rate, q=q, acc=acc, gyr=gyr, mag=mag, pos=p, frame="F_GO",
-                     bones=bones, meta=info)
+    return {"q": q, "acc": acc, "gyr": gyr, "mag": mag, "pos": p}
 
 
 #: frames per forward-kinematics chunk: the full (N, B, 7) bone trajectories of an hour at 120 Hz
@@ -202,14 +225,15 @@ def simulate_imu(motion: Motion, sensors="thesis-ch3", *, smooth_hz: float | Non
     rng : numpy.random.Generator, optional
         Random source for the noise (default: ``np.random.default_rng(0)``).
     progress : bool or callable
-        Progress of the forward kinematics (chunks of :data:`FK_CHUNK` frames).
+        Progress of the forward kinematics (chunks of :data:`FK_CHUNK` frames) and, for long
+        motions, of the sensors.
     """
     specs = sensors if isinstance(sensors, list) and sensors and isinstance(sensors[0], SensorSpec) \
         else layout(motion.skeleton, sensors)
     q, p = sensor_trajectories(motion, specs, progress=progress)
     stream = imu_from_trajectory(
         q, p, motion.rate, [s.name for s in specs], smooth_hz=smooth_hz, gravity=gravity,
-        earth_field=earth_field, bones=[s.bone_name for s in specs],
+        earth_field=earth_field, bones=[s.bone_name for s in specs], progress=progress,
         meta={"source": motion.meta.get("source", motion.name),
               "layout": sensors if isinstance(sensors, str) else "custom",
               "sensor_offsets_m": {s.name: s.position.tolist() for s in specs},
