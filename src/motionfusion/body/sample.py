@@ -144,12 +144,8 @@ def write_mesh(path, vertices, faces, *, comments=(), force: bool = False) -> No
                 np.savetxt(fh, np.c_[np.full(len(F), 3), F], fmt="%d %d %d %d")
 
 
-def read_mesh(path):
-    """Vertices (V, 3) and faces (F, 3) (or None) of an OBJ/PLY mesh or point cloud.
+def read_mesh(path) -> np.ndarray:
+    """Vertices (P, 3) of an OBJ/PLY body mesh in file order (:func:`motionfusion.io.pointcloud.read_mesh_vertices`)."""
+    from ..io.pointcloud import read_mesh_vertices
 
-    Reads through :mod:`motionfusion.io.depth` when it offers a mesh reader, else through a
-    small reader of OBJ ``v``/``f`` lines and ASCII/binary PLY vertex/face elements.
-    """
-    from ..shape.clouds import read_points_file
-
-    return read_points_file(path, faces=True)
+    return read_mesh_vertices(path)

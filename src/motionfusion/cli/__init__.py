@@ -21,7 +21,7 @@ from ._common import FORMATS, UserError, kv_rows, log, motion_opts, print_table
 __all__ = ["main", "UserError", "print_table", "kv_rows", "log", "motion_opts", "GROUPS"]
 
 #: verb-group modules, in the order their verbs appear in ``motionfusion --help``
-GROUPS = ["_files", "_orientation", "_retrieval", "_templates", "_reconstruction", "_depth", "_tracking", "_batch", "_demo"]
+GROUPS = ["_files", "_orientation", "_retrieval", "_templates", "_reconstruction", "_depth", "_shape", "_tracking", "_batch", "_demo"]
 
 
 def _user_errors() -> tuple[type, ...]:
@@ -72,6 +72,11 @@ def main(argv=None) -> int:
         with interrupt_guard():
             return int(a.func(a) or 0)
     except _user_errors() as e:
+        print(f"motionfusion {a.verb}: error: {e}", file=sys.stderr)
+        return 2
+    except ImportError as e:  # a missing optional extra (the message names its pip install) is the user's to fix
+        if "pip install" not in str(e):
+            raise
         print(f"motionfusion {a.verb}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as e:

@@ -42,7 +42,8 @@ def vertex_errors(body, phi, truth_vertices, *, compensate: bool = True, iterati
                              f"got {T.shape}")
     phi = body._phi(phi)
     if compensate:
-        _, ch, _ = fit_to_vertices(body, T, phi0=phi, fit_phi=False, mesh="full", iterations=iterations)
+        _, ch, _ = fit_to_vertices(body, T, phi0=phi, fit_phi=False, mesh="full", iterations=iterations,
+                                   stride=3)
         V = body.pose(phi, ch[0], mesh="full").vertices
     else:
         ch = np.zeros((1, body.n_channels))
@@ -110,5 +111,5 @@ def pca_floor(body, truth_vertices, *, iterations: int = 40):
     m = body.full
     A = m.basis.reshape(-1, body.n_shape)
     phi0, *_ = np.linalg.lstsq(A, (T - m.mean).reshape(-1), rcond=None)
-    phi, _, _ = fit_to_vertices(body, T, phi0=phi0, fit_phi=True, mesh="full", iterations=iterations)
+    phi, _, _ = fit_to_vertices(body, T, phi0=phi0, fit_phi=True, mesh="full", iterations=iterations, stride=3)
     return phi

@@ -8,15 +8,11 @@ joined when |Δz| < ``jump``) that is person-sized (narrower than 1.6 m, taller 
 walls and furniture behind a depth jump are other regions. Pieces cut off by a hole (a hand)
 are kept when they lie within 0.25 m of the person's bounding box and not behind it.
 
-From a point-cloud file (:func:`read_points_file`: OBJ ``v`` lines, ASCII or binary PLY
-vertices): points in the camera frame (x right, y down, z forward) by default, as PDT13's OBJ
-depth views are, or already in a z-up world frame. :func:`person_from_points` removes the floor
-plane if there is one and keeps the largest 5 cm-connected cluster.
-
-I/O: when :mod:`motionfusion.io.depth` (depth-image readers) is present, :func:`load_view_file`
-uses it for PNG / raw / ``.npy`` depth images; the OBJ/PLY readers here are small on purpose
-(vertices and triangles only, no materials), written because neither trimesh nor plyfile is a
-dependency.
+From a point-cloud file (:func:`read_points_file`, through :mod:`motionfusion.io.pointcloud`):
+points in the camera frame (x right, y down, z forward) by default, as PDT13's OBJ depth views
+are, or already in a z-up world frame. :func:`person_from_points` removes the floor plane if
+there is one and keeps the largest 5 cm-connected cluster. Depth images (16-bit PNG, raw,
+``.npy``) are read by :func:`motionfusion.io.depth.read_depth`.
 """
 from __future__ import annotations
 
@@ -25,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
-from ..errors import FormatError, ParameterError
+from ..errors import ParameterError
 from ..sensors.depth import fit_plane_ransac, segment_foreground
 from ..sensors.depth_camera import depth_to_points, look_at
 from .fit import MIN_POINTS, View
@@ -198,124 +194,18 @@ def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 
 
 
 # ------------------------------------------------------------------------------------ files
-def _read_obj(path, faces):
-    V, F = [], []
-    with open(path, "r", errors="replace") as fh:
-        for ln, line in enumerate(fh, 1):
-            if line.startswith("v "):
-                parts = line.split()
-                try:
-                    V.append([float(parts[1]), float(parts[2]), float(parts[3])])
-                except (ValueError, IndexError):
-                    raise FormatError(path, "expected 'v x y z'", line=ln) from None
-            elif faces and line.startswith("f "):
-                try:
-                    idx = [int(t.split("/")[0]) for t in line.split()[1:]]
-                except ValueError:
-                    raise FormatError(path, "expected 'f i j k'", line=ln) from None
-                idx = [i - 1 if i > 0 else len(V) + i for i in idx]
-                for j in range(1, len(idx) - 1):
-                    F.append([idx[0], idx[j], idx[j + 1]])
-    if not V:
-        raise FormatError(path, "no 'v' lines: not an OBJ mesh or point cloud")
-    return np.asarray(V, dtype=float), (np.asarray(F, dtype=np.int64) if F else None)
+def read_points_file(path, *, unit: float = 1.0, frame: str = "camera") -> np.ndarray:
+    """Points (N, 3) of a PLY/OBJ cloud (:func:`motionfusion.io.pointcloud.read_point_cloud`) in the
+    fit's world frame: ``frame="camera"`` (x right, y down, z forward) is turned by
+    :func:`level_camera_pose`; ``"world"`` (z up) is taken as it is."""
+    from ..io.pointcloud import read_point_cloud
 
-
-_PLY_TYPES = {"char": "i1", "uchar": "u1", "short": "i2", "ushort": "u2", "int": "i4", "uint": "u4",
-              "float": "f4", "double": "f8", "int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2",
-              "int32": "i4", "uint32": "u4", "float32": "f4", "float64": "f8"}
-
-
-def _read_ply(path, faces):
-    with open(path, "rb") as fh:
-        if fh.readline().strip() != b"ply":
-            raise FormatError(path, "not a PLY file (first line is not 'ply')", line=1)
-        fmt, elements = None, []
-        ln = 1
-        while True:
-            line = fh.readline()
-            ln += 1
-            if not line:
-                raise FormatError(path, "PLY header without 'end_header'", line=ln)
-            t = line.decode("ascii", "replace").split()
-            if not t:
-                continue
-            if t[0] == "format":
-                fmt = t[1]
-            elif t[0] == "element":
-                elements.append([t[1], int(t[2]), []])
-            elif t[0] == "property":
-                if not elements:
-                    raise FormatError(path, "property before any element", line=ln)
-                elements[-1][2].append(t[1:])
-            elif t[0] == "end_header":
-                break
-        if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-            raise FormatError(path, f"unknown PLY format {fmt!r}")
-        V = F = None
-        if fmt == "ascii":
-            rest = fh.read().decode("ascii", "replace").split("\n")
-            pos = 0
-            for name, n, props in elements:
-                rows = rest[pos:pos + n]
-                pos += n
-                if name == "vertex":
-                    names = [p[-1] for p in props]
-                    try:
-                        arr = np.array([[float(x) for x in r.split()[:len(names)]] for r in rows])
-                        V = arr[:, [names.index(c) for c in "xyz"]]
-                    except (ValueError, IndexError):
-                        raise FormatError(path, "vertex rows must hold x y z") from None
-                elif name == "face" and faces:
-                    F = []
-                    for r in rows:
-                        v = [int(x) for x in r.split()]
-                        k = v[0]
-                        for j in range(1, k - 1):
-                            F.append([v[1], v[1 + j], v[2 + j]])
-                    F = np.asarray(F, dtype=np.int64)
-        else:
-            end = "<" if fmt == "binary_little_endian" else ">"
-            for name, n, props in elements:
-                if all(p[0] != "list" for p in props):
-                    dt = np.dtype([(p[-1], end + _PLY_TYPES[p[0]]) for p in props])
-                    arr = np.frombuffer(fh.read(dt.itemsize * n), dtype=dt, count=n)
-                    if name == "vertex":
-                        V = np.stack([arr[c].astype(float) for c in "xyz"], axis=1)
-                else:
-                    if len(props) != 1:
-                        raise FormatError(path, f"element {name}: only a single list property is supported")
-                    _, ct, it, _ = props[0]
-                    cdt = np.dtype(end + _PLY_TYPES[ct])
-                    idt = np.dtype(end + _PLY_TYPES[it])
-                    Fl = []
-                    for _ in range(n):
-                        k = int(np.frombuffer(fh.read(cdt.itemsize), cdt)[0])
-                        v = np.frombuffer(fh.read(idt.itemsize * k), idt)
-                        for j in range(1, k - 1):
-                            Fl.append([v[0], v[j], v[j + 1]])
-                    if name == "face" and faces:
-                        F = np.asarray(Fl, dtype=np.int64)
-        if V is None:
-            raise FormatError(path, "PLY without a vertex element")
-        return V, F
-
-
-def read_points_file(path, *, faces: bool = False):
-    """Points (N, 3) of an OBJ or PLY file (and its triangles (F, 3) or None with ``faces``)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FormatError(path, "no such file")
-    ext = path.suffix.lower()
-    if ext == ".obj":
-        V, F = _read_obj(path, faces)
-    elif ext == ".ply":
-        V, F = _read_ply(path, faces)
-    else:
-        raise FormatError(path, "expected a .obj or .ply point cloud / mesh")
-    if not np.all(np.isfinite(V)):
-        raise FormatError(path, "non-finite vertex coordinates")
-    return (V, F) if faces else V
+    P = read_point_cloud(path, unit=unit).points
+    if frame == "camera":
+        return level_camera_pose().camera_to_world(P)
+    if frame != "world":
+        raise ParameterError(f"frame must be 'camera' or 'world', got {frame!r}")
+    return P
 
 
 def views_from_depth(depth, intrinsics, pose, facings, *, names=None, background=None, seed: int = 0):

@@ -73,7 +73,10 @@ class FitOptions:
     """Options of :func:`fit_shape` (defaults tuned on sampled bodies, see the benchmark).
 
     tau : float
-        Point-to-point / point-to-plane switch distance τ (m), 15 mm as in the thesis.
+        Point-to-point / point-to-plane switch distance τ (m). The thesis uses 15 mm; with the
+        structured-light model at 2.7 m (σ_z ≈ 10 mm, 21 mm disparity steps) 40 mm is better
+        (tuned on the sampled bodies of seeds 1–10: 11.9 → 4.8 mm mean error together with
+        ``m2c_max_angle``; the benchmark reports held-out bodies).
     levels : tuple of (n_mesh, n_cloud, iterations)
         Multi-scale schedule; ``None`` = all visible vertices / all cloud points.
     gates : tuple of float
@@ -86,6 +89,10 @@ class FitOptions:
         A cloud → mesh pair ends at the closest *vertex*, up to about one edge length from the
         closest surface point; its τ is widened by this factor times the vertex's mean edge
         length (0 = the thesis's plain τ).
+    m2c_max_angle : float
+        Mesh → cloud pairs only for vertices seen at an incidence below this angle (deg): depth
+        sensors lose the surface near silhouettes (edge and grazing dropouts), and vertices there
+        would pull the model inside the data's shrunken outline. 90 = every visible vertex.
     method : "lm" or "gd"
     point_only : bool
         No point-to-plane term (d_τ = d_point everywhere).
@@ -95,13 +102,14 @@ class FitOptions:
         Seed of the random correspondence subsets.
     """
 
-    tau: float = 0.015
+    tau: float = 0.04
     levels: tuple = ((400, 800, 8), (1500, 3000, 6), (None, None, 5))
     gates: tuple = (0.30, 0.12, 0.06)
     robust_scale: float = 0.02
     shape_prior: float = 5e-7
     pose_prior: float = 5e-5
     spacing_factor: float = 1.0
+    m2c_max_angle: float = 45.0
     method: str = "lm"
     point_only: bool = False
     both_directions: bool = True
@@ -389,7 +397,7 @@ def _prior(theta, rig, K, opt):
 
 
 def fit_shape(body, views, *, options: FitOptions | None = None, phi0=None, progress=False, mesh: str = "decimated",
-              fit_phi: bool = True) -> ShapeResult:
+              fit_phi: bool = True, chans0=None) -> ShapeResult:
     """Fit one shape φ and one pose χ_k per view to K point clouds (thesis §5.2.3, eq. 5.8).
 
     Parameters
@@ -406,6 +414,9 @@ def fit_shape(body, views, *, options: FitOptions | None = None, phi0=None, prog
         Model mesh whose vertices make the correspondences (default the decimated one).
     fit_phi : bool
         False keeps φ = ``phi0`` and fits the poses only.
+    chans0 : (K, C) array, optional
+        Initial poses (default: the standard pose placed on each cloud).
+
 
     Returns
     -------
@@ -429,7 +440,7 @@ def fit_shape(body, views, *, options: FitOptions | None = None, phi0=None, prog
     if not views:
         raise ParameterError("fit_shape: no views")
     with _one_blas_thread():
-        return _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi)
+        return _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0)
 
 
 def _one_blas_thread():
@@ -443,12 +454,12 @@ def _one_blas_thread():
     return threadpool_limits(1)
 
 
-def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi):
+def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
     t0 = time.perf_counter()
     rig = _Rig(body, mesh, opt.dofs)
     R, A, K = rig.R, rig.A, len(views)
     phi = np.zeros(R) if phi0 is None else np.asarray(phi0, dtype=float).reshape(R).copy()
-    chans = _views_init(rig, views, phi)
+    chans = _views_init(rig, views, phi) if chans0 is None else [np.asarray(c, float).copy() for c in chans0]
     theta = np.concatenate([phi] + [c[rig.chan] for c in chans])
     trees = [cKDTree(v.points) for v in views]
     cams = [_visibility_camera(v.camera_center, v.points) for v in views]
@@ -482,9 +493,13 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi):
                     raise ParameterError(f"view {v.name or k}: the body model left the camera's view")
                 fl = v.meta.get("floor")
                 vis_m = vis
+                if opt.m2c_max_angle < 90.0:  # no mesh -> cloud pairs where the sensor drops grazing surface
+                    ray = v.camera_center[None] - X[vis]
+                    cosi = np.einsum("pi,pi->p", N[vis], ray) / np.linalg.norm(ray, axis=1)
+                    vis_m = vis[cosi > math.cos(math.radians(opt.m2c_max_angle))]
                 if fl is not None:  # vertices in the band removed with the floor have no data
-                    hgt = X[vis] @ np.asarray(fl[0]) + fl[1]
-                    vis_m = vis[hgt > fl[2] + 0.01]
+                    hgt = X[vis_m] @ np.asarray(fl[0]) + fl[1]
+                    vis_m = vis_m[hgt > fl[2] + 0.01]
                 msub = vis_m if n_mesh is None or n_mesh >= vis_m.size else rng.choice(vis_m, n_mesh,
                                                                                         replace=False)
                 d1, q1 = trees[k].query(X[msub])
@@ -600,7 +615,7 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi):
 
 
 def fit_to_vertices(body, targets, *, phi0=None, chans0=None, fit_phi: bool = True, mesh: str = "full",
-                    iterations: int = 30, shape_prior: float = 0.0, dofs=FIT_DOFS, weights=None):
+                    iterations: int = 30, shape_prior: float = 0.0, dofs=FIT_DOFS, weights=None, stride: int = 1):
     """Fit φ (optional) and poses to meshes with known vertex correspondences (point-to-point).
 
     Used by the evaluation (§5.2.4): the pose compensation with φ fixed, and the PCA floor (φ
@@ -620,6 +635,8 @@ def fit_to_vertices(body, targets, *, phi0=None, chans0=None, fit_phi: bool = Tr
     dofs : sequence of channel names fitted
     weights : (P,) array, optional
         Per-vertex weights (e.g. 0 on the head).
+    stride : int
+        Use every ``stride``-th vertex only (faster; the full mesh is dense).
 
     Returns
     -------
@@ -636,10 +653,11 @@ def fit_to_vertices(body, targets, *, phi0=None, chans0=None, fit_phi: bool = Tr
     R, A = rig.R, rig.A
     phi = np.zeros(R) if phi0 is None else np.asarray(phi0, dtype=float).copy()
     chans = [np.zeros(rig.C) for _ in range(K)] if chans0 is None else [np.asarray(c, float).copy() for c in chans0]
+    idx = np.arange(0, P, max(int(stride), 1))
     w = np.ones(P) if weights is None else np.asarray(weights, dtype=float)
-    w = w / w.sum()
+    w = w[idx] / w[idx].sum()
+    T = T[:, idx]
     theta = np.concatenate([phi] + [c[rig.chan] for c in chans])
-    idx = np.arange(P)
     dprior = np.zeros(theta.size)
     dprior[:R] = shape_prior / body.shape_std ** 2
 

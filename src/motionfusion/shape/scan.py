@@ -46,7 +46,7 @@ from ..sensors.depth_noise import StructuredLightModel, TofModel, simulate_depth
 from ..sensors.raster import render_depth
 
 __all__ = ["Scan", "CAMERAS", "NOISES", "camera_preset", "sensor_model", "scan_body", "calibration_poses",
-           "skeleton_shape", "write_scan", "read_scan"]
+           "skeleton_shape", "write_scan", "read_scan", "read_body_set"]
 
 CAMERAS = {"kinect1": "kinect_v1_640x480", "kinect1-640": "kinect_v1_640x480", "kinect1-320": "kinect_v1_320x240",
            "sr4000": "sr4000", "tof": "sr4000"}
@@ -275,3 +275,20 @@ def read_scan(path) -> Scan:
                 if k in ("camera", "noise", "seed", "jitter_deg", "body", "distance_m")}
         facing = np.asarray(g.attrs.get("facing_deg", np.zeros(depth.shape[0])), dtype=float)
     return Scan(depth, intr, pose, facing, truth, bg, meta)
+
+
+def read_body_set(path, body) -> dict:
+    """Bodies stored as float16 offsets from the mean full mesh (``seed_S`` arrays of an ``.npz``).
+
+    Returns {seed: (P, 3) float rest vertices}. The float16 rounding is < 0.05 mm.
+    """
+    out = {}
+    with np.load(path) as z:
+        for k in z.files:
+            if not k.startswith("seed_"):
+                continue
+            off = z[k].astype(float)
+            if off.shape != (body.full.n_vertices, 3):
+                raise FormatError(path, f"{k}: expected ({body.full.n_vertices}, 3) offsets, got {off.shape}")
+            out[int(k[5:])] = body.full.mean + off
+    return out

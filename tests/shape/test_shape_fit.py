@@ -1,0 +1,82 @@
+"""The shape fit on material that does not flatter it: a held-out anny body (not on the PCA space,
+not a tuning body), rendered with the FULL mesh, structured-light noise, pose jitter, floor and
+wall in the frame; fitted with the decimated mesh."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motionfusion.body import load
+from motionfusion.errors import ParameterError
+from motionfusion.evaluation.shape import evaluate_shape, pca_floor
+from motionfusion.shape.clouds import person_cloud, person_from_points, views_from_depth
+from motionfusion.shape.fit import MIN_POINTS, FitOptions, View, fit_shape
+from motionfusion.shape.scan import read_body_set, scan_body
+
+DATA = Path(__file__).resolve().parents[2] / "benchmarks" / "data" / "anny_bodies.npz"
+SEED = 37  # held out: the fit's options were tuned on seeds 1-10, the benchmark reports 11-30
+
+
+@pytest.fixture(scope="module")
+def body():
+    return load()
+
+
+@pytest.fixture(scope="module")
+def scanned(body):
+    Vt = read_body_set(DATA, body)[SEED]
+    sc = scan_body(body, rest_vertices=Vt, noise="structured-light", jitter_deg=15.0, seed=SEED)
+    return Vt, sc
+
+
+def test_segmentation_removes_floor_and_wall(body, scanned):
+    Vt, sc = scanned
+    views = views_from_depth(sc.depth, sc.intrinsics, sc.pose, sc.facing)
+    root_xy = sc.truth["joints"][0, :2]
+    for v in views:
+        P = v.points
+        assert P.shape[0] > 5000
+        # nothing of the floor (z = 0; 4 cm band removed) and nothing of the wall 1.5 m behind the body
+        assert np.percentile(P[:, 2], 0.5) > 0.03
+        assert np.abs(P[:, 0] - root_xy[0]).max() < 0.8
+        assert np.ptp(P[:, 2]) > 0.8 * np.ptp(Vt[:, 2])
+
+
+def test_fit_beats_the_mean_body_by_far(body, scanned):
+    Vt, sc = scanned
+    views = views_from_depth(sc.depth, sc.intrinsics, sc.pose, sc.facing)
+    r = fit_shape(body, views, options=FitOptions(levels=((400, 800, 6), (1500, 3000, 4), (None, None, 3))))
+    e = evaluate_shape(body, r.phi, Vt)["mean_mm_no_head"]
+    e0 = evaluate_shape(body, None, Vt)["mean_mm_no_head"]
+    floor = evaluate_shape(body, pca_floor(body, Vt), Vt)["mean_mm_no_head"]
+    # Kinect-v1 depth noise at the body's 2.7 m: sigma_z = 1.43e-3 z^2 = 10.4 mm per pixel
+    sigma_z = 1.43e-3 * 2.7 ** 2 * 1000
+    assert floor < e < floor + sigma_z
+    assert e < 0.3 * e0
+    assert r.poses.shape == (2, body.n_channels) and np.isfinite(r.residual_mm)
+    # the fitted height follows the true one (mean body 1.71 m, this body is taller)
+    assert abs(np.ptp(r.rest_vertices[:, 2]) - np.ptp(Vt[:, 2])) < 0.03
+
+
+def test_empty_or_tiny_clouds_are_clear_errors(body, scanned):
+    _, sc = scanned
+    with pytest.raises(ParameterError, match="no person"):
+        person_cloud(np.full(sc.intrinsics.shape, np.nan), sc.intrinsics, sc.pose)
+    # only floor and wall: no person-sized region
+    bg = sc.background
+    with pytest.raises(ParameterError, match="person"):
+        person_cloud(bg, sc.intrinsics, sc.pose)
+    with pytest.raises(ParameterError, match=str(MIN_POINTS)):
+        View(np.random.default_rng(0).normal(size=(MIN_POINTS - 1, 3)), [3.0, 0, 1])
+    rng = np.random.default_rng(1)
+    with pytest.raises(ParameterError, match="no person"):
+        person_from_points(rng.uniform(-1, 1, size=(100, 3)))
+
+
+def test_pose_only_fit_keeps_phi(body):
+    V = body.pose(None, None, mesh="full").vertices
+    front = View(V[V[:, 0] > 0.0] + [0.05, 0.02, 0.0], camera_center=[3.0, 0.0, 1.0], facing=0.0)
+    phi0 = body.shape_std * 0.5
+    r = fit_shape(body, [front], phi0=phi0, fit_phi=False,
+                  options=FitOptions(levels=((300, 600, 3),), gates=(0.2,)))
+    assert np.array_equal(r.phi, phi0)
