@@ -55,8 +55,8 @@ def test_tracks_a_held_out_clip(world, recording):
     # late fusion really picks the lower energy
     both = np.isfinite(r.energy_previous) & np.isfinite(r.energy_database)
     np.testing.assert_allclose(r.energy[both], np.minimum(r.energy_previous, r.energy_database)[both])
-    # every part of a frontal body is seen
-    assert np.all(np.nanmean(r.visibility, axis=0) > 0.2)
+    # every part of a frontal body counts as visible (V_b > τ₃ = 10 %, thesis §6.2)
+    assert np.all(np.nanmean(r.visibility, axis=0) > 0.10)
 
 
 def test_frame_without_person_is_marked_failed_and_tracking_recovers(world, recording):

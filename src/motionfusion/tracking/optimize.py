@@ -43,8 +43,8 @@ DEFAULT_ACTIVE_BONES = ("root", "lowerback", "upperback", "thorax", "lowerneck",
 class OptimOptions(NamedTuple):
     """Options of :func:`optimize_pose` (lengths in metres)."""
 
-    iterations: int = 4
-    n_model: int = 400  #: model vertices sampled (farthest-point) for the correspondences
+    iterations: int = 3
+    n_model: int = 300  #: model vertices sampled (farthest-point) for the correspondences
     n_data: int = 250  #: cloud points sampled per frame for data → model
     gate: float = 0.20  #: correspondences longer than this are dropped
     robust: float = 0.04  #: Cauchy scale of the robust weights
