@@ -47,24 +47,34 @@ def _query_features(db, path, asf):
     from ..retrieval.database import stream_features
     from ..retrieval.experiments import query_features
 
-    if fmt_suffix(path) in (".h5", ".hdf5"):
+    ext = fmt_suffix(path)
+    has_imu = ext in (".csv", ".mat")  # IMU logs (CSV layouts, qmt .mat) through the one IMU loader
+    if ext in (".h5", ".hdf5"):
         import h5py
+
+        from ..io.broad import is_broad
 
         with h5py.File(path, "r") as f:
             has_imu = "imu" in f
-        if has_imu:
-            from ..io.hdf5 import read_imu_h5
+        has_imu = has_imu or is_broad(path)
+    if has_imu:
+        from ..io.formats import load_imu
 
-            s = read_imu_h5(path)
-            if db.sensor_names and s.names != db.sensor_names:
-                from ..sensors.layouts import match_sensor_names
+        s = load_imu(path)
+        if db.sensor_names and s.names != db.sensor_names:
+            from ..sensors.layouts import match_sensor_names
 
-                picked = match_sensor_names(s.names, db.sensor_names)
-                log(f"query sensors {', '.join(picked)} stand for the database's {', '.join(db.sensor_names)}")
-                s = s.select(picked)
-            if s.rate != db.rate:
-                s = s.resample(db.rate)
-            return stream_features(s)
+            picked = match_sensor_names(s.names, db.sensor_names)
+            log(f"query sensors {', '.join(picked)} stand for the database's {', '.join(db.sensor_names)}")
+            s = s.select(picked)
+        if s.q is None:  # a raw log (CSV, qmt .mat): the features need the sensors' orientations
+            from ..sensors.orientation import orient_stream
+
+            log(f"{path}: no orientations in the query; estimating them (orient_stream, method 'ours')")
+            s = orient_stream(s, "ours", t=s.t)
+        if s.rate != db.rate:
+            s = s.resample(db.rate)
+        return stream_features(s)
     from ..io.formats import load_motion
 
     return query_features(db, load_motion(path, asf=asf))

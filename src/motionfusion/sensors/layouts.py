@@ -119,6 +119,25 @@ def match_sensor_names(available, wanted) -> list[str]:
     return out
 
 
+def select_sensors(stream, wanted):
+    """The sensors of ``stream`` that stand for the layout sensors ``wanted``, renamed to them.
+
+    Names are matched by :func:`match_sensor_names` (exact, else :data:`SENSOR_ALIASES`: a qmt
+    ``forearm_left`` stands for ``forearm_l``); the file's names are kept in
+    ``meta["sensor_names_in_file"]``. ``KeyError`` (:class:`UnknownNameError`) names what is missing.
+
+    Returns
+    -------
+    (ImuStream, list of str)
+        The selected stream and the names picked from the file.
+    """
+    picked = match_sensor_names(stream.names, list(wanted))
+    out = stream.select(picked)
+    out.names = list(wanted)
+    out.meta["sensor_names_in_file"] = picked
+    return out, picked
+
+
 #: virtual sensors from optical markers (thesis §3.4 built them from HDM05 C3D markers): sensor →
 #: ≥3 marker labels of one segment of the 41-marker Vicon set used by HDM05 (and CMU). The frame
 #: is defined by the order (``virtual.marker_frame``): X from the first to the second marker

@@ -61,18 +61,31 @@ def read_stream(path, tset: TemplateSet, asf=None, rate: float | None = None) ->
     path = Path(path)
     if not path.exists():
         raise FormatError(path, "no such file")
-    if path.suffix.lower() in (".h5", ".hdf5"):
-        with hdf5.open_checked(path) as f:
-            has_imu, has_motion = "imu" in f, "motion" in f
-        if has_imu:
-            s = hdf5.read_imu_h5(path)
-            missing = [n for n in required_sensors(tset.features) if n not in s.names]
-            if missing:
-                raise FormatError(path, f"/imu lacks sensor(s) {missing} that feature set {tset.features} reads "
-                                        f"(has {', '.join(s.names)})")
-            return stream_at(s, tset.rate)
-        if not has_motion:
-            raise FormatError(path, "neither an /imu nor a /motion group")
+    from ..io._text import fmt_suffix
+
+    ext = fmt_suffix(path)
+    is_imu = ext in (".csv", ".mat")  # IMU logs (CSV layouts, qmt .mat) through the one IMU loader
+    if ext in (".h5", ".hdf5"):
+        from ..io.broad import is_broad
+
+        is_imu = is_broad(path)
+        if not is_imu:
+            with hdf5.open_checked(path) as f:
+                is_imu, has_motion = "imu" in f, "motion" in f
+            if not is_imu and not has_motion:
+                raise FormatError(path, "neither an /imu nor a /motion group")
+    if is_imu:
+        from ..io.formats import load_imu
+        from ..sensors.layouts import select_sensors
+
+        s = load_imu(path)
+        need = required_sensors(tset.features)
+        if any(n not in s.names for n in need):  # real names (qmt forearm_left …) as retrieve maps them
+            try:
+                s, _ = select_sensors(s, need)
+            except KeyError as e:
+                raise FormatError(path, f"lacks sensor(s) that feature set {tset.features} reads: {e}") from None
+        return stream_at(s, tset.rate)
     m = load_motion(path, asf=asf, rate=rate)
     return motion_stream(m, tset.layout, tset.rate, tset.smooth_hz)
 
