@@ -57,6 +57,21 @@ def test_gaps_and_partial_visibility_with_smoothing():
     assert np.sqrt(np.mean(err[290:320] ** 2)) < 0.1 * spread
     bad = ~np.isfinite(s.acc[:, 1]).all(axis=1)
     assert bad[400:450].all() and not bad[:395].any() and not bad[455:].any()  # that sensor, that gap only
+    # two markers left for 0.15 s: the filled pose puts them where they were seen (only the twist
+    # about their axis is interpolated), closer to the truth than the spline alone
+    M2 = M.copy()
+    M2[200:215, 2:4] = np.nan
+    f = fit_cluster(M2[:, :4], RATE)
+    assert f.filled[200:215].all()
+    for k in (0, 1):
+        placed = rot.rotate(f.q[200:215], f.reference[k]) + f.p[200:215]
+        np.testing.assert_allclose(placed, M2[200:215, k], atol=1e-9)
+    exact = fit_cluster(M[:, :4], RATE)
+    err = np.abs(f.p[200:215] - exact.p[200:215]).max()
+    M3 = M2.copy()
+    M3[200:215, :4] = np.nan
+    err_spline = np.abs(fit_cluster(M3[:, :4], RATE).p[200:215] - exact.p[200:215]).max()
+    assert err < err_spline
     # 0.5 mm marker noise (the Kiel clusters' median fit residual is 0.1–0.8 mm) and the default
     # 10 Hz low-pass: no abort, each group smoothed on its own
     rng = np.random.default_rng(1)

@@ -431,22 +431,10 @@ def _fill_gaps(q, p, ok, max_len, M, vis, local):
         for n in u[vis[u].sum(axis=1) == 2]:
             i, j = np.flatnonzero(vis[n])
             li, lj = rot.rotate(q[n], local[i]) + p[n], rot.rotate(q[n], local[j]) + p[n]
-            dq = _shortest_arc(lj - li, M[n, j] - M[n, i])
+            dq = rot.from_two_vectors(lj - li, M[n, j] - M[n, i])
             q[n] = rot.normalize(rot.multiply(dq, q[n]))
             p[n] = 0.5 * (M[n, i] + M[n, j]) - rot.rotate(q[n], 0.5 * (local[i] + local[j]))
     return filled
-
-
-def _shortest_arc(u, v):
-    """The smallest rotation (quaternion) turning direction ``u`` into direction ``v``."""
-    u = u / np.linalg.norm(u)
-    v = v / np.linalg.norm(v)
-    w = np.cross(u, v)
-    c = float(np.dot(u, v))
-    if c < -1 + 1e-12:  # opposite: any perpendicular axis
-        ax = np.cross(u, [1.0, 0, 0]) if abs(u[0]) < 0.9 else np.cross(u, [0, 1.0, 0])
-        return np.concatenate([[0.0], ax / np.linalg.norm(ax)])
-    return rot.normalize(np.concatenate([[1.0 + c], w]))
 
 
 def marker_frame(markers, reference=None) -> tuple[np.ndarray, np.ndarray]:
