@@ -23,31 +23,65 @@ __all__ = ["FormatError", "ParameterError", "UnknownNameError", "check_positive"
 
 
 class ParameterError(ValueError):
-    """Invalid argument (value, range, shape or combination) given to a public function."""
+    """Invalid argument (value, range, shape or combination) given to a public function.
+
+    A ``ValueError``, so ``except ValueError`` keeps working.
+
+    Examples
+    --------
+    >>> from motionfusion.errors import ParameterError
+    >>> issubclass(ParameterError, ValueError)
+    True
+    """
 
 
 class UnknownNameError(ParameterError, KeyError):
-    """A name (bone, sensor, marker, feature, preset) the user gave is not there; the message lists
-    what is. A ``KeyError`` too, so ``except KeyError`` keeps working."""
+    """A name (bone, sensor, marker, feature, preset) the user gave is not there.
+
+    The message lists what is. A ``KeyError`` too, so ``except KeyError`` keeps working, and
+    ``str()`` gives the message unquoted.
+
+    Examples
+    --------
+    >>> from motionfusion.errors import UnknownNameError
+    >>> e = UnknownNameError("no bone named 'tail'; have: root, lhip")
+    >>> isinstance(e, KeyError), str(e)
+    (True, "no bone named 'tail'; have: root, lhip")
+    """
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
 
 
 def check_positive(name: str, value, *, allow_zero: bool = False) -> float:
-    """Return ``float(value)`` or raise :class:`ParameterError` unless it is finite and > 0 (≥ 0).
+    """Return ``float(value)`` or raise unless it is finite and > 0 (≥ 0 with ``allow_zero``).
 
     Parameters
     ----------
     name : str
         The parameter's name, as the user wrote it (``"--bvh-unit"``, ``"rate"``).
     value : float
-    allow_zero : bool
-        Accept 0 too.
+        The value to check.
+    allow_zero : bool, optional
+        Accept 0 too (default False).
 
     Returns
     -------
-    float
+    value : float
+        ``float(value)``.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a number, not finite, negative, or zero without ``allow_zero``.
+
+    Examples
+    --------
+    >>> from motionfusion.errors import check_positive
+    >>> check_positive("rate", "120")
+    120.0
+    >>> check_positive("offset", 0, allow_zero=True)
+    0.0
     """
     import math
 
@@ -61,7 +95,36 @@ def check_positive(name: str, value, *, allow_zero: bool = False) -> float:
 
 
 def check_finite(name: str, value) -> float:
-    """Return ``float(value)`` or raise :class:`ParameterError` unless it is a finite number."""
+    """Return ``float(value)`` or raise unless it is a finite number.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, as the user wrote it.
+    value : float
+        The value to check.
+
+    Returns
+    -------
+    value : float
+        ``float(value)``.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a number or is ±inf or NaN.
+
+    Examples
+    --------
+    >>> from motionfusion.errors import ParameterError, check_finite
+    >>> check_finite("offset", -0.5)
+    -0.5
+    >>> try:
+    ...     check_finite("offset", float("nan"))
+    ... except ParameterError as e:
+    ...     print(e)
+    offset: expected a finite number, got nan
+    """
     import math
 
     try:
@@ -74,7 +137,24 @@ def check_finite(name: str, value) -> float:
 
 
 class FormatError(ValueError):
-    """Invalid or unreadable input file."""
+    """Invalid or unreadable input file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    message : str
+        What was expected (and what was found).
+    line : int, optional
+        Line (or record) number, shown as ``path:line``.
+
+    Examples
+    --------
+    >>> from motionfusion.errors import FormatError
+    >>> e = FormatError("clip.amc", "expected a frame number", line=12)
+    >>> str(e), e.path, e.line
+    ('clip.amc:12: expected a frame number', 'clip.amc', 12)
+    """
 
     def __init__(self, path, message, line=None):
         self.path = str(path)
@@ -84,7 +164,35 @@ class FormatError(ValueError):
 
 
 def reject_infinite(path, what: str, a, hint: str = "use NaN for missing samples") -> None:
-    """Raise :class:`FormatError` naming the first ±inf sample and column of array ``a`` (samples, …)."""
+    """Raise :class:`FormatError` naming the first ±inf sample and column of an array.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file the array was read from.
+    what : str
+        What the array holds (``"gyroscope"``), for the message.
+    a : array_like, shape (N, ...)
+        Samples first.
+    hint : str, optional
+        Advice appended to the message.
+
+    Raises
+    ------
+    FormatError
+        If ``a`` contains ±inf (NaN is allowed: it is a missing sample).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.errors import FormatError, reject_infinite
+    >>> reject_infinite("imu.csv", "gyroscope", np.array([[0.0, np.nan]]))  # NaN is fine
+    >>> try:
+    ...     reject_infinite("imu.csv", "gyroscope", np.array([[0.0, 1.0], [np.inf, 0.0]]))
+    ... except FormatError as e:
+    ...     print(e)
+    imu.csv: gyroscope: infinite value at sample 1, column 0 (use NaN for missing samples)
+    """
     import numpy as np
 
     inf = np.isinf(a)

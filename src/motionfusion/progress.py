@@ -39,16 +39,33 @@ def track(iterable: Iterable, *, progress: Progress = False, total: int | None =
     Parameters
     ----------
     iterable : iterable
-    progress : bool or callable
-        ``False``/``None`` silent, ``True`` a tqdm bar on stderr, or ``callable(done, total, desc)``.
+        The work items.
+    progress : bool or callable, optional
+        ``False``/``None`` silent (default), ``True`` a tqdm bar on stderr, or
+        ``callable(done, total, desc)`` called after each item.
     total : int, optional
         Number of items (default ``len(iterable)`` where it has one).
-    desc, unit : str
+    desc, unit : str, optional
         Label and unit of the bar.
 
     Returns
     -------
-    iterator over the same items.
+    items : iterator or iterable
+        The same items; ``iterable`` itself when progress is off.
+
+    Raises
+    ------
+    ParameterError
+        If ``progress`` is neither a bool, None nor a callable.
+
+    Examples
+    --------
+    >>> from motionfusion.progress import track
+    >>> done = []
+    >>> sum(track([1, 2, 3], progress=lambda d, n, s: done.append(d)))
+    6
+    >>> done
+    [1, 2, 3]
     """
     if total is None:
         try:
@@ -94,6 +111,7 @@ class _Meter:
             self._bar.refresh()
 
     def update(self, n: int) -> None:
+        """Advance by ``n`` units of work and report."""
         self.done += int(n)
         if self._bar is not None:
             self._bar.update(int(n))
@@ -101,6 +119,7 @@ class _Meter:
             self._cb(self.done, self.total, self.desc)
 
     def close(self) -> None:
+        """Close the bar (if any)."""
         if self._bar is not None:
             self._bar.close()
 
@@ -111,12 +130,32 @@ def meter(*, progress: Progress = False, total: int | None = None, desc: str = "
     Same convention as :func:`track`; call ``.update(n)`` after ``n`` units of work,
     ``.add_total(n)`` when more work is discovered, and ``.close()`` at the end.
 
+    Parameters
+    ----------
+    progress : bool or callable, optional
+        ``False`` silent (default), ``True`` a tqdm bar on stderr, or ``callable(done, total, desc)``.
+    total : int, optional
+        Units of work expected (may grow with ``add_total``).
+    desc, unit : str, optional
+        Label and unit of the bar.
+
+    Returns
+    -------
+    meter : object
+        With ``update(n)``, ``add_total(n)``, ``close()`` and the attributes ``done``, ``total``.
+
+    Raises
+    ------
+    ParameterError
+        If ``progress`` is neither a bool, None nor a callable.
+
     Examples
     --------
+    >>> from motionfusion.progress import meter
     >>> seen = []
     >>> m = meter(progress=lambda d, n, s: seen.append((d, n)), total=10, desc="frames")
-    >>> m.update(4); m.update(6); m.close()
+    >>> m.update(4); m.add_total(5); m.update(11); m.close()
     >>> seen
-    [(4, 10), (10, 10)]
+    [(4, 10), (15, 15)]
     """
     return _Meter(progress, total, desc, unit)

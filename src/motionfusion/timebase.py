@@ -11,6 +11,8 @@ here, so they agree on where new samples sit and on what happens at gaps:
   inside the gap are marked invalid (the caller writes NaN there) instead of being drawn across
   the gap. The default ``max_gap`` is 2.5 nominal sample periods.
 
+Shapes: N source samples, M new samples.
+
 Examples
 --------
 >>> import numpy as np
@@ -39,13 +41,29 @@ def sample_times(n: int, rate: float, t=None) -> np.ndarray:
     Parameters
     ----------
     n : int
+        Number of samples N.
     rate : float
-        Nominal rate in Hz.
-    t : (n,) array, optional
+        Nominal rate in Hz (> 0; only used without ``t``).
+    t : array_like, shape (N,), optional
+        Time stamps in seconds.
 
     Returns
     -------
-    (n,) float array
+    times : ndarray, shape (N,)
+        A copy of ``t``, or ``arange(N) / rate``.
+
+    Raises
+    ------
+    ParameterError
+        If ``t`` does not have N entries, or ``rate`` is not positive.
+
+    Examples
+    --------
+    >>> from motionfusion.timebase import sample_times
+    >>> sample_times(3, rate=10.0).tolist()
+    [0.0, 0.1, 0.2]
+    >>> sample_times(2, rate=10.0, t=[1.0, 1.5]).tolist()
+    [1.0, 1.5]
     """
     if t is not None:
         t = np.asarray(t, dtype=float)
@@ -60,14 +78,26 @@ def resample_grid(times, rate: float) -> np.ndarray:
 
     Parameters
     ----------
-    times : (N,) array
-        Source times, increasing.
+    times : array_like, shape (N,)
+        Source times in seconds, increasing.
     rate : float
         New rate in Hz.
 
     Returns
     -------
-    (M,) float array
+    grid : ndarray, shape (M,)
+        ``times[0] + arange(M) / rate``, the last one not beyond ``times[-1]``; empty for N = 0.
+
+    Raises
+    ------
+    ParameterError
+        If ``rate`` is not positive.
+
+    Examples
+    --------
+    >>> from motionfusion.timebase import resample_grid
+    >>> resample_grid([0.0, 0.1, 0.25], rate=10.0).tolist()
+    [0.0, 0.1, 0.2]
     """
     rate = check_positive("rate", rate)
     times = np.asarray(times, dtype=float)
@@ -83,9 +113,9 @@ def interpolation_weights(times, new_times, *, max_gap: float | None = None):
 
     Parameters
     ----------
-    times : (N,) array
+    times : array_like, shape (N,)
         Source times, strictly increasing, N ≥ 1.
-    new_times : (M,) array
+    new_times : array_like, shape (M,)
         Where to interpolate (clipped to the source's span).
     max_gap : float, optional
         Source intervals longer than this (seconds) are gaps: new samples strictly inside one are
@@ -93,12 +123,24 @@ def interpolation_weights(times, new_times, *, max_gap: float | None = None):
 
     Returns
     -------
-    i0 : (M,) int array
+    i0 : ndarray of int, shape (M,)
         Left source sample; the right one is ``i0 + 1`` (``i0 = N - 2`` at the end).
-    w : (M,) float array
+    w : ndarray, shape (M,)
         Weight of the right sample, in [0, 1].
-    valid : (M,) bool array
+    valid : ndarray of bool, shape (M,)
         False inside gaps.
+
+    Raises
+    ------
+    ParameterError
+        If there are no source samples.
+
+    Examples
+    --------
+    >>> from motionfusion.timebase import interpolation_weights
+    >>> i0, w, ok = interpolation_weights([0.0, 1.0, 2.0], [0.25, 1.5, 2.0])
+    >>> i0.tolist(), w.tolist(), ok.tolist()
+    ([0, 1, 1], [0.25, 0.5, 1.0], [True, True, True])
     """
     times = np.asarray(times, dtype=float)
     new_times = np.asarray(new_times, dtype=float)
@@ -121,12 +163,24 @@ def lerp(a, i0, w, valid=None) -> np.ndarray:
 
     Parameters
     ----------
-    a : (N, ...) array
-    i0, w, valid : from :func:`interpolation_weights`
+    a : array_like, shape (N, ...)
+        Source samples, time first.
+    i0, w, valid : ndarray, shape (M,)
+        From :func:`interpolation_weights`; ``valid`` is optional.
 
     Returns
     -------
-    (M, ...) float array
+    out : ndarray, shape (M, ...)
+        Interpolated samples (float).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.timebase import interpolation_weights, lerp
+    >>> a = np.array([[0.0, 10.0], [1.0, 20.0]])
+    >>> i0, w, ok = interpolation_weights([0.0, 1.0], [0.0, 0.5])
+    >>> lerp(a, i0, w, ok).tolist()
+    [[0.0, 10.0], [0.5, 15.0]]
     """
     a = np.asarray(a, dtype=float)
     if a.shape[0] == 1:
