@@ -8,7 +8,8 @@ Material (nothing here is the tracker's own model):
   **fitted from that scan** (:func:`motionfusion.shape.fit.fit_shape`); the tracker uses the fitted φ,
   never the truth.
 * **Motions**: HDM05 takes of actor ``tr``, who is **left out of the pose database** (built from the
-  other four actors' takes of all 11 classes, retargeted onto each body): D1 slow arm rotations
+  other four actors' takes of all 11 classes plus the CMU subject-13 exercise takes, at 120 Hz:
+  ≈34 000 poses — all the mocap here; the thesis used 50 000 — retargeted onto each body): D1 slow arm rotations
   (rotateArmsBothBackward), D2 simple arm motion and grabbing (grabHighR), D3 kicks (kickLFront),
   D4 walking in a circle (jogLeftCircle) — the thesis's D4 also turns on the spot.
 * **Rendering**: the body's own FULL mesh at 320×240, 30 Hz, structured-light noise, floor in view,
@@ -32,7 +33,7 @@ Tuning: the tracker's options were set on HDM05 actor ``tr`` sequences of the ge
 (rotateArms, kick, throw, jog — the same takes as D1/D3/D4 here but on the mean body, and before
 the sampled bodies were used); no option was tuned on the sampled bodies.
 
-``python benchmarks/bench_tracking.py`` (env: BODIES="4,2,6", FRAMES=120, DB_RATE=60); the last
+``python benchmarks/bench_tracking.py`` (env: BODIES="4,2,6", FRAMES=120, DB_RATE=120); the last
 line is one JSON object.
 """
 from __future__ import annotations
@@ -78,6 +79,12 @@ def db_motions(exclude="tr"):
                 continue
             m = load_motion(HDM / r["file"], asf=HDM / r["asf"])
             m.meta["source"] = r["file"]
+            out.append(m)
+    cmu = SHARED / "mocap_cmu_exercises"
+    for t in ("13_29", "13_30", "13_31", "13_39"):  # CMU subject 13: another actor, exercises
+        if (cmu / f"{t}.amc").is_file():
+            m = load_motion(cmu / f"{t}.amc", asf=cmu / "13.asf")
+            m.meta["source"] = f"cmu/{t}.amc"
             out.append(m)
     return out
 
@@ -186,13 +193,13 @@ def main():
 
     seeds = [int(s) for s in os.environ.get("BODIES", "4,2,6").split(",")]
     n_frames = int(os.environ.get("FRAMES", "120"))
-    db_rate = float(os.environ.get("DB_RATE", "60"))
+    db_rate = float(os.environ.get("DB_RATE", "120"))
     body = load()
     t0 = time.time()
     motions = db_motions("tr")
     sources = {k: load_motion(HDM / "amc" / v) for k, v in DIFFICULTIES.items()}
     bodies = read_body_set(ROOT / "benchmarks" / "data" / "anny_bodies.npz", body)
-    print(f"# {len(motions)} database clips (actor tr left out), bodies {seeds}, {n_frames} frames per sequence, "
+    print(f"# {len(motions)} database clips (HDM05 actor tr left out; CMU 13), bodies {seeds}, {n_frames} frames per sequence, "
           f"pinned to CPU {core}", file=sys.stderr)
     db_generic = build_posedb(motions, body, None, rate=db_rate)
     rows = []

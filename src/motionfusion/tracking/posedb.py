@@ -40,10 +40,16 @@ File: group ``/posedb`` of the project container::
 Examples
 --------
 >>> from motionfusion.body import load
->>> from motionfusion.io.formats import load_motion
->>> from motionfusion.datasets import bundled                            # doctest: +SKIP
->>> db = build_posedb([load_motion("clip.amc")], load(), None)          # doctest: +SKIP
->>> db.n_poses                                                          # doctest: +SKIP
+>>> from motionfusion.datasets import bundled
+>>> from motionfusion.io.asf_amc import read_amc, read_asf
+>>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+>>> clip = read_amc(bundled("hdm05", "amc", "HDM_bd_squat1Reps_001_120.amc.gz"), sk)
+>>> db = build_posedb([clip], load(), None, rate=30.0, render_offset=False)
+>>> db.n_poses > 20, db.effectors.shape[1:]
+(True, (5, 3))
+>>> d, i = db.query(db.effectors[3].ravel())      # a pose finds itself
+>>> int(i[0]), float(d[0]) < 1e-6
+(3, True)
 """
 from __future__ import annotations
 

@@ -27,6 +27,26 @@ start and after a failure).
 Hooks for the fusion tracker of chapter 6: ``TrackerOptions.active_bones`` (χ_act, the channels
 the generative step may move) and the ``heading`` argument of :meth:`Tracker.step` / :func:`track`
 (an external front direction per frame, e.g. from an IMU, used for the database lookup).
+
+Examples
+--------
+>>> import numpy as np
+>>> from motionfusion.body import load
+>>> from motionfusion.body.recording import render_recording
+>>> from motionfusion.datasets import bundled
+>>> from motionfusion.io.asf_amc import read_amc, read_asf
+>>> from motionfusion.tracking.posedb import build_posedb
+>>> body = load()
+>>> amc = lambda a, c: read_amc(bundled("hdm05", "amc", f"HDM_{a}_{c}_120.amc.gz"),
+...                             read_asf(bundled("hdm05", "asf", f"HDM_{a}.asf.gz")))
+>>> db = build_posedb([amc("bd", "squat1Reps_001"), amc("bk", "squat1Reps_013")], body, None)
+>>> rec = render_recording(amc("mm", "squat1Reps_037")[:24], body, None, camera="kinect1-320")
+>>> res = track(rec.sequence, body, None, db)
+>>> res.n_frames, bool(res.failed.any())
+(6, False)
+>>> err = np.linalg.norm(res.joints[:, 0] - rec.joints[:, 0], axis=-1)   # the root joint
+>>> bool(np.all(err < 0.1))
+True
 """
 from __future__ import annotations
 
@@ -63,6 +83,7 @@ class TrackerOptions:
     min_nodes: int = 60  #: fewer person grid nodes: failed frame
     lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame is flagged lost
     extrapolate: float = 0.5  #: the previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2))
+    db_margin: float = 0.0  #: energy margin [m] the database hypothesis needs to replace the tracked one
     try_headings: bool = False  #: also look up with the torso heading turned by ±90° and 180°
     visible_threshold: float = 0.10  #: τ₃ of §6.2: a part with more visible vertices is "visible"
     seed: int = 0
@@ -326,7 +347,8 @@ class Tracker:
             r = optimize_pose(self.rig, ch0, fd, vis=vis_s, active=self.active, lo=self.lo, hi=self.hi,
                               options=o.optim)
             results[name] = (r.channels, r.energy, vis_all)
-        win = min(results, key=lambda k: results[k][1])
+        # late fusion: the lower energy wins; the database pose must beat the tracked one by db_margin
+        win = min(results, key=lambda k: results[k][1] + (o.db_margin if k == "database" and len(results) > 1 else 0.0))
         ch, E, vis_all = results[win]
         joints = self.rig.joints(ch)
         # reported visibility (eq. 6.2) counts a vertex only where the sensor measured it: seen in the
