@@ -123,7 +123,8 @@ def cmd_reconstruct(a) -> int:
     skeleton = None
     if a.skeleton:
         skeleton = load_motion(a.skeleton, asf=a.asf, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up).skeleton
-    params = ReconstructionParams(k=a.k, graph=not a.no_graph, synthesis=a.synthesis, index=a.index)
+    params = ReconstructionParams.for_feature(a.features, k=a.k, graph=not a.no_graph, synthesis=a.synthesis,
+                                              index=a.index)
     res = reconstruct(stream, kb, layout=layout, feature=a.features, skeleton=skeleton, params=params,
                       sensor_map=sensor_map, progress=True)
     save_motion(a.output, res.motion, force=a.force)
@@ -219,7 +220,7 @@ def register(sub, verb) -> None:
     sp.add_argument("--k", type=int, default=64, help="neighbours per sample")
     sp.add_argument("--no-graph", action="store_true", help="per-frame nearest neighbours (no neighbourhood graph)")
     sp.add_argument("--synthesis", default="gn", choices=["nn", "average", "gn"])
-    sp.add_argument("--index", default="brute", choices=["kdtree", "brute"], help="nearest-neighbour search")
+    sp.add_argument("--index", default="brute", choices=["kdtree", "pykdtree", "brute"], help="nearest-neighbour search")
     sp.add_argument("--force", action="store_true", help="overwrite outputs")
 
     sp = verb("evaluate-motion", "Errors of a reconstructed motion (joint position, SIP, angular, jitter)",

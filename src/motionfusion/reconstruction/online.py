@@ -73,6 +73,7 @@ __all__ = ["ReconstructionParams", "Reconstructor", "ReconstructionResult", "rec
            "match_stream_sensors", "SYNTHESIS"]
 
 SYNTHESIS = ("nn", "average", "gn")
+INDEXES = ("kdtree", "pykdtree", "brute")
 GRAVITY = np.array([0.0, 0.0, 9.81])
 
 
@@ -100,15 +101,16 @@ class ReconstructionParams:
         Feature window offsets (frames at the knowledge base's rate).
     sigma_pos, sigma_vel, sigma_acc : float
         Pose prior (m), velocity prior (m/s) and smoothness prior (m/s²) standard deviations.
-    sigma_ctrl : float
-        Control prior on the sensor accelerations (m/s²).
+    sigma_ctrl : float or None
+        Control prior on the sensor accelerations (m/s²); None: off.
     sigma_dir : float
         Control prior on sensor directions (unit-vector components).
     sigma_reg : float
         Pull of the channels towards the averaged pose (rad, m).
-    index : {"kdtree", "brute"}
-        Nearest-neighbour search: ``scipy.spatial.cKDTree`` or an exact brute-force scan
-        (one matrix–vector product; faster above ~30 dimensions).
+    index : {"kdtree", "pykdtree", "brute"}
+        Nearest-neighbour search: ``scipy.spatial.cKDTree``, ``pykdtree`` or an exact brute-force
+        scan (one matrix–vector product; the fastest at 20–100 dimensions and 10⁴ frames, see
+        ``benchmarks/bench_reconstruction.py``).
     """
 
     k: int = 64
@@ -123,10 +125,17 @@ class ReconstructionParams:
     sigma_pos: float = 0.05
     sigma_vel: float = 1.0
     sigma_acc: float = 100.0
-    sigma_ctrl: float = 20.0
+    sigma_ctrl: float | None = 20.0
     sigma_dir: float = 0.1
     sigma_reg: float = 0.3
     index: str = "kdtree"
+
+    @classmethod
+    def for_feature(cls, feature: str, **kw) -> "ReconstructionParams":
+        """The tuned defaults of a feature (fold ``bd`` of HDM05): with 6 orientations the sensor
+        directions carry the control (σ_dir 0.02) and the acceleration control is off."""
+        base = {"orientation": dict(sigma_ctrl=None, sigma_dir=0.02)}.get(feature, {})
+        return cls(**{**base, **kw})
 
     def __post_init__(self):
         if self.synthesis not in SYNTHESIS:
@@ -193,11 +202,15 @@ class Reconstructor:
         self.dt = 1.0 / kb.rate
         X = stack_window(kb.features[self.layout][feature].astype(np.float64), self.p.window, kb.starts)
         self.X = X
-        if self.p.index not in ("kdtree", "brute"):
-            raise ParameterError(f"index: expected 'kdtree' or 'brute', got {self.p.index!r}")
+        if self.p.index not in INDEXES:
+            raise ParameterError(f"index: expected one of {', '.join(INDEXES)}, got {self.p.index!r}")
         self.tree = None
         if self.p.index == "kdtree":
             self.tree = tree if tree is not None else cKDTree(X)
+        elif self.p.index == "pykdtree":
+            from pykdtree.kdtree import KDTree
+
+            self.tree = tree if tree is not None else KDTree(X)
         self._Xsq = np.einsum("ij,ij->i", X, X)
         self.clip_of = kb.clip_of
         self.lng = _k.LngParams(int(self.p.steps[0]), int(self.p.steps[1]), int(self.p.max_len), float(self.p.decay))
@@ -223,6 +236,8 @@ class Reconstructor:
         self._mask_sens2 = np.ascontiguousarray(np.concatenate([self._mask_sens, self._mask_sens], axis=1))
         self._rot_ch = np.ones(sk.n_channels, bool)
         self._rot_ch[sk.dof_channel[sk.dof_kind == TRANS]] = False
+        self._fixed_ch = np.zeros(sk.n_channels, bool)
+        self._fixed_ch[sk.dof_channel[(sk.dof_kind == TRANS) & (sk.dof_bone != 0)]] = True
         self.reset()
 
     def reset(self) -> None:
@@ -241,7 +256,11 @@ class Reconstructor:
 
     def _lookup(self, xq):
         K = min(self.p.k, self.X.shape[0])
-        if self.tree is not None:
+        if self.p.index == "pykdtree":
+            d, idx = self.tree.query(xq[None], k=K)
+            d = np.atleast_1d(d[0]).astype(float)
+            idx = np.atleast_1d(idx[0]).astype(np.int64)
+        elif self.tree is not None:
             d, idx = self.tree.query(xq, k=K)
             d = np.atleast_1d(d).astype(float)
             idx = np.atleast_1d(idx).astype(np.int64)
@@ -342,7 +361,7 @@ class Reconstructor:
             wt = wt + wa
         cbar = num / wt[:, None]
         sens_tgt = None
-        if n_prev >= 2 and acc_prev is not None and np.all(np.isfinite(acc_prev)):
+        if n_prev >= 2 and p_.sigma_ctrl is not None and acc_prev is not None and np.all(np.isfinite(acc_prev)):
             X1, X2, R1 = self._poses[-1]["xs"], self._poses[-2]["xs"], self._poses[-1]["qs"]
             sens_tgt = 2 * X1 - X2 + dt * dt * (rot.rotate(R1, acc_prev) - GRAVITY)
             ws = 1.0 / (p_.sigma_ctrl * dt * dt) ** 2
@@ -360,6 +379,7 @@ class Reconstructor:
         ch = ch0.copy()
         rot_ch = self._rot_ch
         wr = np.where(rot_ch, 1.0 / p_.sigma_reg**2, 1.0 / (p_.sigma_reg * 0.3) ** 2)
+        wr[self._fixed_ch] = 1e12  # translations of non-root joints (BVH position channels) keep the bone lengths
         sk = self.sk
         C = sk.n_channels
         kind, chan = sk.dof_kind, sk.dof_channel
@@ -403,10 +423,13 @@ class Reconstructor:
         ch = self._poses[-1]["channels"].copy() if self._poses else ch0.copy()
         cost, H, g = system(ch)
         lam = 1e-3
+        free = ~self._fixed_ch
         for _ in range(p_.gn_iterations):
             for _try in range(3):  # Levenberg–Marquardt: damp until the step lowers the energy
-                Hd = H + lam * np.diag(np.diag(H))
-                new = ch - np.linalg.solve(Hd, g)
+                Hf = H[np.ix_(free, free)]
+                Hf = Hf + lam * np.diag(np.diag(Hf))
+                new = ch.copy()
+                new[free] -= np.linalg.solve(Hf, g[free])
                 c_new, H_new, g_new = system(new)
                 if c_new <= cost:
                     ch, cost, H, g = new, c_new, H_new, g_new
@@ -527,6 +550,37 @@ def _stream_inputs(stream: ImuStream, rec: Reconstructor, sensor_map=None):
     return s
 
 
+class _one_blas_thread:
+    """Small dense solves run fastest on one BLAS thread (a thread pool costs more than the 60×60
+    solve; on a busy machine 100× more); ``threadpoolctl`` limits it where installed."""
+
+    def __enter__(self):
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:
+            self._ctx = None
+            return self
+        self._ctx = threadpool_limits(1)
+        self._ctx.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._ctx is not None:
+            self._ctx.__exit__(*exc)
+        return False
+
+
+def _run(rec, s, F, out, secs, plen, nbs, use_acc, ticks):
+    for t in ticks:
+        t0 = time.perf_counter()
+        acc_prev = s.acc[t - 1] if (use_acc and t >= 1) else None
+        q_now = s.q[t] if s.q is not None else None
+        out[t] = rec.step(F[t], acc_prev, q_now)
+        secs[t] = time.perf_counter() - t0
+        plen[t] = rec._last_len
+        nbs[t] = rec._last_nb
+
+
 def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: str, skeleton=None,
                 params: ReconstructionParams | None = None, reconstructor: Reconstructor | None = None,
                 sensor_map=None, progress=False) -> ReconstructionResult:
@@ -562,14 +616,8 @@ def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: s
     plen = np.empty(N, np.int64)
     nbs = np.empty(N, np.int64)
     use_acc = rec.p.synthesis == "gn" and s.acc is not None
-    for t in track(range(N), progress=progress, total=N, desc="reconstruct"):
-        t0 = time.perf_counter()
-        acc_prev = s.acc[t - 1] if (use_acc and t >= 1) else None
-        q_now = s.q[t] if s.q is not None else None
-        out[t] = rec.step(F[t], acc_prev, q_now)
-        secs[t] = time.perf_counter() - t0
-        plen[t] = rec._last_len
-        nbs[t] = rec._last_nb
+    with _one_blas_thread():
+        _run(rec, s, F, out, secs, plen, nbs, use_acc, track(range(N), progress=progress, total=N, desc="reconstruct"))
     m = Motion(rec.sk, out, kb.rate, name=f"reconstruction ({layout}, {feature})",
                meta={"source": stream.meta.get("source", ""), "layout": layout, "feature": feature,
                      "params": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(rec.p).items()}})

@@ -1,0 +1,296 @@
+"""Full-body reconstruction from a few body-worn sensors (thesis §3.5; Tautges et al. 2011; DIP/TransPose/PIP).
+
+Protocol
+--------
+* **HDM05, leave-one-actor-out (5 folds).** The knowledge base of each fold holds the four
+  other actors' clips (all 11 classes, both takes, 60 Hz). The held-out actor's first takes (11
+  clips) are the test input: virtual sensors simulated on that actor's own skeleton, low-passed
+  at 10 Hz, the noise model on (``NoiseModel()``: white noise, turn-on bias, bias walk), and the
+  orientations *re-estimated by our filter* (``orient_stream(..., "ours")`` on the noisy
+  acc/gyr/mag) — the exact virtual orientations are never used on the test side. Output on the
+  held-out actor's skeleton (the peers use the true body shape too). Evaluation subsample: the
+  first ``--max-frames`` frames (default 150 = 2.5 s) of each test clip.
+* Variants, all in the same code: 4 accelerometers at wrists and ankles (``tautges2011``) with
+  v_a (Tautges), v_â, v_ĝ; 6 IMUs (``dip6``: forearms, lower legs, head, pelvis) with the
+  root-relative orientation feature; each with the lazy neighbourhood graph and without
+  (per-frame nearest neighbours); baselines: the mean pose, the single nearest neighbour.
+* **Bandai walks, leave-styles-out (3 folds of 5 styles)** for the main 4- and 6-sensor variants.
+* **Kiel (real accelerometers).** Knowledge base: all Bandai walks (30 fps BVH). Input: the
+  Kiel forearm and ankle accelerometers (Tautges's wrists and ankles; g → m/s² detected by the
+  BIDS reader), v_a variant. The IMU and marker clocks are aligned by cross-correlating the
+  ankle accelerometer's magnitude with the ankle markers' acceleration magnitude; the errors of
+  knee, ankle, elbow and wrist against their markers are reported after a per-frame rotation
+  about the vertical and translation. No peer exists for this figure.
+
+Tuning: the prior weights (``ReconstructionParams`` defaults) were chosen on fold ``bd`` of the
+v_a variant (a 3×2×2 grid, take-1 clips) and are used unchanged for every other fold, variant and
+data set. Timings run on one core (``sched_setaffinity``) of a machine shared with other jobs.
+
+``python benchmarks/bench_reconstruction.py [--max-frames 150] [--quick]`` — JSON on the last line.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+
+from motionfusion.evaluation.motion import marker_errors, motion_errors  # noqa: E402
+from motionfusion.io.formats import load_clip, load_motion  # noqa: E402
+from motionfusion.reconstruction.knowledge import KnowledgeBase, simulate_layout  # noqa: E402
+from motionfusion.reconstruction.online import ReconstructionParams, Reconstructor, mean_pose_motion, reconstruct  # noqa: E402
+from motionfusion.retrieval.database import read_clip_list  # noqa: E402
+from motionfusion.sensors.noise import NoiseModel  # noqa: E402
+
+VARIANTS = {  # name → (layout, feature, params)
+    "4acc_a_nn_nograph": ("tautges2011", "a", dict(graph=False, synthesis="nn")),
+    "4acc_a_nograph": ("tautges2011", "a", dict(graph=False)),
+    "4acc_a_graph": ("tautges2011", "a", dict(graph=True)),
+    "4acc_ahat_graph": ("tautges2011", "ahat", dict(graph=True)),
+    "4acc_ghat_nograph": ("tautges2011", "ghat", dict(graph=False)),
+    "4acc_ghat_graph": ("tautges2011", "ghat", dict(graph=True)),
+    "6imu_orientation_nograph": ("dip6", "orientation", dict(graph=False, synthesis="average")),
+    "6imu_orientation_graph": ("dip6", "orientation", dict(graph=True, synthesis="average")),
+    "6imu_orientation_graph_gn": ("dip6", "orientation", dict(graph=True)),
+    "6imu_orientation_nograph_gn": ("dip6", "orientation", dict(graph=False)),
+}
+QUICK = ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn")
+METRICS = ("joint_position_error_cm", "sip_error_deg", "angular_error_deg", "jitter_km_s3")
+
+
+def _test_inputs(m, rate, max_frames, seed):
+    """Noisy virtual sensors of a test clip, orientations from our filter; truth at the KB rate."""
+    out = {}
+    for lay in ("tautges2011", "dip6"):
+        s, _ = simulate_layout(m, lay, rate=rate, noise=NoiseModel(), rng=np.random.default_rng(seed),
+                               estimate="ours")
+        out[lay] = s[:max_frames]
+    truth = m.resample(rate)[:max_frames]
+    return out, truth
+
+
+def _aggregate(rows):
+    f = np.array([r["frames"] for r in rows], float)
+    return {k: float(np.sum(f * np.array([r[k] for r in rows])) / f.sum()) for k in METRICS} | {"frames": int(f.sum())}
+
+
+def run_loao(kb, groups, tests_by_group, variants, max_frames, label):
+    """Leave-one-group-out over ``groups``: kb clips of the group are removed, its test clips reconstructed."""
+    per_var = {v: [] for v in variants}
+    per_var["mean_pose"] = []
+    secs = {v: [] for v in variants}
+    for g in groups:
+        keep = np.array([c["group"] != g for c in kb.clips])
+        sub = kb.subset(keep)
+        tests = tests_by_group[g]
+        if not tests:
+            continue
+        sk = tests[0][0].skeleton
+        prepared = sub.prepare(sk)
+        recs = {}
+        for v in variants:
+            lay, feat, kw = VARIANTS[v]
+            params = ReconstructionParams.for_feature(feat, index="brute", **kw)
+            recs[v] = Reconstructor(sub, lay, feat, params=params, prepared=prepared)
+        for i, (m, streams, truth) in enumerate(tests):
+            if m.skeleton is not sk:
+                prepared = sub.prepare(m.skeleton)
+                sk = m.skeleton
+                recs = {v: Reconstructor(sub, VARIANTS[v][0], VARIANTS[v][1],
+                                         params=ReconstructionParams.for_feature(VARIANTS[v][1], index="brute",
+                                                                                 **VARIANTS[v][2]),
+                                         prepared=prepared) for v in variants}
+            mp = mean_pose_motion(sub, truth.n_frames, prepared=prepared)
+            per_var["mean_pose"].append(motion_errors(mp, truth))
+            for v in variants:
+                lay, feat, _ = VARIANTS[v]
+                res = reconstruct(streams[lay], sub, layout=lay, feature=feat, reconstructor=recs[v])
+                per_var[v].append(motion_errors(res.motion, truth))
+                secs[v].append(res.seconds)
+        print(f"  {label} fold {g}: done ({len(tests)} clips)", file=sys.stderr, flush=True)
+    out = {}
+    for v, rows in per_var.items():
+        if not rows:
+            continue
+        out[v] = _aggregate(rows)
+        if v in secs and secs[v]:
+            s = np.concatenate(secs[v])
+            out[v]["fps"] = float(len(s) / s.sum())
+            out[v]["latency_ms"] = float(1e3 * s.mean())
+            out[v]["latency_p95_ms"] = float(1e3 * np.percentile(s, 95))
+    return out
+
+
+def hdm05(args, variants):
+    rows = read_clip_list(SHARED / "mocap_hdm05_cut" / "labels.csv", "hdm05_class")
+    motions = [load_clip(r) for r in rows]
+    t0 = time.perf_counter()
+    kb = KnowledgeBase.from_motions(motions, clips=[{"file": r["file"], "label": r["hdm05_class"],
+                                                    "actor": r["actor"], "group": r["actor"]} for r in rows])
+    for c, r in zip(kb.clips, rows):
+        c["group"] = r["actor"]
+    t_kb = time.perf_counter() - t0
+    actors = sorted({r["actor"] for r in rows})
+    tests = {a: [] for a in actors}
+    first = {}
+    for r in rows:  # the first take of every (actor, class): take numbers differ between actors
+        k = (r["actor"], r["hdm05_class"])
+        first[k] = min(first.get(k, 10**9), int(r["take"]))
+    for i, (r, m) in enumerate(zip(rows, motions)):
+        if int(r["take"]) != first[(r["actor"], r["hdm05_class"])]:
+            continue
+        streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=i)
+        tests[r["actor"]].append((m, streams, truth))
+    return run_loao(kb, actors, tests, variants, args.max_frames, "HDM05"), kb.n_frames, t_kb
+
+
+def bandai_walks():
+    files = sorted(glob.glob(str(SHARED / "mocap_bandai_namco_1" / "data" / "dataset-1_walk_*.bvh")))
+    return files, [load_motion(f) for f in files]
+
+
+def bandai(args, variants, files, motions):
+    styles = sorted({Path(f).stem.split("_")[2] for f in files})
+    folds = [styles[i::3] for i in range(3)]
+    info = []
+    for f in files:
+        st = Path(f).stem.split("_")[2]
+        info.append({"file": Path(f).name, "label": st, "actor": "", "group": next(i for i, fo in enumerate(folds)
+                                                                                       if st in fo)})
+    kb = KnowledgeBase.from_motions(motions, clips=info, rate=30.0)
+    for c, i in zip(kb.clips, info):
+        c["group"] = i["group"]
+    tests = {g: [] for g in range(3)}
+    for j, (i, m) in enumerate(zip(info, motions)):
+        if not Path(i["file"]).stem.endswith("_001"):
+            continue
+        streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=100 + j)
+        tests[i["group"]].append((m, streams, truth))
+    return run_loao(kb, list(range(3)), tests, variants, args.max_frames, "Bandai"), folds
+
+
+def kiel(files, motions):
+    from motionfusion.io.bids import read_bids_imu, read_bids_markers
+
+    base = SHARED / "bids_motion_kiel_sample" / "sub-pp003_task-obstacleHigh_tracksys-"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        imu = read_bids_imu(str(base) + "imu_motion.tsv")
+        mk = read_bids_markers(str(base) + "omc_motion.tsv")
+    kb = KnowledgeBase.from_motions(motions, layouts=("tautges2011",), rate=30.0,
+                                    clips=[{"file": Path(f).name, "label": "walk", "actor": ""} for f in files])
+    # the four sensors (Tautges: wrists and ankles → Kiel's forearms and ankles), their mounting
+    from motionfusion.features.inertial import C_A
+    from motionfusion.reconstruction.alignment import align_sensor_frames, time_offset
+    from motionfusion.reconstruction.online import match_stream_sensors
+    from motionfusion.sensors.virtual import GRAVITY
+
+    names = match_stream_sensors(imu.names, kb.sensors["tautges2011"])
+    s4 = imu.select(names)
+    kb_acc = kb.features["tautges2011"]["a"].reshape(kb.n_frames, 4, 3) * C_A
+    s4, _ = align_sensor_frames(s4, kb_acc)
+    # clocks: the left ankle accelerometer's |a| against the left ankle marker's |p̈ + g|
+    from scipy.signal import butter, filtfilt
+
+    sm = mk.get("lAnk")
+    ok = np.all(np.isfinite(sm), axis=1)
+    t_m = np.arange(mk.n_frames) / mk.rate
+    sm_f = np.column_stack([np.interp(t_m, t_m[ok], sm[ok, c]) for c in range(3)])
+    b, a = butter(2, 8.0 / (mk.rate / 2))
+    sm_f = filtfilt(b, a, sm_f, axis=0)
+    acc_m = np.gradient(np.gradient(sm_f, 1 / mk.rate, axis=0), 1 / mk.rate, axis=0) + [0, 0, GRAVITY]
+    acc_i = filtfilt(b, a, imu.acc[:, imu.names.index("leftAnkle")], axis=0)
+    lag, corr = time_offset(np.arange(imu.n_samples) / imu.rate, np.linalg.norm(acc_i, axis=1), t_m,
+                            np.linalg.norm(acc_m, axis=1), max_lag=0.5)
+    # the output skeleton scaled to the subject (head markers' height over the ankle markers')
+    sk0 = motions[0].skeleton
+    q0, p0 = sk0.forward_kinematics(sk0.meta["reference_pose"][None] if sk0.meta.get("reference_pose") is not None
+                                    else sk0.zero_pose())
+    from motionfusion.bodyparts import bone_for
+
+    h_kb = p0[0, bone_for(sk0, "head"), 2] - p0[0, bone_for(sk0, "foot_l"), 2]
+    head = np.nanmean([np.nanmedian(mk.get(x)[:, 2]) for x in ("rfHd", "lbHd", "rbHd")])
+    h_subj = head - np.nanmedian(mk.get("lAnk")[:, 2])
+    sk = sk0.transformed(scale=float(h_subj / h_kb))
+    res = reconstruct(s4, kb, layout="tautges2011", feature="a", skeleton=sk,
+                      params=ReconstructionParams(index="brute"))
+    jm = {"shank_l": ["lSk1", "lSk2"], "shank_r": ["rSk1", "rSk2"], "shank_l:tip": "lAnk", "shank_r:tip": "rAnk",
+          "forearm_l": "lElbl", "forearm_r": "rElbl", "forearm_l:tip": ["lWrr", "lWru"],
+          "forearm_r:tip": ["rWrr", "rWru"]}
+    # knee: the shank's proximal joint against the mean of the two upper shank markers (lSk1/lSk2 sit
+    # below the knee on the shank; the Kiel set has no knee marker), elbow: lateral epicondyle
+    errs = marker_errors(res.motion, mk, jm, time_offset=lag)
+    mp = mean_pose_motion(kb, res.motion.n_frames, skeleton=sk)
+    errs_mean = marker_errors(mp, mk, jm, time_offset=lag)
+    return {"marker_error_cm": errs["marker_error_cm"], "per_joint_cm": errs["per_joint_cm"],
+            "mean_pose_marker_error_cm": errs_mean["marker_error_cm"], "frames": errs["frames"],
+            "time_offset_s": float(lag), "time_offset_corr": float(corr), "fps": res.fps,
+            "kb_frames": kb.n_frames, "skeleton_scale": float(h_subj / h_kb), "sensors": names}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--max-frames", type=int, default=150, help="frames per test clip at the KB rate")
+    ap.add_argument("--quick", action="store_true", help="only the three main variants")
+    ap.add_argument("--no-bandai", action="store_true")
+    a = ap.parse_args()
+    try:
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    except (AttributeError, OSError):
+        pass
+    variants = list(QUICK if a.quick else VARIANTS)
+    t0 = time.perf_counter()
+    h, kb_frames, t_kb = hdm05(a, variants)
+    print(f"\nHDM05 leave-one-actor-out (5 folds; KB {kb_frames} frames at 60 Hz, built in {t_kb:.1f} s; "
+          f"test: first take of each class of the held-out actor, first {a.max_frames} frames, noise on, filter orientations)")
+    print(f"{'variant':28s} {'JPE cm':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} {'lat ms':>7s}")
+    for v, r in h.items():
+        print(f"{v:28s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
+              f"{r['jitter_km_s3']:7.3f} {r.get('fps', float('nan')):7.1f} {r.get('latency_ms', float('nan')):7.2f}")
+    out = {"hdm05_loao": h}
+    files, motions = ([], [])
+    have_bandai = (SHARED / "mocap_bandai_namco_1").is_dir() and not a.no_bandai
+    if have_bandai:
+        files, motions = bandai_walks()
+        bv = [v for v in ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn") if v in variants]
+        b, folds = bandai(a, bv, files, motions)
+        print(f"\nBandai walks, leave-styles-out (3 folds: {folds}); test: take 001 of each held-out style")
+        for v, r in b.items():
+            print(f"{v:28s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} "
+                  f"{r['angular_error_deg']:7.2f} {r['jitter_km_s3']:7.3f}")
+        out["bandai_loso"] = b
+    if have_bandai and (SHARED / "bids_motion_kiel_sample").is_dir():
+        k = kiel(files, motions)
+        print(f"\nKiel (real accelerometers, forearms+ankles, v_a; KB: Bandai walks): marker error "
+              f"{k['marker_error_cm']:.1f} cm (mean pose {k['mean_pose_marker_error_cm']:.1f} cm) over "
+              f"{k['frames']} frames; clock offset {k['time_offset_s']:+.3f} s (corr {k['time_offset_corr']:.2f})")
+        print("  per joint (cm): " + ", ".join(f"{j} {e:.1f}" for j, e in k["per_joint_cm"].items()))
+        out["kiel"] = k
+    summary = {
+        "joint_position_error_cm": {v: r["joint_position_error_cm"] for v, r in h.items()},
+        "sip_error_deg": {v: r["sip_error_deg"] for v, r in h.items()},
+        "angular_error_deg": {v: r["angular_error_deg"] for v, r in h.items()},
+        "jitter_km_s3": {v: r["jitter_km_s3"] for v, r in h.items()},
+        "fps": {v: r["fps"] for v, r in h.items() if "fps" in r},
+        "latency_ms": {v: r["latency_ms"] for v, r in h.items() if "latency_ms" in r},
+        "ghat_over_a_jpe_ratio": (h["4acc_ghat_graph"]["joint_position_error_cm"]
+                                  / h["4acc_a_graph"]["joint_position_error_cm"])
+        if "4acc_ghat_graph" in h and "4acc_a_graph" in h else None,
+        "peers_dip_imu_jpe_cm": {"PIP": 5.0, "TransPose": 5.9, "DIP": 7.3},
+        "max_frames_per_clip": a.max_frames, "runtime_s": time.perf_counter() - t0,
+    }
+    out["summary"] = summary
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

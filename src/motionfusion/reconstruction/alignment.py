@@ -1,0 +1,126 @@
+"""Putting a real recording into the knowledge base's terms: sensor mounting and clocks.
+
+* :func:`align_sensor_frames` — a real IMU is strapped on in some orientation; the knowledge
+  base's virtual sensors follow the layout's axis rules (X along the bone, away from the body
+  centre). Without a calibration pose the mounting is estimated from the data: the mean
+  specific-force direction (gravity, on average over walking or standing) of each real sensor is
+  turned onto that of its virtual counterpart in the knowledge base, and the remaining twist
+  about it is the one (of ``n_twist`` tried) whose rotated samples lie closest to the knowledge
+  base's samples of that sensor (mean nearest-neighbour distance, ``scipy.spatial.cKDTree``).
+* :func:`time_offset` — the clock offset between two systems from the normalized
+  cross-correlation of two signals of the same motion (e.g. an ankle accelerometer's magnitude
+  and the ankle marker's acceleration magnitude).
+
+The calibration tools of the depth-tracker work (``evaluation/calibration``) cover rigid
+registration and clock offsets between trajectories; this module holds only what the
+IMU-to-knowledge-base step needs.
+
+Examples
+--------
+>>> import numpy as np
+>>> t = np.arange(0, 4, 0.01)
+>>> a = np.sin(2 * np.pi * 1.3 * t) + 0.3 * np.sin(2 * np.pi * 3.1 * t)
+>>> lag, corr = time_offset(t, a, t + 0.25, a, max_lag=0.5)
+>>> round(lag, 2), corr > 0.99
+(0.25, True)
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .. import rotations as rot
+from ..errors import ParameterError
+from ..sensors.imu import ImuStream
+
+__all__ = ["align_sensor_frames", "time_offset"]
+
+
+def time_offset(t_a, a, t_b, b, *, max_lag: float = 1.0) -> tuple[float, float]:
+    """Seconds to add to clock *a* so that signal ``a`` best matches ``b``, and the correlation.
+
+    Parameters
+    ----------
+    t_a, a : (N,) times (s) and samples of the first signal
+    t_b, b : (M,) times (s) and samples of the second signal
+    max_lag : float
+        Search range ±max_lag seconds, in steps of the second signal's sampling period.
+
+    Returns
+    -------
+    (lag_s, correlation)
+    """
+    t_a, a, t_b, b = (np.asarray(x, float) for x in (t_a, a, t_b, b))
+    step = float(np.median(np.diff(t_b)))
+    if not step > 0:
+        raise ParameterError("time_offset: the second signal's times must increase")
+    best, best_lag = -np.inf, 0.0
+    for lag in np.arange(-max_lag, max_lag + step / 2, step):
+        x = np.interp(t_b, t_a + lag, a, left=np.nan, right=np.nan)
+        ok = np.isfinite(x) & np.isfinite(b)
+        if ok.sum() < max(8, 0.5 * len(t_b)):
+            continue
+        u, v = x[ok] - x[ok].mean(), b[ok] - b[ok].mean()
+        c = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v) + 1e-12))
+        if c > best:
+            best, best_lag = c, float(lag)
+    if not np.isfinite(best):
+        raise ParameterError("time_offset: the signals do not overlap within ±max_lag")
+    return best_lag, best
+
+
+def align_sensor_frames(stream: ImuStream, kb_acc: np.ndarray, *, n_twist: int = 72) -> tuple[ImuStream, np.ndarray]:
+    """Rotate each real sensor's readings into its virtual counterpart's frame (see module docstring).
+
+    Parameters
+    ----------
+    stream : ImuStream
+        The real sensors, in the knowledge base's sensor order, with ``acc``.
+    kb_acc : (N, S, 3)
+        The knowledge base's accelerations of the same sensors (any scale: only directions and
+        relative sizes matter, e.g. the ``a`` feature reshaped).
+    n_twist : int
+        Twist angles tried about the gravity direction.
+
+    Returns
+    -------
+    stream : ImuStream
+        ``acc``, ``gyr``, ``mag`` rotated by R_s (real → virtual frame), ``q`` by q ∘ R_sᵀ.
+    q_virtual_real : (S, 4)
+    """
+    if stream.acc is None:
+        raise ParameterError("align_sensor_frames needs accelerations")
+    kb_acc = np.asarray(kb_acc, float)
+    S = stream.n_sensors
+    if kb_acc.ndim != 3 or kb_acc.shape[1] != S:
+        raise ParameterError(f"align_sensor_frames: kb_acc must be (N, {S}, 3), got {kb_acc.shape}")
+    scale = np.nanmedian(np.linalg.norm(stream.acc, axis=-1)) / np.nanmedian(np.linalg.norm(kb_acc, axis=-1))
+    out = np.empty((S, 4))
+    for s in range(S):
+        real = stream.acc[:, s]
+        real = real[np.all(np.isfinite(real), axis=1)]
+        virt = kb_acc[:, s] * scale
+        g_r = real.mean(0) / np.linalg.norm(real.mean(0))
+        g_v = virt.mean(0) / np.linalg.norm(virt.mean(0))
+        q0 = rot.from_two_vectors(g_r, g_v)
+        tree = cKDTree(virt)
+        best, best_q = np.inf, q0
+        for ang in np.linspace(0, 2 * np.pi, n_twist, endpoint=False):
+            q = rot.multiply(rot.from_axis_angle(g_v, ang), q0)
+            d, _ = tree.query(rot.rotate(q, real), k=1)
+            m = float(np.mean(d))
+            if m < best:
+                best, best_q = m, q
+        out[s] = best_q
+    kw = {}
+    for f in ("acc", "gyr", "mag"):
+        a = getattr(stream, f)
+        if a is not None:
+            kw[f] = rot.rotate(out[None], a)
+    if stream.q is not None:
+        kw["q"] = rot.multiply(stream.q, rot.conjugate(out)[None])
+    meta = dict(stream.meta)
+    meta["sensor_alignment"] = {n: out[i].tolist() for i, n in enumerate(stream.names)}
+    return replace(stream, meta=meta, **kw), out

@@ -1,0 +1,115 @@
+"""Online reconstruction end to end on the bundled HDM05 excerpts (held-out actor, noise on)."""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from motionfusion.datasets import bundled
+from motionfusion.errors import ParameterError, UnknownNameError
+from motionfusion.evaluation.motion import motion_errors
+from motionfusion.io.asf_amc import read_amc, read_asf
+from motionfusion.reconstruction.knowledge import KnowledgeBase, simulate_layout
+from motionfusion.reconstruction.online import (ReconstructionParams, Reconstructor, match_stream_sensors,
+                                                mean_pose_motion, reconstruct)
+from motionfusion.sensors.noise import NoiseModel
+
+RATE = 60.0
+
+
+def _clips(actors):
+    rows = list(csv.DictReader(open(bundled("hdm05", "clips.csv"))))
+    out = []
+    for r in rows:
+        if r["actor"] in actors:
+            sk = read_asf(bundled("hdm05", *r["asf"].split("/")))
+            out.append((r, read_amc(bundled("hdm05", *r["file"].split("/")), sk)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def kb():
+    clips = _clips({"dg", "mm", "tr"})
+    return KnowledgeBase.from_motions([m for _, m in clips], layouts=("tautges2011", "dip6"), rate=RATE,
+                                      clips=[{"file": r["file"], "label": r["hdm05_class"], "actor": r["actor"]}
+                                             for r, _ in clips])
+
+
+@pytest.fixture(scope="module")
+def held_out():
+    return dict((r["hdm05_class"], m) for r, m in _clips({"bd"}))
+
+
+def test_held_out_actor_beats_the_mean_pose(kb, held_out):
+    """Held-out actor, noisy sensors, filter orientations: v_a and v_ĝ with the graph beat the mean pose."""
+    errs = {"a": [], "ghat": [], "mean": []}
+    for cls in ("kickLFront1Reps", "squat1Reps", "rotateArmsBothBackward1Reps"):
+        m = held_out[cls]
+        s, _ = simulate_layout(m, "tautges2011", rate=RATE, noise=NoiseModel(), rng=np.random.default_rng(1),
+                               estimate="ours")
+        truth = m.resample(RATE)
+        for feat in ("a", "ghat"):
+            res = reconstruct(s, kb, layout="tautges2011", feature=feat, skeleton=m.skeleton)
+            assert res.motion.n_frames == s.n_samples and np.all(np.isfinite(res.motion.channels))
+            errs[feat].append(motion_errors(res.motion, truth)["joint_position_error_cm"])
+        errs["mean"].append(motion_errors(mean_pose_motion(kb, truth.n_frames, skeleton=m.skeleton),
+                                          truth)["joint_position_error_cm"])
+    assert np.mean(errs["a"]) < 0.9 * np.mean(errs["mean"])
+    assert np.mean(errs["ghat"]) < 0.9 * np.mean(errs["mean"])
+
+
+def test_a_database_clip_is_found_again(kb):
+    """A clip of the knowledge base, exact sensors: the graph follows it (long paths), the pose is its own."""
+    i = 3
+    a, b = kb.starts[i], kb.stops[i]
+    sk = kb.skeleton
+    m = kb.poses[a:b]
+    stream, _ = simulate_layout(m, "tautges2011", rate=RATE)
+    for synth in ("nn", "gn"):
+        res = reconstruct(stream, kb, layout="tautges2011", feature="a",
+                          params=ReconstructionParams(synthesis=synth, k=16), reconstructor=None)
+        e = motion_errors(res.motion, m)
+        # nn: the clip's own frames (mm); gn: the control prior follows the 10 Hz low-passed
+        # accelerations, which differ from the raw poses' second differences by a few cm of pose
+        assert e["joint_position_error_cm"] < (1.0 if synth == "nn" else 4.0), (synth, e)
+        assert np.median(res.path_length[5:]) >= 5
+    nn = reconstruct(stream, kb, layout="tautges2011", feature="a", params=ReconstructionParams(synthesis="nn", k=16))
+    assert np.mean((nn.neighbours >= a) & (nn.neighbours < b)) > 0.9
+    assert sk is res.motion.skeleton
+
+
+def test_six_imus_and_brute_equals_kdtree(kb, held_out):
+    m = held_out["grabHighR"]
+    s, _ = simulate_layout(m, "dip6", rate=RATE, noise=NoiseModel(), rng=np.random.default_rng(2), estimate="ours")
+    out = {}
+    for index in ("kdtree", "brute"):
+        p = ReconstructionParams(index=index, synthesis="average")
+        out[index] = reconstruct(s, kb, layout="dip6", feature="orientation", skeleton=m.skeleton, params=p)
+    np.testing.assert_allclose(out["kdtree"].motion.channels, out["brute"].motion.channels, atol=1e-6)
+    e = motion_errors(out["brute"].motion, m.resample(RATE))
+    e0 = motion_errors(mean_pose_motion(kb, s.n_samples, skeleton=m.skeleton), m.resample(RATE))
+    assert e["joint_position_error_cm"] < e0["joint_position_error_cm"]
+
+
+def test_save_load_subset_and_errors(kb, tmp_path):
+    kb.save(tmp_path / "kb.h5")
+    kb2 = KnowledgeBase.load(tmp_path / "kb.h5")
+    assert kb2.n_frames == kb.n_frames and kb2.sensors == kb.sensors
+    np.testing.assert_allclose(kb2.features["dip6"]["orientation"], kb.features["dip6"]["orientation"])
+    keep = np.array([c["actor"] != "dg" for c in kb2.clips])
+    sub = kb2.subset(keep)
+    assert sub.n_frames == int(sum(b - a for a, b, k in zip(kb.starts, kb.stops, keep) if k))
+    with pytest.raises(ParameterError):
+        Reconstructor(kb, "tautges2011", "orientation")  # 4 accelerometers have no root sensor
+    with pytest.raises(UnknownNameError):
+        Reconstructor(kb, "thesis-ch3", "a")
+
+
+def test_sensor_matching():
+    assert match_stream_sensors(["pelvis", "lower_arm_left", "lower_arm_right", "lower_leg_left", "lower_leg_right",
+                                 "head"], ["pelvis", "forearm_l", "forearm_r", "shank_l", "shank_r", "head"]) \
+        == ["pelvis", "lower_arm_left", "lower_arm_right", "lower_leg_left", "lower_leg_right", "head"]
+    assert match_stream_sensors(["a", "b"], ["wrist_l"], {"wrist_l": "b"}) == ["b"]
+    with pytest.raises(UnknownNameError):
+        match_stream_sensors(["leftThigh"], ["wrist_l"])
