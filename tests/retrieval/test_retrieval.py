@@ -77,7 +77,7 @@ def test_a_clip_of_the_database_finds_itself_first(db_path):
 
 
 def test_matches_lie_in_one_clip_and_are_disjoint(db_path):
-    from motionfusion.retrieval.dtw import SubsequenceDTW, subsequence_dtw
+    from motionfusion.retrieval.dtw import subsequence_dtw
     from motionfusion.retrieval.search import distance_function, match_rows
 
     with Database(db_path) as db:

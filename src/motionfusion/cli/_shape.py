@@ -18,9 +18,9 @@ EXAMPLES = {
 
 
 def _check_new(paths, force):
-    for p in paths:
-        if p and Path(p).exists() and not force:
-            raise UserError(f"{p}: output exists; pass --force to overwrite it")
+    from ..io.atomic import check_new
+
+    check_new([p or None for p in paths], force=force)
 
 
 def _body_arg(text, body):

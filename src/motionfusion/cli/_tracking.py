@@ -18,9 +18,9 @@ EXAMPLES = {
 
 
 def _check_outputs(a, *paths):
-    for p in paths:
-        if p and Path(p).exists() and not getattr(a, "force", False):
-            raise UserError(f"{p}: output exists; pass --force to overwrite it")
+    from ..io.atomic import check_new
+
+    check_new([p or None for p in paths], force=getattr(a, "force", False))
 
 
 def _phi(a, body):

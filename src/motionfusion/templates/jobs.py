@@ -16,7 +16,7 @@ from ..features.motion_features import compute_features, feature_kinds, feature_
     required_sensors
 from ..features.segmentation import TAU_TRAMPOLINE, TOLERANCE_S, WINDOW_S, match_intervals, segment_jumps
 from ..sensors.imu import ImuStream
-from .classify import SegmentResult, classify, classify_segments, classify_whole, distances
+from .classify import SegmentResult, classify_segments, classify_whole, distances
 from .data import DEFAULT_LAYOUT, DEFAULT_RATE, DEFAULT_SMOOTH_HZ, motion_stream, stream_at
 from .model import TemplateSet, learn_template
 from .search import segment_optimal

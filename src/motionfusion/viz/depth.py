@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from ..io.atomic import atomic_path, check_new
 from ..errors import ParameterError
 
 __all__ = ["depth_to_rgb", "save_depth_png", "save_depth_strip", "save_body_views"]
@@ -82,8 +82,7 @@ def save_depth_png(path, depth, vmin: float | None = None, vmax: float | None = 
         If ``path`` exists and ``overwrite`` is False.
     """
     path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists (pass overwrite=True to replace it)")
+    check_new([path], force=overwrite)  # an OutputExistsError (a FileExistsError) before any drawing
     z = np.asarray(depth, dtype=float)
     lo, hi = _range(z, vmin, vmax)
     rgb = depth_to_rgb(z, lo, hi, cmap=cmap, nan_color=nan_color)

@@ -23,10 +23,9 @@ _COLORS = {"head": (255, 60, 60), "lhand": (60, 200, 60), "rhand": (60, 120, 255
 
 
 def _check_new(path, force):
-    from ..io.atomic import OutputExistsError
+    from ..io.atomic import check_new
 
-    if Path(path).exists() and not force:
-        raise OutputExistsError(path)
+    check_new([path], force=force)
 
 
 def plot_tracking_errors(folder, result: dict, *, force: bool = False, title: str = "") -> list[Path]:
