@@ -38,7 +38,8 @@ Feature sets (eq. 4.6–4.9): ``I5A3W`` = F1…F9, ``A3W`` = F6…F9, ``I5W`` = 
 ``phi(S)``, ``theta(S,T)``, ``psi(S,T)``, ``omega(S)`` with the stream's sensor names, or
 thesis ids ``F1`` … ``F9``, e.g. ``"phi(hip)+phi(shank_l)+theta(thigh_l,shank_l)+omega(hip)"``.
 
-Output is time first, ``(samples, f)`` (the thesis writes the feature matrix f × K).
+Output is time first, ``(N, f)`` for N samples and f features (the thesis writes the feature
+matrix f × K).
 NaN: a NaN orientation (or angular velocity) gives NaN for every feature that uses that
 sensor at that sample; nothing is filled in. Scalar products are clipped to [−1, 1] before
 ``arccos`` (unit vectors up to rounding).
@@ -65,7 +66,29 @@ _EZ = np.array([0.0, 0.0, 1.0])
 
 @dataclass(frozen=True)
 class FeatureSpec:
-    """One feature: a type applied to one or two named sensors."""
+    """One feature: a type applied to one or two named sensors.
+
+    Parameters
+    ----------
+    kind : {"phi", "theta", "psi", "omega"}
+        Feature type (eq. 4.2–4.5).
+    sensors : tuple of str
+        One sensor name (phi, omega) or two (theta, psi).
+    name : str, optional
+        Label; default the term ``kind(s[,t])``.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown kind or the wrong number of sensors.
+
+    Examples
+    --------
+    >>> from motionfusion.features.motion_features import FeatureSpec
+    >>> f = FeatureSpec("theta", ("thigh_l", "shank_l"))
+    >>> f.name, f.term
+    ('theta(thigh_l,shank_l)', 'theta(thigh_l,shank_l)')
+    """
 
     kind: str
     sensors: tuple
@@ -110,8 +133,32 @@ _TERM = re.compile(r"^\s*(phi|theta|psi|omega)\s*\(\s*([^()]*?)\s*\)\s*$")
 
 
 def parse_feature_set(spec) -> list[FeatureSpec]:
-    """Resolve a feature set: a thesis name (``"I5A3W"`` …), a ``+``-separated string of terms
-    (``"phi(trunk)+omega(trunk)"``, ``"F1+F9"``), or a list of :class:`FeatureSpec` / terms."""
+    """Resolve a feature set into its features.
+
+    Parameters
+    ----------
+    spec : str or sequence
+        A thesis name (``"I5A3W"`` …), a ``+``-separated string of terms
+        (``"phi(trunk)+omega(trunk)"``, ``"F1+F9"``), or a list of :class:`FeatureSpec` / terms.
+
+    Returns
+    -------
+    features : list of FeatureSpec
+        In the given order.
+
+    Raises
+    ------
+    ParameterError
+        For an empty set, a malformed term, or a feature listed twice.
+
+    Examples
+    --------
+    >>> from motionfusion.features.motion_features import parse_feature_set
+    >>> [f.name for f in parse_feature_set("A3W")]
+    ['F6', 'F7', 'F8', 'F9']
+    >>> [f.term for f in parse_feature_set("phi(hip)+omega(hip)")]
+    ['phi(hip)', 'omega(hip)']
+    """
     if isinstance(spec, str):
         if spec in FEATURE_SETS:
             return [THESIS_FEATURES[f] for f in FEATURE_SETS[spec]]
@@ -142,7 +189,24 @@ def parse_feature_set(spec) -> list[FeatureSpec]:
 
 
 def feature_set_name(spec) -> str:
-    """A canonical string for a feature set (the thesis name where it is one)."""
+    """A canonical string for a feature set (the thesis name where it is one).
+
+    Parameters
+    ----------
+    spec : str or sequence
+        Anything :func:`parse_feature_set` takes.
+
+    Returns
+    -------
+    name : str
+        ``"I5A3W"`` etc., else the ``+``-joined ids / terms.
+
+    Examples
+    --------
+    >>> from motionfusion.features.motion_features import feature_set_name
+    >>> feature_set_name("F6+F7+F8+F9"), feature_set_name("F1+phi(hip)")
+    ('A3W', 'F1+phi(hip)')
+    """
     if isinstance(spec, str) and spec in FEATURE_SETS:
         return spec
     feats = parse_feature_set(spec)
@@ -157,27 +221,122 @@ def _angle_feature(c) -> np.ndarray:
 
 
 def limb_directions(q) -> np.ndarray:
-    """q_s[(1,0,0)]: each sensor's X axis (the limb direction) in the global frame, (..., 3)."""
+    """Each sensor's X axis q_s[(1,0,0)] (the limb direction) in the global frame.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Sensor orientations, sensor → global.
+
+    Returns
+    -------
+    x : ndarray, shape (..., 3)
+        Unit vectors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion import rotations as R
+    >>> from motionfusion.features.motion_features import limb_directions
+    >>> np.round(limb_directions(R.from_axis_angle([0, 0, 1], np.pi / 2)), 6).tolist()
+    [0.0, 1.0, 0.0]
+    """
     return rot.rotate(q, _EX)
 
 
 def inclination(q) -> np.ndarray:
-    """φ_s (eq. 4.2) for orientations ``q (..., 4)``."""
+    """Inclination φ_s (eq. 4.2): +1 limb pointing up, −1 down, 0 horizontal.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Sensor orientations, sensor → global.
+
+    Returns
+    -------
+    phi : ndarray, shape (...)
+        In [−1, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion import rotations as R
+    >>> from motionfusion.features.motion_features import inclination
+    >>> q = R.from_axis_angle([0, 1, 0], [0.0, -np.pi / 4, np.pi / 2])  # level, 45° up, down
+    >>> np.round(inclination(q), 6).tolist()
+    [0.0, 0.5, -1.0]
+    """
     return _angle_feature(limb_directions(q) @ _EZ)
 
 
 def enclosed_angle(q_s, q_t) -> np.ndarray:
-    """θ_{s,t} (eq. 4.3): angle between the X axes of two sensors on the same extremity."""
+    """Enclosed angle θ_{s,t} (eq. 4.3) between the X axes of two sensors on the same extremity.
+
+    Parameters
+    ----------
+    q_s, q_t : array_like, shape (..., 4)
+        Orientations of the two sensors, sensor → global.
+
+    Returns
+    -------
+    theta : ndarray, shape (...)
+        +1 for parallel X axes (a straight knee), 0 at a right angle, −1 antiparallel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion import rotations as R
+    >>> from motionfusion.features.motion_features import enclosed_angle
+    >>> q_knee = R.from_axis_angle([0, 1, 0], np.pi / 2)
+    >>> round(float(enclosed_angle(R.identity(), R.identity())), 6), round(float(enclosed_angle(R.identity(), q_knee)), 6)
+    (1.0, 0.0)
+    """
     return _angle_feature(np.sum(limb_directions(q_s) * limb_directions(q_t), axis=-1))
 
 
 def enclosed_angle_opposite(q_s, q_t) -> np.ndarray:
-    """ψ_{s,t} (eq. 4.4): angle between −X of sensor s and X of sensor t (different extremities)."""
+    """Enclosed angle ψ_{s,t} (eq. 4.4) between −X of sensor s and X of sensor t (different extremities).
+
+    Parameters
+    ----------
+    q_s, q_t : array_like, shape (..., 4)
+        Orientations of the two sensors, sensor → global.
+
+    Returns
+    -------
+    psi : ndarray, shape (...)
+        −1 for parallel X axes (parallel thighs).
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as R
+    >>> from motionfusion.features.motion_features import enclosed_angle_opposite
+    >>> float(enclosed_angle_opposite(R.identity(), R.identity()))
+    -1.0
+    """
     return _angle_feature(-np.sum(limb_directions(q_s) * limb_directions(q_t), axis=-1))
 
 
 def longitudinal_rate(gyr) -> np.ndarray:
-    """ω̃_s (eq. 4.5) for angular velocities ``gyr (..., 3)`` in rad/s (sensor frame)."""
+    """Longitudinal angular velocity ω̃_s (eq. 4.5): ``(2/(3π))·|ω_x|``.
+
+    Parameters
+    ----------
+    gyr : array_like, shape (..., 3)
+        Angular velocities in rad/s, sensor frame.
+
+    Returns
+    -------
+    omega : ndarray, shape (...)
+        ≥ 0; 1.5 turns/s gives 2.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.features.motion_features import longitudinal_rate
+    >>> round(float(longitudinal_rate([-3 * np.pi, 5.0, 0.0])), 6)
+    2.0
+    """
     return (2.0 / (3.0 * np.pi)) * np.abs(np.asarray(gyr, dtype=float)[..., 0])
 
 
@@ -188,10 +347,40 @@ def _sensor(stream: ImuStream, name: str, fspec: FeatureSpec) -> int:
 
 
 def compute_features(stream: ImuStream, features="I5A3W") -> np.ndarray:
-    """The feature matrix F(D) of a stream, time first: ``(samples, f)`` float64.
+    """The feature matrix F(D) of a stream, time first.
 
-    ``features`` is anything :func:`parse_feature_set` takes. φ, θ, ψ need ``stream.q``,
-    ω̃ needs ``stream.gyr``.
+    φ, θ, ψ need ``stream.q``, ω̃ needs ``stream.gyr``.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        N samples of the sensors the features name.
+    features : str or sequence, optional
+        Anything :func:`parse_feature_set` takes (default ``"I5A3W"``).
+
+    Returns
+    -------
+    F : ndarray, shape (N, f)
+        float64, one column per feature; NaN where an input is NaN.
+
+    Raises
+    ------
+    UnknownNameError
+        If a feature names a sensor the stream lacks.
+    ParameterError
+        If the stream lacks ``q`` or ``gyr`` for a feature that needs it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion import rotations as R
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.features.motion_features import compute_features
+    >>> q = np.stack([R.identity((2,)), R.from_axis_angle([0, 1, 0], [np.pi / 2] * 2)], axis=1)
+    >>> gyr = np.tile([[np.pi, 0.0, 0.0], [0.0, 0.0, 0.0]], (2, 1, 1))
+    >>> s = ImuStream(["hip", "shank"], rate=100.0, q=q, gyr=gyr)
+    >>> np.round(compute_features(s, "phi(shank)+theta(hip,shank)+omega(hip)"), 6).tolist()
+    [[-1.0, 0.0, 0.666667], [-1.0, 0.0, 0.666667]]
     """
     feats = parse_feature_set(features)
     out = np.empty((stream.n_samples, len(feats)))
@@ -215,16 +404,66 @@ def compute_features(stream: ImuStream, features="I5A3W") -> np.ndarray:
 
 
 def feature_names(features) -> list[str]:
-    """Row labels for figures and files (``F1`` … for thesis features, terms otherwise)."""
+    """Row labels for figures and files (``F1`` … for thesis features, terms otherwise).
+
+    Parameters
+    ----------
+    features : str or sequence
+        Anything :func:`parse_feature_set` takes.
+
+    Returns
+    -------
+    names : list of str
+
+    Examples
+    --------
+    >>> from motionfusion.features.motion_features import feature_names
+    >>> feature_names("F1+omega(hip)")
+    ['F1', 'omega(hip)']
+    """
     return [f.name for f in parse_feature_set(features)]
 
 
 def feature_kinds(features) -> list[str]:
+    """The type of each feature of a set.
+
+    Parameters
+    ----------
+    features : str or sequence
+        Anything :func:`parse_feature_set` takes.
+
+    Returns
+    -------
+    kinds : list of str
+        ``"phi"``, ``"theta"``, ``"psi"`` or ``"omega"`` per feature.
+
+    Examples
+    --------
+    >>> from motionfusion.features.motion_features import feature_kinds
+    >>> feature_kinds("A3W")
+    ['theta', 'theta', 'psi', 'omega']
+    """
     return [f.kind for f in parse_feature_set(features)]
 
 
 def required_sensors(features) -> list[str]:
-    """Sensor names a feature set reads, in first-use order."""
+    """Sensor names a feature set reads, in first-use order.
+
+    Parameters
+    ----------
+    features : str or sequence
+        Anything :func:`parse_feature_set` takes.
+
+    Returns
+    -------
+    names : list of str
+
+    Examples
+    --------
+    >>> from motionfusion.features.motion_features import required_sensors
+    >>> required_sensors("A3W")
+    ['thigh_l', 'shank_l', 'thigh_r', 'shank_r', 'trunk']
+    """
     out: list[str] = []
     for f in parse_feature_set(features):
         for s in f.sensors:

@@ -33,6 +33,8 @@ Evaluation (§4.3): a ground-truth jump counts as segmented correctly when a com
 has both ends within ``tol_s`` (0.15 s in the thesis) of the ground-truth ends; each computed
 segment may match one ground-truth jump.
 
+Shapes: N samples; intervals are ``(start, stop)`` pairs with ``stop`` exclusive.
+
 NaN: a NaN acceleration makes the filtered value NaN in its window; NaN never counts as contact
 (the comparison is False) and never as free fall.
 """
@@ -55,8 +57,24 @@ TOLERANCE_S = 0.15  # s, boundary tolerance of the evaluation
 
 @dataclass(frozen=True)
 class JumpSegment:
-    """One jump in samples (``stop`` exclusive): takeoff [start, flight_start), flight
-    [flight_start, flight_stop), landing [flight_stop, stop)."""
+    """One jump in samples (``stop`` exclusive).
+
+    Takeoff is ``[start, flight_start)``, flight ``[flight_start, flight_stop)``, landing
+    ``[flight_stop, stop)``.
+
+    Parameters
+    ----------
+    start, stop : int
+        The jump, from the middle of one contact phase to the middle of the next.
+    flight_start, flight_stop : int
+        The flight phase between the two contacts.
+
+    Examples
+    --------
+    >>> from motionfusion.features.segmentation import JumpSegment
+    >>> JumpSegment(10, 110, 30, 90).seconds(100.0)
+    (0.1, 1.1)
+    """
 
     start: int
     stop: int
@@ -64,11 +82,45 @@ class JumpSegment:
     flight_stop: int
 
     def seconds(self, rate: float) -> tuple[float, float]:
+        """Start and stop of the jump in seconds at ``rate`` Hz.
+
+        Parameters
+        ----------
+        rate : float
+            Sampling rate in Hz.
+
+        Returns
+        -------
+        start_s, stop_s : float
+        """
         return self.start / rate, self.stop / rate
 
 
 def filtered_norm(acc, rate: float, window_s: float = WINDOW_S) -> np.ndarray:
-    """a = L(‖acc‖₂): centred moving average of the acceleration norm, ``acc (N, 3)`` → ``(N,)``."""
+    """Low-passed acceleration norm a = L(‖acc‖₂): a centred moving average.
+
+    Parameters
+    ----------
+    acc : array_like, shape (N, 3)
+        Accelerations in m/s².
+    rate : float
+        Sampling rate in Hz.
+    window_s : float, optional
+        Filter width in seconds (default 0.1 s, ``round(window_s · rate)`` samples).
+
+    Returns
+    -------
+    a : ndarray, shape (N,)
+        NaN over the window around a NaN sample.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.features.segmentation import filtered_norm
+    >>> acc = np.zeros((6, 3)); acc[:, 2] = [0, 0, 30, 30, 0, 0]
+    >>> filtered_norm(acc, rate=30.0).tolist()  # 3-sample box
+    [0.0, 10.0, 20.0, 20.0, 10.0, 0.0]
+    """
     a = np.linalg.norm(np.asarray(acc, dtype=float), axis=-1)
     w = max(1, int(round(window_s * rate)))
     if w == 1:
@@ -82,7 +134,22 @@ def filtered_norm(acc, rate: float, window_s: float = WINDOW_S) -> np.ndarray:
 
 
 def runs(mask) -> list[tuple[int, int]]:
-    """Maximal runs of True as ``(start, stop)`` with ``stop`` exclusive."""
+    """Maximal runs of True as ``(start, stop)`` with ``stop`` exclusive.
+
+    Parameters
+    ----------
+    mask : array_like of bool, shape (N,)
+
+    Returns
+    -------
+    runs : list of (int, int)
+
+    Examples
+    --------
+    >>> from motionfusion.features.segmentation import runs
+    >>> runs([0, 1, 1, 0, 1])
+    [(1, 3), (4, 5)]
+    """
     m = np.asarray(mask, dtype=bool)
     if m.size == 0:
         return []
@@ -91,7 +158,35 @@ def runs(mask) -> list[tuple[int, int]]:
 
 
 def trunk_acceleration(stream: ImuStream, sensor: str | int = "trunk") -> np.ndarray:
-    """The accelerations of the segmentation sensor (by name or index) as ``(N, 3)``."""
+    """The accelerations of the segmentation sensor.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        N samples with ``acc``.
+    sensor : str or int, optional
+        Sensor name or index (default ``"trunk"``).
+
+    Returns
+    -------
+    acc : ndarray, shape (N, 3)
+
+    Raises
+    ------
+    ParameterError
+        If the stream has no accelerations.
+    UnknownNameError
+        If no sensor has that name.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.features.segmentation import trunk_acceleration
+    >>> s = ImuStream(["hip", "trunk"], rate=100.0, acc=np.arange(12.0).reshape(2, 2, 3))
+    >>> trunk_acceleration(s).tolist()
+    [[3.0, 4.0, 5.0], [9.0, 10.0, 11.0]]
+    """
     if stream.acc is None:
         raise ParameterError("contact-phase segmentation needs accelerations (stream.acc is missing)")
     if isinstance(sensor, str):
@@ -103,7 +198,28 @@ def trunk_acceleration(stream: ImuStream, sensor: str | int = "trunk") -> np.nda
 
 
 def contact_phases(a_filtered, tau: float = TAU_TRAMPOLINE, min_samples: int = 1) -> list[tuple[int, int]]:
-    """Runs with ``a > tau`` (contact phases), dropping runs shorter than ``min_samples``."""
+    """Contact phases: runs with ``a > tau``, dropping runs shorter than ``min_samples``.
+
+    Parameters
+    ----------
+    a_filtered : array_like, shape (N,)
+        Filtered acceleration norm (:func:`filtered_norm`), m/s².
+    tau : float, optional
+        Threshold in m/s² (default 35, the thesis's trampoline value).
+    min_samples : int, optional
+        Shortest run kept.
+
+    Returns
+    -------
+    contacts : list of (int, int)
+        ``(start, stop)`` in samples; NaN never counts as contact.
+
+    Examples
+    --------
+    >>> from motionfusion.features.segmentation import contact_phases
+    >>> contact_phases([40, 40, 5, 50, 5, 45, 45], tau=35.0, min_samples=2)
+    [(0, 2), (5, 7)]
+    """
     a = np.asarray(a_filtered, dtype=float)
     with np.errstate(invalid="ignore"):
         return [(s, e) for s, e in runs(a > tau) if e - s >= min_samples]
@@ -118,6 +234,32 @@ def jumps_from_contacts(contacts, a_filtered=None, flight_below: float | None = 
     midpoint, the boundary between two jumps, is that of the whole contact). ``flight_below``
     needs ``a_filtered`` and keeps only gaps in which ``a`` falls below it (free fall); a gap
     failing it (standing between floor jumps) separates two contacts but is no jump.
+
+    Parameters
+    ----------
+    contacts : list of (int, int)
+        Contact phases, from :func:`contact_phases`.
+    a_filtered : array_like, shape (N,), optional
+        Filtered acceleration norm (needed with ``flight_below``).
+    flight_below : float, optional
+        Free-fall threshold in m/s² (None: every gap is a flight).
+    min_flight : int, optional
+        Shortest gap in samples that counts as a flight.
+
+    Returns
+    -------
+    jumps : list of JumpSegment
+
+    Raises
+    ------
+    ParameterError
+        If ``flight_below`` is given without ``a_filtered``.
+
+    Examples
+    --------
+    >>> from motionfusion.features.segmentation import jumps_from_contacts
+    >>> jumps_from_contacts([(0, 10), (50, 60), (100, 110)])
+    [JumpSegment(start=5, stop=55, flight_start=10, flight_stop=50), JumpSegment(start=55, stop=105, flight_start=60, flight_stop=100)]
     """
     merged = []
     for s, e in contacts:
@@ -137,18 +279,81 @@ def jumps_from_contacts(contacts, a_filtered=None, flight_below: float | None = 
     return out
 
 
-def segment_jumps(stream: ImuStream, tau: float = TAU_TRAMPOLINE, window_s: float = WINDOW_S,
+def segment_jumps(stream: ImuStream, *, tau: float = TAU_TRAMPOLINE, window_s: float = WINDOW_S,
                   sensor: str | int = "trunk", flight_below: float | None = None,
                   min_flight_s: float = 0.05, min_contact_s: float = 0.0) -> list[JumpSegment]:
-    """Contact-phase segmentation of a stream (thesis §4.3): the jumps, in samples."""
+    """Contact-phase segmentation of a stream (thesis §4.3): the jumps, in samples.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        N samples with ``acc``.
+    tau : float, optional
+        Contact threshold in m/s² (default 35; :data:`TAU_FLOOR` for floor jumps).
+    window_s : float, optional
+        Width of the low-pass filter in seconds.
+    sensor : str or int, optional
+        Segmentation sensor (default ``"trunk"``).
+    flight_below : float, optional
+        Free-fall threshold in m/s² for floor jumps (:data:`FLIGHT_BELOW_FLOOR`).
+    min_flight_s, min_contact_s : float, optional
+        Shortest flight and contact phase in seconds.
+
+    Returns
+    -------
+    jumps : list of JumpSegment
+
+    Raises
+    ------
+    ParameterError, UnknownNameError
+        See :func:`trunk_acceleration`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.features.segmentation import segment_jumps
+    >>> a = np.full(300, 9.81); a[40:60] = a[140:160] = a[240:260] = 60.0  # three landings at 100 Hz
+    >>> acc = np.stack([0 * a, 0 * a, a], axis=1)[:, None]
+    >>> [(j.start, j.stop) for j in segment_jumps(ImuStream(["trunk"], rate=100.0, acc=acc))]
+    [(50, 150), (150, 250)]
+    """
     a = filtered_norm(trunk_acceleration(stream, sensor), stream.rate, window_s)
     contacts = contact_phases(a, tau, max(1, int(round(min_contact_s * stream.rate))))
     return jumps_from_contacts(contacts, a, flight_below, max(1, int(round(min_flight_s * stream.rate))))
 
 
-def flight_phases(stream: ImuStream, below: float, window_s: float = WINDOW_S, sensor: str | int = "trunk",
+def flight_phases(stream: ImuStream, below: float, *, window_s: float = WINDOW_S, sensor: str | int = "trunk",
                   min_flight_s: float = 0.05) -> list[tuple[int, int]]:
-    """Free-fall phases, runs with filtered ‖a‖ < ``below`` (for floor jumps), in samples."""
+    """Free-fall phases: runs with filtered ‖a‖ < ``below`` (for floor jumps), in samples.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        N samples with ``acc``.
+    below : float
+        Free-fall threshold in m/s².
+    window_s : float, optional
+        Width of the low-pass filter in seconds.
+    sensor : str or int, optional
+        Segmentation sensor (default ``"trunk"``).
+    min_flight_s : float, optional
+        Shortest phase in seconds.
+
+    Returns
+    -------
+    flights : list of (int, int)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.features.segmentation import flight_phases
+    >>> a = np.full(100, 9.81); a[40:70] = 0.5
+    >>> acc = np.stack([0 * a, 0 * a, a], axis=1)[:, None]
+    >>> flight_phases(ImuStream(["trunk"], rate=100.0, acc=acc), below=3.0)  # shrunk by the 0.1 s filter
+    [(43, 68)]
+    """
     a = filtered_norm(trunk_acceleration(stream, sensor), stream.rate, window_s)
     with np.errstate(invalid="ignore"):
         return [(s, e) for s, e in runs(a < below) if (e - s) >= max(1, int(round(min_flight_s * stream.rate)))]
@@ -162,13 +367,44 @@ _FOOT_BONES = (("ltoes", "rtoes", "lfoot", "rfoot"),
 
 def flights_from_motion(motion, clearance: float = 0.03, min_duration_s: float = 0.05,
                         floor_quantile: float = 0.1) -> list[tuple[float, float]]:
-    """Ground-truth flight phases (seconds, end exclusive) from mocap foot heights.
+    """Ground-truth flight phases from mocap foot heights.
 
     The lowest point of the feet (joints and tips of toe and foot bones) per frame is compared
     with the floor height, taken as the ``floor_quantile`` quantile of that lowest point over the
     clip (the clip must stand on the floor most of the time); flight is ``lowest > floor +
     clearance`` for at least ``min_duration_s``. This is an approximation: skeleton fits put the
     toes a few centimetres above or below the floor and a foot rolls off its toes.
+
+    Parameters
+    ----------
+    motion : Motion
+        A clip whose skeleton has foot and toe bones (ASF, BVH or body-model names).
+    clearance : float, optional
+        Height above the floor in metres that counts as flight.
+    min_duration_s : float, optional
+        Shortest flight in seconds.
+    floor_quantile : float, optional
+        Quantile of the lowest foot point taken as the floor.
+
+    Returns
+    -------
+    flights : list of (float, float)
+        ``(start, stop)`` in seconds, stop exclusive.
+
+    Raises
+    ------
+    UnknownNameError
+        If the skeleton has no foot bones.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf, read_amc
+    >>> from motionfusion.features.segmentation import flights_from_motion
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_hopBothLegs1hops_001_120.amc.gz"), sk)
+    >>> [(round(a, 2), round(b, 2)) for a, b in flights_from_motion(m)]  # one hop
+    [(0.18, 0.6)]
     """
     sk = motion.skeleton
     for names in _FOOT_BONES:
@@ -186,10 +422,27 @@ def flights_from_motion(motion, clearance: float = 0.03, min_duration_s: float =
 
 
 def match_intervals(pred, truth, tol_s: float = TOLERANCE_S):
-    """One-to-one matching of intervals (seconds) whose *both* ends differ by at most ``tol_s``.
+    """One-to-one matching of intervals whose *both* ends differ by at most ``tol_s``.
 
-    Returns a list of ``(truth_index, pred_index)``; greedy by the larger of the two end
-    errors, smallest first.
+    Greedy by the larger of the two end errors, smallest first.
+
+    Parameters
+    ----------
+    pred, truth : list of (float, float)
+        Computed and ground-truth intervals in seconds.
+    tol_s : float, optional
+        Tolerance in seconds (default 0.15).
+
+    Returns
+    -------
+    pairs : list of (int, int)
+        ``(truth_index, pred_index)``, sorted.
+
+    Examples
+    --------
+    >>> from motionfusion.features.segmentation import match_intervals
+    >>> match_intervals([(0.0, 1.0), (1.05, 2.1)], [(1.0, 2.0), (3.0, 4.0)])
+    [(0, 1)]
     """
     cands = []
     for i, (ts, te) in enumerate(truth):
@@ -214,6 +467,26 @@ def evaluate_boundaries(pred, truth, tol_s: float = TOLERANCE_S) -> dict:
     ``correct`` = ground-truth intervals with a computed interval whose both ends lie within
     ``tol_s``; ``recall`` = correct / truth (the thesis's "94 % segmented correctly"),
     ``precision`` = correct / computed, ``f1`` their harmonic mean.
+
+    Parameters
+    ----------
+    pred, truth : list of (float, float)
+        Computed and ground-truth intervals in seconds.
+    tol_s : float, optional
+        Tolerance in seconds (default 0.15).
+
+    Returns
+    -------
+    result : dict
+        ``truth``, ``computed``, ``correct``, ``recall``, ``precision``, ``f1`` (NaN where
+        undefined), ``pairs`` (from :func:`match_intervals`) and ``tolerance_s``.
+
+    Examples
+    --------
+    >>> from motionfusion.features.segmentation import evaluate_boundaries
+    >>> ev = evaluate_boundaries([(0.0, 1.0), (1.05, 2.1)], [(1.0, 2.0), (3.0, 4.0)])
+    >>> ev["correct"], ev["recall"], ev["precision"]
+    (1, 0.5, 0.5)
     """
     pairs = match_intervals(pred, truth, tol_s)
     n_t, n_p, c = len(truth), len(pred), len(pairs)
