@@ -61,9 +61,12 @@ def _build_one(job: dict) -> dict:
     """Worker: build one shard file; returns its clip and frame counts."""
     from .database import build_database
 
+    import resource
+
     out = build_database(job["rows"], job["out"], job["label_column"], progress=False, **job["kwargs"])
     with Database(out) as db:
-        return {"file": Path(out).name, "clips": len(db.clips), "frames": db.n_frames}
+        return {"file": Path(out).name, "clips": len(db.clips), "frames": db.n_frames,
+                "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)}
 
 
 def build_sharded_database(rows: list[dict], out_dir, label_column: str, *, shard_clips: int = 64,
