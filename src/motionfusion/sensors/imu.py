@@ -1,7 +1,7 @@
 """``ImuStream``: one container for real and virtual IMU data.
 
-Arrays follow ``CONVENTIONS.md``: time first, ``(samples, sensors, 3)`` for vectors and
-``(samples, sensors, 4)`` for quaternions, SI units:
+Arrays follow ``CONVENTIONS.md``: time first, ``(N, S, 3)`` for vectors and ``(N, S, 4)`` for
+quaternions (N samples, S sensors), SI units:
 
 ========  ===============  =====================================================
 field     unit             meaning
@@ -16,7 +16,7 @@ field     unit             meaning
 
 Every field is optional; missing samples are NaN. ``frame`` names the global frame the
 orientations refer to (``"F_GO"`` for mocap-derived sensors, ``"ENU"`` for an IMU's earth frame).
-``t`` optionally holds the time stamps (samples,) in seconds of a log with an irregular clock
+``t`` optionally holds the time stamps ``(N,)`` in seconds of a log with an irregular clock
 (dropouts, gaps); without it sample k is at k / rate.
 """
 from __future__ import annotations
@@ -38,17 +38,42 @@ class ImuStream:
     Parameters
     ----------
     names : list of str
-        One name per sensor (e.g. ``"lower_arm_left"``).
+        One name per sensor (S sensors, e.g. ``"lower_arm_left"``).
     rate : float
-        Sampling rate in Hz.
-    q, acc, gyr, mag, pos : ndarray or None
-        See the module docstring for shapes and units.
-    frame : str
-        Name of the global frame of ``q`` and ``pos``.
+        Sampling rate in Hz (> 0).
+    q : array_like, shape (N, S, 4), optional
+        Orientations sensor → global, (w, x, y, z).
+    acc, gyr, mag : array_like, shape (N, S, 3), optional
+        Specific force (m/s²), angular velocity (rad/s), magnetic field (µT), sensor frame.
+    pos : array_like, shape (N, S, 3), optional
+        Sensor positions in the global frame (m).
+    frame : str, optional
+        Name of the global frame of ``q`` and ``pos`` (default ``"F_GO"``).
     bones : list of str, optional
         Bone each sensor is attached to (virtual sensors).
-    meta : dict
+    meta : dict, optional
         Free-form provenance (source files, layout, noise model …).
+    t : array_like, shape (N,), optional
+        Time stamps in seconds, finite and strictly increasing.
+
+    With one sensor the fields may also be given as ``(N, 3)`` / ``(N, 4)``.
+
+    Raises
+    ------
+    ParameterError
+        For a non-positive rate, no field at all, wrong shapes, fields of different lengths, or
+        bad time stamps.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> acc = np.zeros((200, 2, 3)); acc[..., 2] = 9.81
+    >>> s = ImuStream(["hip", "wrist"], rate=100.0, acc=acc)
+    >>> s.n_samples, s.n_sensors, s.duration, s.fields()
+    (200, 2, 2.0, ['acc'])
+    >>> s.select("wrist")[50:60].acc.shape
+    (10, 1, 3)
     """
 
     names: list
@@ -98,10 +123,12 @@ class ImuStream:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples N."""
         return next(getattr(self, f).shape[0] for f in FIELDS if getattr(self, f) is not None)
 
     @property
     def n_sensors(self) -> int:
+        """Number of sensors S."""
         return len(self.names)
 
     @property
@@ -115,11 +142,40 @@ class ImuStream:
         return self.t.copy() if self.t is not None else np.arange(self.n_samples) / self.rate
 
     def fields(self) -> list[str]:
-        """Names of the fields that hold data."""
+        """Names of the fields that hold data, in the order q, acc, gyr, mag, pos.
+
+        Returns
+        -------
+        fields : list of str
+        """
         return [f for f in FIELDS if getattr(self, f) is not None]
 
     def select(self, names) -> "ImuStream":
-        """A stream with only the named sensors, in the given order."""
+        """A stream with only the named sensors, in the given order.
+
+        Parameters
+        ----------
+        names : str or list of str
+            Sensor names.
+
+        Returns
+        -------
+        stream : ImuStream
+            The same samples for those sensors (arrays are copies).
+
+        Raises
+        ------
+        UnknownNameError
+            If a name is not in the stream.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.sensors.imu import ImuStream
+        >>> s = ImuStream(["a", "b", "c"], rate=10.0, gyr=np.arange(9.0).reshape(1, 3, 3))
+        >>> s.select(["c", "a"]).gyr.tolist()
+        [[[6.0, 7.0, 8.0], [0.0, 1.0, 2.0]]]
+        """
         names = [names] if isinstance(names, str) else list(names)
         missing = [n for n in names if n not in self.names]
         if missing:
@@ -142,10 +198,26 @@ class ImuStream:
         rate : float
             New rate in Hz.
         max_gap : float, optional
+            Longest source interval in seconds that is interpolated across.
 
         Returns
         -------
-        ImuStream
+        stream : ImuStream
+            M samples; ``meta["resampled_from_rate"]`` holds the old rate.
+
+        Raises
+        ------
+        ParameterError
+            If ``rate`` is not positive.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.sensors.imu import ImuStream
+        >>> s = ImuStream(["a"], rate=10.0, gyr=np.array([[[0.0, 0, 0]], [[1.0, 0, 0]], [[2.0, 0, 0]]]))
+        >>> r = s.resample(20.0)
+        >>> r.n_samples, r.gyr[:, 0, 0].tolist()
+        (5, [0.0, 0.5, 1.0, 1.5, 2.0])
         """
         from .. import rotations as rot
         from ..timebase import interpolation_weights, lerp, resample_grid
