@@ -17,6 +17,9 @@ module                 format
 :mod:`.imu_csv`        IMU logs as CSV (our layout and vendor layouts)
 :mod:`.qmt_mat`        the qmt full-body example recording (.mat)
 :mod:`.bids`           BIDS motion recordings (IMU + optical markers)
+:mod:`.depth`          depth images: 16-bit PNG folders, raw uint16, .npy, the ``/depth`` group;
+                       camera intrinsics from presets or JSON
+:mod:`.pointcloud`     point clouds and meshes as PLY / OBJ
 :mod:`.atomic`         atomic writes, output checks, interrupt handling
 =====================  ===========================================================
 
@@ -24,7 +27,8 @@ Names are loaded on first use (``lazy_loader``).
 """
 import lazy_loader as _lazy
 
-_SUBMODULES = ["formats", "asf_amc", "bvh", "c3d", "hdf5", "broad", "imu_csv", "qmt_mat", "bids", "atomic"]
+_SUBMODULES = ["formats", "asf_amc", "bvh", "c3d", "hdf5", "broad", "imu_csv", "qmt_mat", "bids", "depth",
+               "pointcloud", "atomic"]
 _ATTRS = {
     "formats": ["load_motion", "load_imu", "load_clip", "save_motion", "describe"],
     "asf_amc": ["read_asf", "read_amc", "write_asf", "write_amc"],
@@ -34,6 +38,9 @@ _ATTRS = {
     "broad": ["BroadTrial", "read_broad"],
     "imu_csv": ["read_imu_csv", "write_imu_csv"],
     "qmt_mat": ["read_qmt_mat"],
+    "bids": ["BidsMotion", "read_bids_motion", "read_bids_imu", "read_bids_markers"],
+    "depth": ["read_depth", "read_depth_h5", "write_depth_h5", "read_intrinsics", "read_views", "write_depth_pngs"],
+    "pointcloud": ["read_point_cloud", "read_mesh_vertices", "write_ply"],
     "atomic": ["OutputExistsError", "atomic_path", "check_new"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
