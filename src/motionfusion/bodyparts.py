@@ -293,7 +293,17 @@ def _override_pairs(override: dict, names) -> dict:
 
 def skeleton_parts(skeleton, *, bone_map=None) -> dict[str, str]:
     """:func:`map_parts` for a :class:`~motionfusion.skeleton.Skeleton`; ``bone_map`` (dict or JSON
-    path) defaults to ``skeleton.meta["bone_map"]`` (set by the CLI's ``--bone-map``)."""
+    path) defaults to ``skeleton.meta["bone_map"]`` (set by the CLI's ``--bone-map``).
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> parts = skeleton_parts(sk, bone_map={"hand_l": "lwrist"})
+    >>> parts["pelvis"], parts["mid_back"], parts["hand_l"], len(parts)
+    ('root', 'upperback', 'lwrist', 23)
+    """
     if bone_map is None:
         bone_map = skeleton.meta.get("bone_map")
     if isinstance(bone_map, (str, Path)):
@@ -365,7 +375,16 @@ def uprightness(skeleton, channels, *, parts=None):
 def reference_pose(skeleton, channels=None, *, threshold: float = 0.9):
     """Channels (C,) of a standing pose for rules that need one: ``None`` when the all-zero rest
     pose is upright already (:func:`uprightness` ≥ ``threshold``) or cannot be judged, else the
-    most upright frame of ``channels`` (N, C) (``None`` if no frame reaches ``threshold``)."""
+    most upright frame of ``channels`` (N, C) (``None`` if no frame reaches ``threshold``).
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))  # an ASF rests in a standing T-pose
+    >>> float(uprightness(sk, sk.zero_pose())[0]) > 0.99, reference_pose(sk, sk.zero_pose(3)) is None
+    (True, True)
+    """
     import numpy as np
 
     parts = skeleton_parts(skeleton)

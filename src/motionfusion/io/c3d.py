@@ -48,7 +48,13 @@ _BIG_FILE = 20e6
 
 
 def unit_of(text: str) -> str | None:
-    """Normalized unit of a ``POINT:UNITS`` string (``'mete'`` → ``'m'``), None if unknown."""
+    """Normalized unit of a ``POINT:UNITS`` string (``'mete'`` → ``'m'``), None if unknown.
+
+    Examples
+    --------
+    >>> [unit_of(u) for u in ("mm", "mete", "Millimeters", "mill", "furlong", "")]
+    ['mm', 'm', 'mm', 'mm', None, None]
+    """
     u = text.strip().lower().rstrip(".")
     if u in _UNIT:
         return u

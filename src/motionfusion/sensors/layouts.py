@@ -130,6 +130,15 @@ def select_sensors(stream, wanted):
     -------
     (ImuStream, list of str)
         The selected stream and the names picked from the file.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> s = ImuStream(names=["head", "forearm_left"], rate=100.0, acc=np.zeros((5, 2, 3)))
+    >>> out, picked = select_sensors(s, ["forearm_l"])
+    >>> out.names, picked
+    (['forearm_l'], ['forearm_left'])
     """
     picked = match_sensor_names(stream.names, list(wanted))
     out = stream.select(picked)
