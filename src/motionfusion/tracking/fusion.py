@@ -62,7 +62,7 @@ from .inertial import (DEFAULT_TAU1, DEFAULT_TAU2, InertialIndex, extrema_reliab
 from .optimize import FrameData, OptimOptions, OptimResult, _correspond, energy, optimize_pose, \
     part_visibility, visible_samples
 from .posedb import PoseDatabase
-from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult
+from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult, _wrap_delta
 from .visibility import DEFAULT_TAU3, part_active_channels
 
 __all__ = ["FUSION_MODES", "LOOKUPS", "FusionOptions", "FusionFrame", "SensorRig", "orientation_term",
@@ -301,7 +301,7 @@ class FusionTracker:
         self.eps_ref = None if eps_ref is None else np.asarray(eps_ref, dtype=float)
         self.all_active = self.base.active  # channels the depth tracker optimizes
         self.rng = np.random.default_rng(o.tracker.seed)
-        self.prev = None
+        self.prev = self.prev2 = None
         self.t0 = None
         if calibration_pose is not None and q_calibration is not None:
             self._set_t0(np.asarray(calibration_pose, float), np.asarray(q_calibration, float))
@@ -357,7 +357,7 @@ class FusionTracker:
         mask = b.foreground(z)
         grid = frame_grid(z, self.intr, self.pose, mask, options=o.tracker.extrema)
         if grid is None or grid.valid.sum() < o.tracker.min_nodes:
-            self.prev = None
+            self.prev = self.prev2 = None
             return b._failed(t_start), FusionFrame()
         front = None
         if o.heading == "imu" and imu_ok:
@@ -377,7 +377,9 @@ class FusionTracker:
         # discriminative step
         if o.heading == "imu" and imu_ok:
             b.prev_front = None  # the IMU heading is the only one tried
-        lk = b.lookup(ex, grid, front) if o.lookup in ("depth", "hybrid") else None
+        lk = b.lookup(ex, grid, front, pred) if o.lookup in ("depth", "hybrid") else None
+        if lk is not None and self.prev is None and len(lk) > 3:
+            ex.labels = lk[3]  # as the depth tracker: labels of the matched database pose at a (re)start
         k_imu, chi_s, qrel_s = -1, None, None
         if imu_ok and o.lookup in ("inertial", "hybrid"):
             qrel_s = relative_orientations(q_imu)
@@ -411,9 +413,13 @@ class FusionTracker:
         hyp = {}
         if chi_db is not None:
             hyp["database"] = chi_db
-        if self.prev is not None:
-            hyp["previous"] = self.prev
+        if self.prev is not None:  # constant-velocity start, as the depth tracker
+            start = self.prev
+            if self.prev2 is not None and o.tracker.extrapolate > 0:
+                start = self.prev + o.tracker.extrapolate * _wrap_delta(self.prev - self.prev2)
+            hyp["previous"] = start
         if not hyp:
+            self.prev = self.prev2 = None
             return b._failed(t_start, ex), info
         # visibility model of χ^DB (or of the last pose when there is no database pose)
         ref = chi_db if chi_db is not None else self.prev
@@ -444,15 +450,16 @@ class FusionTracker:
                 r = optimize_pose(self.rig, ch0, fd, vis=vis_s, active=act, lo=b.lo, hi=b.hi,
                                   options=o.tracker.optim)
             results[name] = (r.channels, r.energy)
-        win = min(results, key=lambda k: results[k][1])
+        margin = o.tracker.db_margin if len(results) > 1 else 0.0
+        win = min(results, key=lambda k: results[k][1] + (margin if k == "database" else 0.0))
         ch, E = results[win]
         if fill:
             ch = ch.copy()
             ch[inact] = chi_s[inact]
         joints = self.rig.joints(ch)
         lost = bool(E > o.tracker.lost_energy)
-        self.prev = None if lost else ch
-        b.prev_front = None if lost else b._front_of(joints)
+        self.prev2, self.prev = self.prev, ch
+        b.prev_front = b._front_of(joints)
         from .tracker import FrameResult
 
         lab_idx = [LABELS.index(lb) if lb else -1 for lb in ex.labels]
