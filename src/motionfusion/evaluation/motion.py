@@ -187,7 +187,6 @@ def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
         return out
 
     sip_a = part_idx(a.skeleton, SIP_PARTS)
-    sip_b = part_idx(b.skeleton, SIP_PARTS)
     if same:
         rotb = [bb for bb in range(a.skeleton.n_bones)
                 if any(a.skeleton.dof_kind[k] == 0 for k in a.skeleton.bone_dofs(bb))]

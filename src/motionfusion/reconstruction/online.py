@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -320,25 +320,6 @@ class Reconstructor:
         qs = rot.multiply(q[self._sens_bone], self._sens_rot)
         xs = p[self._sens_bone] + rot.rotate(q[self._sens_bone], self._sens_pos)
         return q, p, axis, pivot, qs, xs
-
-    def _point_jac(self, pts, mask, axis, pivot):
-        """(M, 3, C) Jacobian of world points; mask (D, M) DOF-moves-point."""
-        Jd = np.where(self._dof_rot[None, :, None], np.cross(axis[None], pts[:, None] - pivot[None]), axis[None])
-        Jd = Jd * mask.T[:, :, None]  # (M, D, 3)
-        return self._to_channels(Jd)
-
-    def _to_channels(self, Jd):
-        """(M, D, 3) per-DOF columns → (M, 3, C) per channel."""
-        sk = self.sk
-        J = np.zeros((Jd.shape[0], 3, sk.n_channels))
-        np.add.at(J, (slice(None), slice(None), sk.dof_channel), np.transpose(Jd, (0, 2, 1)))
-        return J
-
-    def _dir_jac(self, v, mask, axis):
-        """(M, 3, C) Jacobian of world directions v (M, 3) on bones (revolving DOFs only)."""
-        sk = self.sk
-        Jd = np.cross(axis[None], v[:, None]) * (mask.T[:, :, None] & self._dof_rot[None, :, None])
-        return self._to_channels(Jd)
 
     def _gn(self, ch0, nb, w, acc_prev, q_now):
         p_, P, dt = self.p, self.P, self.dt
