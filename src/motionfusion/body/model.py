@@ -48,6 +48,9 @@ to every output it touches.
 
 Skinning runs in a numba kernel (:func:`skin_vertices`); its plain-Python twin is in
 ``tests/body/test_body_model.py``.
+
+Shapes: N frames, V vertices (the thesis's P), F triangles, B bones, C channels (pose
+parameters χ), R shape components (φ), K skinning weights per vertex.
 """
 from __future__ import annotations
 
@@ -129,11 +132,34 @@ def _lbs_normals_kernel(Nr, idx, w, R):
 
 
 def skin_vertices(rest, skin_index, skin_weight, R, t) -> np.ndarray:
-    """Linear blend skinning Σ_k w_pk (R_{b_pk} x_p + t_{b_pk}).
+    """Linear blend skinning Σ_k w_pk (R_{b_pk} x_p + t_{b_pk}) of N frames.
 
-    ``rest`` (P,3); ``skin_index``/``skin_weight`` (P,K) sparse weights (zero weights are
-    skipped); ``R`` (N,B,3,3) and ``t`` (N,B,3) the bone transforms of N frames.
-    Returns (N,P,3).
+    Parameters
+    ----------
+    rest : array_like, shape (V, 3)
+        Vertices in the standard pose.
+    skin_index : array_like of int, shape (V, K)
+        Bone of each weight.
+    skin_weight : array_like, shape (V, K)
+        Skinning weights (rows sum to 1; zero weights are skipped).
+    R : array_like, shape (N, B, 3, 3)
+        Bone rotations of each frame.
+    t : array_like, shape (N, B, 3)
+        Bone translations of each frame (x ↦ R x + t).
+
+    Returns
+    -------
+    vertices : ndarray, shape (N, V, 3)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.body.model import skin_vertices
+    >>> rest = np.array([[1.0, 0.0, 0.0]])
+    >>> R = np.stack([np.eye(3), np.eye(3)])[None]          # two bones, one frame
+    >>> t = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]]])  # bone 1 lifted by 2 m
+    >>> skin_vertices(rest, [[0, 1]], [[0.5, 0.5]], R, t).tolist()
+    [[[1.0, 0.0, 1.0]]]
     """
     return _lbs_kernel(np.ascontiguousarray(rest, dtype=float), np.ascontiguousarray(skin_index, dtype=np.int32),
                        np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float),
@@ -141,7 +167,31 @@ def skin_vertices(rest, skin_index, skin_weight, R, t) -> np.ndarray:
 
 
 def skin_normals(rest_normals, skin_index, skin_weight, R) -> np.ndarray:
-    """Normals under LBS (eq. 5.10): normalize(Σ_k w_pk R_{b_pk} n_p), (N,P,3)."""
+    """Normals under linear blend skinning (eq. 5.10): normalize(Σ_k w_pk R_{b_pk} n_p).
+
+    Parameters
+    ----------
+    rest_normals : array_like, shape (V, 3)
+        Unit normals in the standard pose.
+    skin_index, skin_weight : array_like, shape (V, K)
+        As in :func:`skin_vertices`.
+    R : array_like, shape (N, B, 3, 3)
+        Bone rotations of each frame.
+
+    Returns
+    -------
+    normals : ndarray, shape (N, V, 3)
+        Unit normals.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion import rotations as rot
+    >>> from motionfusion.body.model import skin_normals
+    >>> R = rot.to_matrix(rot.from_axis_angle([0, 0, 1], [0.0, np.pi / 2]))[None]  # (1, 2, 3, 3)
+    >>> np.round(skin_normals([[1.0, 0.0, 0.0]], [[0, 1]], [[0.5, 0.5]], R), 6).tolist()
+    [[[0.707107, 0.707107, 0.0]]]
+    """
     return _lbs_normals_kernel(np.ascontiguousarray(rest_normals, dtype=float),
                                np.ascontiguousarray(skin_index, dtype=np.int32),
                                np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float))
@@ -156,9 +206,30 @@ def _incidence(faces, n_vertices) -> sp.csr_matrix:
 
 
 def vertex_normals(vertices, faces, incidence=None) -> np.ndarray:
-    """Area-weighted unit vertex normals of a triangle mesh, (P,3) (or (N,P,3) for (N,P,3) input).
+    """Area-weighted unit vertex normals of a triangle mesh.
 
     Counter-clockwise faces give outward normals. A vertex in no face gets NaN.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3) or (N, V, 3)
+        One mesh or N frames of it.
+    faces : array_like of int, shape (F, 3)
+        Triangles.
+    incidence : scipy.sparse matrix, shape (V, F), optional
+        Vertex–face incidence (:attr:`BodyMesh.incidence`), built here if not given.
+
+    Returns
+    -------
+    normals : ndarray, shape (V, 3) or (N, V, 3)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.body.model import vertex_normals
+    >>> V = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0], [5.0, 5, 5]])
+    >>> vertex_normals(V, np.array([[0, 1, 2]])).tolist()[:3]
+    [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]
     """
     V = np.asarray(vertices, dtype=float)
     faces = np.asarray(faces)
@@ -176,9 +247,27 @@ def vertex_normals(vertices, faces, incidence=None) -> np.ndarray:
 class BodyMesh:
     """One resolution of the body: mean, shape basis, triangles, skinning weights, part labels.
 
-    ``mean`` (P,3) is M₀ and ``basis`` (P,3,R) is Φ restricted to this mesh's vertices (no hidden
-    rows); ``skin_index``/``skin_weight`` (P,K) are the sparse LBS weights (rows sum to 1);
-    ``parts`` (P,) indexes :data:`PART_NAMES`.
+    Parameters
+    ----------
+    name : str
+        ``"full"`` or ``"decimated"``.
+    mean : ndarray, shape (V, 3)
+        M₀ on this mesh's vertices (no hidden rows).
+    basis : ndarray, shape (V, 3, R)
+        Φ on this mesh's vertices.
+    faces : ndarray of int, shape (F, 3)
+        Counter-clockwise triangles.
+    skin_index, skin_weight : ndarray, shape (V, K)
+        Sparse LBS weights (rows sum to 1).
+    parts : ndarray of int8, shape (V,)
+        Indices into :data:`PART_NAMES`.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> m = load().decimated
+    >>> m.n_vertices, m.n_faces, m.skin_index.shape[0] == m.n_vertices
+    (6598, 13184, True)
     """
 
     name: str
@@ -192,34 +281,87 @@ class BodyMesh:
 
     @property
     def n_vertices(self) -> int:
+        """Number of vertices V."""
         return self.mean.shape[0]
 
     @property
     def n_faces(self) -> int:
+        """Number of triangles F."""
         return self.faces.shape[0]
 
     @property
     def incidence(self) -> sp.csr_matrix:
+        """The (V, F) vertex–face incidence matrix (built on first use)."""
         if self._incidence is None:
             self._incidence = _incidence(self.faces, self.n_vertices)
         return self._incidence
 
     def dense_weights(self, n_bones: int) -> np.ndarray:
-        """The (P, B) skinning weight matrix."""
+        """The dense skinning weight matrix.
+
+        Parameters
+        ----------
+        n_bones : int
+            Number of bones B.
+
+        Returns
+        -------
+        W : ndarray, shape (V, B)
+            Rows sum to 1.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> W = body.decimated.dense_weights(body.n_bones)
+        >>> W.shape, bool(np.allclose(W.sum(axis=1), 1.0))
+        ((6598, 31), True)
+        """
         W = np.zeros((self.n_vertices, n_bones))
         np.add.at(W, (np.repeat(np.arange(self.n_vertices), self.skin_index.shape[1]), self.skin_index.ravel()),
                   self.skin_weight.ravel())
         return W
 
     def part_vertices(self, part: str) -> np.ndarray:
-        """Indices of the vertices of body part ``part`` (one of :data:`PART_NAMES`)."""
+        """Indices of the vertices of one body part.
+
+        Parameters
+        ----------
+        part : str
+            One of :data:`PART_NAMES`.
+
+        Returns
+        -------
+        index : ndarray of int, shape (V_part,)
+
+        Examples
+        --------
+        >>> from motionfusion.body import load
+        >>> m = load().decimated
+        >>> sum(m.part_vertices(p).size for p in ("larm", "rarm", "lleg", "rleg", "body")) == m.n_vertices
+        True
+        """
         return np.nonzero(self.parts == PART_NAMES.index(part))[0]
 
 
 @dataclass
 class PosedBody:
-    """Result of :meth:`BodyModel.pose`: (P,3) or (N,P,3) vertices, normals (or None), bone world
-    rotations (…,B,4) and joint positions (…,B,3)."""
+    """Result of :meth:`BodyModel.pose` and :meth:`BodyModel.pose_world`.
+
+    The leading N axis is there only when N poses were asked for.
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (V, 3) or (N, V, 3)
+        Posed vertices (m).
+    normals : ndarray, shape (V, 3) or (N, V, 3), or None
+        Posed unit normals, if asked for.
+    bone_rotations : ndarray, shape (B, 4) or (N, B, 4)
+        World rotations of the bones.
+    joint_positions : ndarray, shape (B, 3) or (N, B, 3)
+        Posed joint (bone head) positions (m).
+    """
 
     vertices: np.ndarray
     normals: np.ndarray | None
@@ -237,6 +379,31 @@ class BodyModel:
     Create with :meth:`load` (or :func:`load`). ``mesh`` arguments are ``"decimated"`` (default,
     the tracking mesh) or ``"full"``. Every method takes ``phi`` = φ of length :attr:`n_shape`
     (None = the mean shape).
+
+    Parameters
+    ----------
+    arrays : dict of ndarray
+        The contents of a body model ``.npz``.
+    n_shape : int, optional
+        Number R of shape components used (default 13, at most :attr:`n_shape_max`).
+    source : str, optional
+        Where the arrays came from, for messages.
+
+    Raises
+    ------
+    ParameterError
+        For another ``format_version`` or an ``n_shape`` out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> body.n_bones, body.n_channels, body.n_shape
+    (31, 96, 13)
+    >>> V = body.shape()                                   # the mean body, standard pose
+    >>> V.shape, round(float(V[:, 2].min()), 3), round(float(V[:, 2].max()), 2)
+    ((6598, 3), 0.0, 1.7)
     """
 
     def __init__(self, arrays: dict, n_shape: int = 13, source: str = ""):
@@ -292,7 +459,25 @@ class BodyModel:
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(cls, path=None, n_shape: int = 13) -> "BodyModel":
-        """Read a body model ``.npz`` (default: the bundled one) with NumPy only."""
+        """Load the body model; the same as :meth:`BodyModel.load`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike, optional
+            The ``.npz`` file (default: the bundled model).
+        n_shape : int, optional
+            Number R of shape components used (default 13).
+
+        Returns
+        -------
+        body : BodyModel
+
+        Examples
+        --------
+        >>> from motionfusion.body import load
+        >>> load().decimated.n_vertices
+        6598
+        """
         path = Path(DEFAULT_PATH if path is None else path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no body model here; build one with `motionfusion body build`")
@@ -303,24 +488,64 @@ class BodyModel:
     # ------------------------------------------------------------------ facts
     @property
     def n_bones(self) -> int:
+        """Number of bones B."""
         return len(self.bone_names)
 
     @property
     def full(self) -> BodyMesh:
+        """The full mesh (13,492 vertices)."""
         return self.meshes["full"]
 
     @property
     def decimated(self) -> BodyMesh:
+        """The decimated tracking mesh (about 6,600 vertices)."""
         return self.meshes["decimated"]
 
     def mesh(self, which: str = "decimated") -> BodyMesh:
+        """The mesh of one resolution.
+
+        Parameters
+        ----------
+        which : {"decimated", "full"}, optional
+
+        Returns
+        -------
+        mesh : BodyMesh
+
+        Raises
+        ------
+        ParameterError
+            For any other name.
+        """
         try:
             return self.meshes[which]
         except KeyError:
             raise ParameterError(f"mesh must be 'decimated' or 'full', got {which!r}") from None
 
     def bone_index(self, name: str) -> int:
-        """Index of a bone by its ASF name (``lfemur``) or anny rig name (``LeftUpLeg``)."""
+        """Index of a bone by its ASF name (``lfemur``) or anny rig name (``LeftUpLeg``).
+
+        Parameters
+        ----------
+        name : str
+            Bone name.
+
+        Returns
+        -------
+        index : int
+
+        Raises
+        ------
+        UnknownNameError
+            If there is no such bone.
+
+        Examples
+        --------
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> body.bone_index("lfemur"), body.bone_index("LeftUpLeg")
+        (2, 2)
+        """
         if name in self.bone_names:
             return self.bone_names.index(name)
         if name in self.rig_bone_names:
@@ -337,22 +562,85 @@ class BodyModel:
         return phi
 
     def shape(self, phi=None, mesh: str = "decimated") -> np.ndarray:
-        """M_φ = M₀ + Φφ (eq. 5.4): vertices of the personalised mesh in the standard pose, (P,3)."""
+        """Vertices of the personalised mesh in the standard pose, M_φ = M₀ + Φφ (eq. 5.4).
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+        mesh : {"decimated", "full"}, optional
+
+        Returns
+        -------
+        vertices : ndarray, shape (V, 3)
+
+        Raises
+        ------
+        ParameterError
+            If ``phi`` does not have R entries.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> phi = np.zeros(body.n_shape); phi[0] = body.shape_std[0]   # one standard deviation
+        >>> body.shape(phi, "full").shape
+        (13492, 3)
+        """
         m = self.mesh(mesh)
         return m.mean + m.basis @ self._phi(phi)
 
     def joints(self, phi=None) -> np.ndarray:
-        """Bone heads (joint positions) in the standard pose, (B,3): J·M_φ (§5.2.2)."""
+        """Bone heads (joint positions) in the standard pose: J·M_φ (§5.2.2).
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+
+        Returns
+        -------
+        joints : ndarray, shape (B, 3)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> np.round(load().joints()[0], 3).tolist()   # the root, above the origin
+        [0.0, 0.0, 0.902]
+        """
         B = self.n_bones
         return self._h0[:B] + self._hphi[:B] @ self._phi(phi)
 
     def bone_tails(self, phi=None) -> np.ndarray:
-        """Bone tails (anny's bone end points) in the standard pose, (B,3)."""
+        """Bone tails (anny's bone end points) in the standard pose.
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+
+        Returns
+        -------
+        tails : ndarray, shape (B, 3)
+        """
         B = self.n_bones
         return self._h0[B:] + self._hphi[B:] @ self._phi(phi)
 
     def rest_normals(self, phi=None, mesh: str = "decimated") -> np.ndarray:
-        """Unit vertex normals N_{φ,χ₀} of the shaped mesh in the standard pose, (P,3)."""
+        """Unit vertex normals N_{φ,χ₀} of the shaped mesh in the standard pose.
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+        mesh : {"decimated", "full"}, optional
+
+        Returns
+        -------
+        normals : ndarray, shape (V, 3)
+        """
         m = self.mesh(mesh)
         return vertex_normals(self.shape(phi, mesh), m.faces, m.incidence)
 
@@ -407,14 +695,34 @@ class BodyModel:
 
     @property
     def channel_names(self) -> list[str]:
+        """Names of the C pose channels, ``root.tx`` … ``b.rz``."""
         return list(self._sk_template["channel_names"])
 
     @property
     def n_channels(self) -> int:
+        """Number of pose channels C."""
         return len(self._sk_template["channel_names"])
 
     def skeleton(self, phi=None) -> Skeleton:
-        """The kinematic chain of the body with shape φ (joints J·M_φ, frames world-aligned at rest)."""
+        """The kinematic chain of the body with shape φ (joints J·M_φ, frames world-aligned at rest).
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+
+        Returns
+        -------
+        skeleton : Skeleton
+            B bones under their ASF names, C channels (:attr:`channel_names`); cached per φ.
+
+        Examples
+        --------
+        >>> from motionfusion.body import load
+        >>> sk = load().skeleton()
+        >>> sk.names[:3], sk.channel_names[:4]
+        (['root', 'lhipjoint', 'lfemur'], ['root.tx', 'root.ty', 'root.tz', 'root.rx'])
+        """
         phi = self._phi(phi)
         key = ("skeleton", phi.tobytes())
         sk = self._cache.get(key)
@@ -434,10 +742,34 @@ class BodyModel:
 
     # ------------------------------------------------------------------ posing
     def bone_transforms(self, phi, channels):
-        """Bone transforms of the pose(s) ``channels`` (C,) or (N,C).
+        """Skinning transforms of the bones for N poses.
 
-        Returns ``R`` (N,B,3,3), ``t`` (N,B,3) with x ↦ R x + t the skinning transform of each
-        bone, and the world rotations ``q`` (N,B,4) and joint positions ``p`` (N,B,3).
+        Parameters
+        ----------
+        phi : array_like, shape (R,) or None
+            Shape vector φ (None: the mean shape).
+        channels : array_like, shape (C,) or (N, C)
+            Pose channels.
+
+        Returns
+        -------
+        R : ndarray, shape (N, B, 3, 3)
+            Rotations of x ↦ R x + t, the skinning transform of each bone.
+        t : ndarray, shape (N, B, 3)
+            Translations.
+        q : ndarray, shape (N, B, 4)
+            World rotations of the bones.
+        p : ndarray, shape (N, B, 3)
+            Joint positions.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> R, t, q, p = body.bone_transforms(None, np.zeros(body.n_channels))
+        >>> R.shape, t.shape, q.shape, p.shape
+        ((1, 31, 3, 3), (1, 31, 3), (1, 31, 4), (1, 31, 3))
         """
         phi = self._phi(phi)
         sk = self.skeleton(phi)
@@ -450,11 +782,41 @@ class BodyModel:
         t = p - np.einsum("nbij,bj->nbi", R, h)
         return R, t, q, p
 
-    def pose(self, phi=None, channels=None, mesh: str = "decimated", normals: bool = False) -> PosedBody:
+    def pose(self, phi=None, channels=None, *, mesh: str = "decimated", normals: bool = False) -> PosedBody:
         """Skin the shaped mesh with pose parameters χ = ``channels`` of :meth:`skeleton` (eq. 5.9).
 
-        ``channels`` is (C,) for one pose or (N,C); None is the standard pose. The returned
-        arrays have a leading N axis only when ``channels`` is 2-D.
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+        channels : array_like, shape (C,) or (N, C), optional
+            Pose channels (None: the standard pose).
+        mesh : {"decimated", "full"}, optional
+        normals : bool, optional
+            Also skin the normals (default False).
+
+        Returns
+        -------
+        posed : PosedBody
+            With a leading N axis only when ``channels`` is 2-D.
+
+        Raises
+        ------
+        ParameterError
+            If ``channels`` does not have C columns or ``phi`` R entries.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> ch = np.zeros(body.n_channels)
+        >>> ch[body.channel_names.index("root.tz")] = 0.1        # lift the body by 10 cm
+        >>> posed = body.pose(None, ch)
+        >>> posed.vertices.shape, round(float(posed.vertices[:, 2].min()), 3)
+        ((6598, 3), 0.1)
+        >>> body.pose(None, np.stack([ch, ch]), normals=True).normals.shape
+        (2, 6598, 3)
         """
         ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float)
         if ch.shape[-1] != self.n_channels:
@@ -462,13 +824,41 @@ class BodyModel:
         R, t, q, p = self.bone_transforms(phi, ch)
         return self._skin(phi, mesh, R, t, q, p, normals, single=ch.ndim == 1)
 
-    def pose_world(self, phi, bone_rotations, root_position, mesh: str = "decimated",
+    def pose_world(self, phi, bone_rotations, root_position, *, mesh: str = "decimated",
                    normals: bool = False) -> PosedBody:
-        """Skin with given world bone rotations (B,4) or (N,B,4) and root joint positions (3,)/(N,3).
+        """Skin with given world bone rotations and root joint positions.
 
         A bone rotation is the bone's world orientation relative to the standard pose (the body's
         bone frames are world-aligned there); joint positions follow from the skeleton of φ:
         p_c = p_parent + R_parent (h_c − h_parent).
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,) or None
+            Shape vector φ (None: the mean shape).
+        bone_rotations : array_like, shape (B, 4) or (N, B, 4)
+            World rotations of the bones.
+        root_position : array_like, shape (3,) or (N, 3)
+            Root joint positions (m).
+        mesh : {"decimated", "full"}, optional
+        normals : bool, optional
+            Also skin the normals (default False).
+
+        Returns
+        -------
+        posed : PosedBody
+            With a leading N axis only when ``bone_rotations`` is 3-D.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> ch = np.zeros(body.n_channels); ch[body.channel_names.index("lfemur.ry")] = 0.5
+        >>> a = body.pose(None, ch)
+        >>> b = body.pose_world(None, a.bone_rotations, a.joint_positions[0])
+        >>> bool(np.allclose(a.vertices, b.vertices))
+        True
         """
         phi = self._phi(phi)
         q = np.asarray(bone_rotations, dtype=float)
@@ -487,9 +877,33 @@ class BodyModel:
         return self._skin(phi, mesh, Rm, t, q, p, normals, single=single)
 
     def channels_from_world(self, phi, bone_rotations, root_position) -> np.ndarray:
-        """Channels of :meth:`skeleton` reproducing world bone rotations and a root position, (N,C).
+        """Channels of :meth:`skeleton` reproducing world bone rotations and a root position.
 
         A frame with any NaN rotation or root coordinate gives a row of NaN channels.
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,) or None
+            Shape vector φ (None: the mean shape).
+        bone_rotations : array_like, shape (B, 4) or (N, B, 4)
+            World rotations of the bones.
+        root_position : array_like, shape (3,) or (N, 3)
+            Root joint positions (m).
+
+        Returns
+        -------
+        channels : ndarray, shape (N, C)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> ch = np.zeros(body.n_channels); ch[body.channel_names.index("lfemur.ry")] = 0.5
+        >>> a = body.pose(None, ch)
+        >>> back = body.channels_from_world(None, a.bone_rotations, a.joint_positions[0])
+        >>> back.shape, bool(np.allclose(back[0], ch))
+        ((1, 96), True)
         """
         phi = self._phi(phi)
         q = np.asarray(bone_rotations, dtype=float).reshape(-1, self.n_bones, 4)
@@ -538,10 +952,35 @@ class BodyModel:
                     qc = rot.multiply(qc, rot.from_axis_angle(sk.dof_axis[k], ch[sk.dof_channel[k]]))
         return R, t, q, p, axes, piv, sk
 
-    def jacobian_pose(self, phi=None, channels=None, mesh: str = "decimated", normals: bool = True):
-        """∂vertices/∂χ (P,3,C) and, if ``normals``, ∂normals/∂χ (P,3,C) at one pose (eq. 5.13–5.15).
+    def jacobian_pose(self, phi=None, channels=None, *, mesh: str = "decimated", normals: bool = True):
+        """Derivatives of the posed vertices (and normals) by the pose channels at one pose (eq. 5.13–5.15).
 
-        Column c belongs to ``channel_names[c]``. Returns ``(dV, dN)`` (dN None without normals).
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+        channels : array_like, shape (C,), optional
+            Pose channels (None: the standard pose).
+        mesh : {"decimated", "full"}, optional
+        normals : bool, optional
+            Also the derivative of the normals (default True).
+
+        Returns
+        -------
+        dV : ndarray, shape (V, 3, C)
+            ∂vertices/∂χ; column c belongs to ``channel_names[c]``.
+        dN : ndarray, shape (V, 3, C), or None
+            ∂normals/∂χ (None without ``normals``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> dV, _ = body.jacobian_pose(None, None, normals=False)
+        >>> c = body.channel_names.index("root.tx")
+        >>> dV.shape, bool(np.allclose(dV[:, :, c], [1.0, 0.0, 0.0]))   # translating x moves every vertex along x
+        ((6598, 3, 96), True)
         """
         ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float).reshape(-1)
         m = self.mesh(mesh)
@@ -570,11 +1009,37 @@ class BodyModel:
         out_n[:, :, sk.dof_channel] = np.transpose(dn, (0, 2, 1))
         return out_v, out_n
 
-    def jacobian_shape(self, phi=None, channels=None, mesh: str = "decimated", normals: bool = True):
-        """∂vertices/∂φ (P,3,R) and, if ``normals``, ∂normals/∂φ (P,3,R) at one pose.
+    def jacobian_shape(self, phi=None, channels=None, *, mesh: str = "decimated", normals: bool = True):
+        """Derivatives of the posed vertices (and normals) by the shape vector at one pose.
 
         Exact for this model: Σ_b w_pb R_b Φ(p) (eq. 5.11) plus the term from the joints moving
-        with φ. Returns ``(dV, dN)``.
+        with φ.
+
+        Parameters
+        ----------
+        phi : array_like, shape (R,), optional
+            Shape vector φ (None: the mean shape).
+        channels : array_like, shape (C,), optional
+            Pose channels (None: the standard pose).
+        mesh : {"decimated", "full"}, optional
+        normals : bool, optional
+            Also the derivative of the normals (default True).
+
+        Returns
+        -------
+        dV : ndarray, shape (V, 3, R)
+            ∂vertices/∂φ.
+        dN : ndarray, shape (V, 3, R), or None
+            ∂normals/∂φ (None without ``normals``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.body import load
+        >>> body = load()
+        >>> dV, _ = body.jacobian_shape(None, None, normals=False)  # at the standard pose: Φ
+        >>> dV.shape, bool(np.allclose(dV, body.decimated.basis))
+        ((6598, 3, 13), True)
         """
         ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float).reshape(-1)
         m = self.mesh(mesh)
