@@ -164,3 +164,37 @@ def test_big_or_foreign_files_fail_fast_or_say_they_read(tmp_path, monkeypatch):
     seen = []
     read_c3d(_write(tmp_path / "ok.c3d"), progress=lambda d, n, s: seen.append(s))
     assert seen and seen[0].startswith("reading ") and "ok.c3d" in seen[0]
+
+
+def _as_int_storage(float_c3d: bytes, n_points: int, n_frames: int, scale: float = 0.1) -> bytes:
+    """The same points stored as 16-bit integers (POINT:SCALE > 0), the older C3D layout ezc3d
+    reads but does not write: header and POINT:SCALE set to ``scale``, x y z / scale, residual word 1."""
+    import struct
+
+    raw = bytearray(float_c3d)
+    start = (struct.unpack("<H", raw[16:18])[0] - 1) * 512
+    j = raw.find(b"\x01SCALE", 512) + 1  # POINT (group 1) : SCALE, a float after name, offset, type, dims
+    assert raw[j - 2] in (5, 0xFB)
+    raw[j + 9:j + 13] = struct.pack("<f", scale)
+    raw[12:16] = struct.pack("<f", scale)
+    data = np.frombuffer(bytes(raw[start:start + n_frames * n_points * 16]), dtype="<f4").reshape(n_frames, n_points, 4)
+    ints = np.empty((n_frames, n_points, 4), dtype="<i2")
+    ints[..., :3] = np.round(data[..., :3] / scale)
+    ints[..., 3] = 1
+    return bytes(raw[:start]) + ints.tobytes()
+
+
+def test_truncation_with_integer_storage(tmp_path):
+    """2-byte integers per value: a complete file must not look truncated (4-byte reasoning would
+    say it holds half the frames), one byte short must."""
+    p = _write(tmp_path / "f.c3d")
+    body = _as_int_storage(p.read_bytes(), 3, 10)
+    full = tmp_path / "int.c3d"
+    full.write_bytes(body)  # unpadded: ends with the last frame
+    a, b = read_c3d(p), read_c3d(full)
+    assert b.n_frames == 10
+    np.testing.assert_allclose(b.positions, a.positions, atol=0.05e-3)  # 0.1 mm integer steps
+    cut = tmp_path / "intcut.c3d"
+    cut.write_bytes(body[:-1])
+    with pytest.raises(FormatError, match=r"intcut.c3d: header announces 10 frames, the file holds 9"):
+        read_c3d(cut)
