@@ -16,8 +16,6 @@ there is one and keeps the largest 5 cm-connected cluster. Depth images (16-bit 
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
@@ -135,7 +133,7 @@ def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jum
     mask = mask & (_neighbour_counts(np.where(mask, z, np.nan), jump) >= 4)
     pts = depth_to_points(z, intrinsics, pose)
     lab = _components(z, mask, jump)
-    best, best_n = -1, 0
+    best = -1
     labels, counts = np.unique(lab[lab >= 0], return_counts=True)
     for L, n in sorted(zip(labels, counts), key=lambda x: -x[1]):
         if n < MIN_POINTS:
@@ -143,7 +141,7 @@ def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jum
         P = pts[lab == L]
         ext = np.ptp(P, axis=0)
         if max(ext[0], ext[1]) < 1.6 and ext[2] > 0.8:
-            best, best_n = L, n
+            best = L
             break
     if best < 0:
         raise ParameterError(f"{name or 'depth'}: no person-sized region (≥ {MIN_POINTS} points, taller than "

@@ -8,13 +8,26 @@ Energy (eq. 5.5–5.8), summed over the views k with one shared φ and one χ_k 
   camera* (z-buffer of the posed decimated mesh, :func:`~motionfusion.sensors.raster.render_depth`,
   and facing it) to its closest cloud point, and every cloud point to its closest visible vertex;
 * ``d_τ`` is the point-to-point distance ‖M(p) − T(q)‖ (3 residuals) when the pair is farther
-  apart than τ = 15 mm, else the point-to-plane distance ⟨M(p) − T(q), N(p)⟩ (eq. 5.7);
+  apart than τ, else the point-to-plane distance ⟨M(p) − T(q), N(p)⟩ (eq. 5.7);
   ``point_only`` turns the plane term off (the benchmark's ablation);
 * ρ is Huber's function with scale ``robust_scale`` (flying pixels, left-over floor or wall
   points, holes); pairs farther apart than a gate that tightens with the levels are dropped;
 * weak Gaussian priors: φ_i/σ_i (σ_i the model's ``shape_std``) and the non-root rotations.
   Each direction's term is a *mean*, so the weight of the data does not depend on the number
   of points sampled.
+
+Three departures from the thesis, each measured on the tuning bodies (sampled seeds 1–3/1–5;
+the benchmark reports seeds 11–30, see ``benchmarks/bench_shape.py``):
+
+* τ = 40 mm instead of 15 mm: with the Kinect-v1 model at 2.7 m (σ_z ≈ 10 mm, 21 mm
+  disparity steps) many true pairs are farther apart than 15 mm and their point-to-point
+  residuals pull tangentially (11.9 → 6.2 mm mean vertex error from τ alone);
+* mesh → cloud pairs only from vertices seen at less than ``m2c_max_angle`` = 45° incidence:
+  the sensor loses the surface near silhouettes (edge and grazing dropouts, projector
+  shadows), and vertices there would pull the model inside the data's shrunken outline;
+* cloud → mesh pairs end at the closest *vertex* of the decimated mesh (about 2 cm apart), so
+  their τ is widened by the vertex's mean edge length (``spacing_factor``); without it even
+  noiseless data left a ~12 mm residual.
 
 Optimization. The thesis minimizes eq. 5.8 by conditioned gradient descent (Stoll et al.
 2011). Here the same energy is minimized by **Levenberg–Marquardt** (Gauss–Newton with
@@ -26,7 +39,10 @@ energy with the correspondences held fixed. Multi-scale as in the thesis: few co
 first (random subsets of the visible vertices and of the cloud), all of them in the last level.
 ``method="gd"`` runs the thesis's conditioned gradient descent instead (the gradient scaled by
 the inverse diagonal of the Gauss–Newton matrix, backtracking line search) on the same energy
-and correspondences; ``benchmarks/bench_shape.py --compare-methods`` measures both.
+and the same schedule of correspondence updates. Measured (``bench_shape.py
+--compare-methods``, 20 held-out bodies): LM 5.3 mm mean vertex error, gradient descent
+10.2 mm, both ≈0.7 s per fit — in 19 ICP iterations the first-order method has not
+converged, and LM's step solves the coupled shape/pose system (13 + 49·K unknowns) exactly.
 
 Parameters fitted: φ (R = the model's ``n_shape``) and per view the DOFs in :data:`FIT_DOFS`
 (root translation and rotation, spine, neck, clavicles, shoulders, elbows, hips, knees, feet:
@@ -40,7 +56,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -48,7 +64,7 @@ from scipy.spatial import cKDTree
 from ..body.model import skin_normals, vertex_normals
 from ..errors import ParameterError
 from ..progress import track
-from ..sensors.depth_camera import CameraIntrinsics, CameraPose, look_at
+from ..sensors.depth_camera import CameraIntrinsics, look_at
 from ..sensors.raster import render_depth, visible_vertices
 from ..skeleton import ROT
 from ._shape_kernels import PosedJacobianParams, posed_jacobian, posed_positions
@@ -85,6 +101,10 @@ class FitOptions:
         Huber scale (m) of the residuals.
     shape_prior, pose_prior : float
         Weights (m²) of ½Σ(φ_i/σ_i)² and ½Σθ² (non-root rotations, rad).
+    turn_prior : float
+        Weight (m²/rad²) of ½(ψ_k − ψ_k⁰)² on each view's turn about the vertical (root.rz) from
+        its rough facing. Off by default: on side views (K = 4) it did not stop the arm/turn
+        failures, and on front/back views it biases the turn (the user turns only roughly 180°).
     spacing_factor : float
         A cloud → mesh pair ends at the closest *vertex*, up to about one edge length from the
         closest surface point; its τ is widened by this factor times the vertex's mean edge
@@ -109,6 +129,7 @@ class FitOptions:
     shape_prior: float = 5e-7
     pose_prior: float = 5e-5
     spacing_factor: float = 1.0
+    turn_prior: float = 0.0
     m2c_max_angle: float = 45.0
     method: str = "lm"
     point_only: bool = False
@@ -176,6 +197,7 @@ class _Rig:
         self.C = body.n_channels
         self.is_root_rot = np.array([d.startswith("root.r") for d in dofs])
         self.is_rot = np.array([not d.split(".")[1].startswith("t") for d in dofs])
+        self.is_yaw = np.array([d == "root.rz" for d in dofs])
         self.si = np.ascontiguousarray(self.mesh.skin_index, dtype=np.int32)
         self.sw = np.ascontiguousarray(self.mesh.skin_weight, dtype=float)
         self.basis = np.ascontiguousarray(self.mesh.basis, dtype=float)
@@ -385,15 +407,18 @@ def _unpack(theta, rig, chans):
     return phi, out
 
 
-def _prior(theta, rig, K, opt):
-    """Prior cost, gradient and (diagonal) Hessian."""
+def _prior(theta, rig, K, opt, center):
+    """Prior cost, gradient and (diagonal) Hessian; ``center`` (theta.size,) holds the prior means
+    (0, except each view's initial turn for ``root.rz``)."""
     R, A = rig.R, rig.A
     d = np.zeros(theta.size)
     d[:R] = opt.shape_prior / rig.body.shape_std ** 2
     wp = np.where(rig.is_rot & ~rig.is_root_rot, opt.pose_prior, 0.0)
+    wp = np.where(rig.is_yaw, opt.turn_prior, wp)
     for k in range(K):
         d[R + k * A: R + (k + 1) * A] = wp
-    return 0.5 * float(np.sum(d * theta ** 2)), d * theta, d
+    x = theta - center
+    return 0.5 * float(np.sum(d * x ** 2)), d * x, d
 
 
 def fit_shape(body, views, *, options: FitOptions | None = None, phi0=None, progress=False, mesh: str = "decimated",
@@ -461,6 +486,7 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
     phi = np.zeros(R) if phi0 is None else np.asarray(phi0, dtype=float).reshape(R).copy()
     chans = _views_init(rig, views, phi) if chans0 is None else [np.asarray(c, float).copy() for c in chans0]
     theta = np.concatenate([phi] + [c[rig.chan] for c in chans])
+    center = np.where(np.r_[np.zeros(R, bool), np.tile(rig.is_yaw, K)], theta, 0.0)
     trees = [cKDTree(v.points) for v in views]
     cams = [_visibility_camera(v.camera_center, v.points) for v in views]
     rng = np.random.default_rng(opt.seed)
@@ -468,7 +494,6 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
     for lev in opt.levels:
         subsets.append([None if lev[1] is None or lev[1] >= v.points.shape[0]
                         else rng.choice(v.points.shape[0], lev[1], replace=False) for v in views])
-    n_free = R if fit_phi else 0
     lam = 1e-3
     history = []
     total_iters = sum(lev[2] for lev in opt.levels)
@@ -537,7 +562,7 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
                 Htot[np.ix_(sl, sl)] += Ak
                 gtot[sl] += bk
                 cost += ck
-            pc, pg, pd = _prior(theta, rig, K, opt)
+            pc, pg, pd = _prior(theta, rig, K, opt, center)
             cost += pc
             gtot += pg
             Htot[np.diag_indices_from(Htot)] += pd
@@ -550,7 +575,7 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
 
             def trial(th):
                 ph, cs_ = _unpack(th, rig, chans)
-                tot = _prior(th, rig, K, opt)[0]
+                tot = _prior(th, rig, K, opt, center)[0]
                 for k, pr in enumerate(pairs):
                     fr = rig.frame(ph, cs_[k])
                     Xn = rig.positions(fr, pr.uniq)

@@ -197,10 +197,8 @@ def scan_body(body, *, phi=None, rest_vertices=None, views: int = 2, camera: str
     root = skel_body.joints(skel_phi)[0]
     cam_eye = np.array([root[0] + distance, root[1], 1.0])
     pose = look_at(cam_eye, [root[0], root[1], 0.9])
-    nb = full.faces.shape[0]
-    Vw, Fw = _scene(root[:2], cam_eye[:2], 1.5) if wall else (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    Vw, Fw = _scene(root[:2], cam_eye[:2], 1.5)
     if not wall:  # the floor alone
-        Vw, Fw = _scene(root[:2], cam_eye[:2], 1.5)
         Vw, Fw = Vw[:4], Fw[:2]
     depth = np.empty((views,) + intr.shape)
     for k in range(views):
