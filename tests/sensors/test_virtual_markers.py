@@ -187,3 +187,24 @@ def test_kiel_markers_follow_the_real_imus():
     test = slice(half + 5, n - 5)
     k = list(groups).index("leftShank")
     assert r(placed, 0, "leftShank", test) > max(0.9, r(s, k, "leftShank", test) + 0.1)
+
+
+@needs_shared
+def test_simulate_imu_cli_from_bids_markers_with_placement(tmp_path, capsys):
+    from motionfusion.cli import main
+
+    groups = tmp_path / "kiel.json"
+    groups.write_text(json.dumps({"leftForeArm": ["lFrm", "lWrr", "lWru"], "rightForeArm": ["rFrm", "rWrr", "rWru"],
+                                  "leftShank": {"markers": ["lSk1", "lSk2", "lSk3", "lSk4"],
+                                                "offset": [0.05, -0.03, 0.06], "rotation": [0.1, 0.0, 0.2]}}))
+    out = tmp_path / "kiel.h5"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the reader's unit warnings (the file says m, holds mm)
+        code = main(["simulate-imu", str(KIEL / "sub-pp003_task-obstacleHigh_tracksys-omc_motion.tsv"),
+                     "--markers", str(groups), "-o", str(out), "--format", "json"])
+    cap = capsys.readouterr()
+    assert code == 0, cap.err
+    rows = {r["sensor"]: r for r in json.loads(cap.out)}
+    assert "warning:" in cap.err and "rightForeArm" in cap.err and "not rigid" in cap.err
+    assert "leftForeArm" not in cap.err
+    assert 9.0 < rows["leftShank"]["mean_|acc|_m/s2"] < 11.0  # ~1 g while walking, in m/s²

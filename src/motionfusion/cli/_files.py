@@ -74,7 +74,10 @@ def cmd_simulate_imu(a) -> int:
     noise = NoiseModel().scaled(a.noise) if a.noise else None
     from ..io._text import fmt_suffix
 
-    if fmt_suffix(a.motion) == ".c3d":
+    from ..io.bids import is_bids_motion
+
+    bids = is_bids_motion(a.motion)
+    if fmt_suffix(a.motion) == ".c3d" or bids:  # markers: a C3D file or a BIDS motion recording with POS
         from ..io.c3d import read_c3d
         from ..sensors.layouts import marker_groups
         from ..sensors.virtual import simulate_imu_from_markers
@@ -82,15 +85,31 @@ def cmd_simulate_imu(a) -> int:
         if not a.markers:
             raise UserError(f"{a.motion}: a C3D file holds markers; name the marker groups of the sensors with "
                             "--markers hdm05-ch3 (or a JSON file {sensor: [markers…]})")
-        mk = read_c3d(a.motion, up=a.c3d_up, progress=True)
+        if bids:
+            from ..io.bids import read_bids_markers
+
+            mk = read_bids_markers(a.motion)
+        else:
+            mk = read_c3d(a.motion, up=a.c3d_up, progress=True)
         groups = marker_groups(a.markers)
         labels_of = {k: v["markers"] if isinstance(v, dict) else v for k, v in groups.items()}  # v: labels or placed
         for sensor, labels in labels_of.items():
             for lab in labels:
                 mk.index(lab)  # KeyError names the missing marker and the file
         m = None
-        s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=smooth_hz, noise=noise,
-                                      rng=np.random.default_rng(a.seed))  # RigidityWarning on stderr
+        import warnings
+
+        from ..sensors.virtual import RigidityWarning
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RigidityWarning)
+            s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=smooth_hz, noise=noise,
+                                          rng=np.random.default_rng(a.seed))
+        for w in caught:  # a non-rigid marker group: one line on stderr, the run goes on
+            if issubclass(w.category, RigidityWarning):
+                log(f"motionfusion simulate-imu: warning: {a.motion}: {w.message}")
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         s.bones = [f"markers:{'+'.join(v)}" for v in labels_of.values()]
         a.sensors = a.markers
     else:

@@ -34,10 +34,9 @@ from ..io.formats import load_motion
 from ..motion import Motion
 from ..sensors.imu import ImuStream
 from ..sensors.noise import NoiseModel
-from ..sensors.virtual import simulate_imu
+from ..sensors.virtual import DEFAULT_SMOOTH_HZ, simulate_imu  # 10 Hz: the one default of virtual sensors
 
 DEFAULT_RATE = 50.0  # Hz: the thesis's Xsens sensors ran at 50 Hz (§3.3)
-DEFAULT_SMOOTH_HZ = 10.0  # Hz: raw second differences of 120 Hz mocap are noise above ~10 Hz
 
 
 @dataclass
