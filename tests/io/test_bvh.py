@@ -220,3 +220,63 @@ def test_frames_line_smaller_than_the_data_is_an_error(tmp_path):
     with pytest.raises(FormatError, match=rf"few.bvh:{k + 7}: 'Frames: 4' \(line {k + 1}\) announces fewer frames "
                                           r"than the file holds: 2 more line\(s\)"):
         read_bvh(bad)
+
+
+def _bvhio_semantics_fk(path, frames):
+    """bvhio's reading of a BVH in float64 (its own code computes in float32): the hierarchy from
+    bvhio's parser, numbers re-read from the text. Per joint, the local translation starts at the
+    OFFSET and each position channel overwrites its component; the rotation is the listed Euler
+    order, intrinsic; world = parent ∘ local. Returns (F, J, 3) world positions and joint names."""
+    bvhio = pytest.importorskip("bvhio", reason="bvhio is the peer library (installed by the [peers] extra)")
+    from scipy.spatial.transform import Rotation
+
+    text = path.read_text().splitlines()
+    offsets = iter([np.array(ln.split()[1:4], dtype=float) for ln in text if ln.split()[:1] == ["OFFSET"]])
+    first = next(i for i, ln in enumerate(text) if ln.strip().lower().startswith("frame time")) + 1
+    data = np.array([ln.split() for ln in text[first:] if ln.strip()], dtype=float)[frames]
+    root = bvhio.readAsBvh(str(path), loadKeyFrames=False).Root
+    joints = []
+
+    def walk(j, parent):
+        k = len(joints)
+        joints.append((j, parent, next(offsets)))
+        for c in j.Children:
+            walk(c, k)
+        if not j.Children:
+            next(offsets)  # its End Site
+
+    walk(root, -1)
+    F, J = len(frames), len(joints)
+    R = np.empty((F, J, 3, 3))
+    P = np.empty((F, J, 3))
+    col = 0
+    for k, (j, parent, off) in enumerate(joints):
+        t = np.tile(off, (F, 1))
+        order, ang = "", []
+        for ch in j.Channels:
+            v = data[:, col]
+            col += 1
+            if ch.endswith("position"):
+                t[:, "XYZ".index(ch[0])] = v
+            else:
+                order += ch[0]
+                ang.append(v)
+        Rl = Rotation.from_euler(order, np.stack(ang, 1), degrees=True).as_matrix() if order else np.tile(np.eye(3), (F, 1, 1))
+        if parent < 0:
+            R[:, k], P[:, k] = Rl, t
+        else:
+            R[:, k] = R[:, parent] @ Rl
+            P[:, k] = P[:, parent] + np.einsum("fij,fj->fi", R[:, parent], t)
+    return P, [j.Name for j, _, _ in joints]
+
+
+@pytest.mark.parametrize("name", FIXTURES + [pytest.param(f"bandai:{n}", marks=needs_shared) for n in BANDAI_FILES])
+def test_joint_positions_match_bvhio_semantics_in_float64(name):
+    """Within 1e-9 m of bvhio's reading computed in float64 (bvhio itself stays within float32)."""
+    path = BANDAI / name.split(":", 1)[1] if name.startswith("bandai:") else DATA / name
+    m = read_bvh(path, unit=0.01, up="z")
+    frames = np.arange(0, m.n_frames, 3)
+    P, names = _bvhio_semantics_fk(path, frames)
+    ours = m.joint_positions()[frames][:, [m.skeleton.index(n) for n in names]]
+    err = np.abs(ours - P * 0.01).max()
+    assert err < 1e-9, err
