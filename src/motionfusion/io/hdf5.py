@@ -20,6 +20,8 @@ Other rooms add groups (``depth``, ``database``, ``templates``, ``shape``, ``pos
 helpers :func:`create` (atomic, no silent overwrite), :func:`open_checked` (version check),
 :data:`STRING_DTYPE` (variable-length UTF-8 strings), :func:`dumps_json` (JSON attributes that
 accept NumPy values) and :func:`read_strings` (a string dataset as a list of ``str``).
+
+Shapes: N frames or samples, C channels, B bones, S sensors.
 """
 from __future__ import annotations
 
@@ -52,13 +54,60 @@ def _json_default(o):
 
 
 def dumps_json(d) -> str:
-    """JSON text of ``d`` for an HDF5 attribute; NumPy arrays and scalars become lists and numbers."""
+    """JSON text of ``d`` for an HDF5 attribute; NumPy arrays and scalars become lists and numbers.
+
+    Parameters
+    ----------
+    d : object
+        JSON-able data, possibly holding NumPy values (anything else becomes ``str``).
+
+    Returns
+    -------
+    text : str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.io.hdf5 import dumps_json
+    >>> dumps_json({"rate": np.float64(100.0), "axes": np.arange(3)})
+    '{"rate": 100.0, "axes": [0, 1, 2]}'
+    """
     return json.dumps(d, default=_json_default)
 
 
 @contextlib.contextmanager
 def create(path, force: bool = False, sources=()):
-    """Open a new container for writing; it appears at ``path`` only when complete."""
+    """Open a new container for writing; it appears at ``path`` only when complete.
+
+    A context manager yielding the open ``h5py.File`` with the root attributes
+    (``format_version``, ``creator``, ``sources``) written.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container to write.
+    force : bool, optional
+        Replace an existing file (default False: refuse).
+    sources : iterable of str, optional
+        Source files, stored as a JSON list.
+
+    Raises
+    ------
+    OutputExistsError
+        If ``path`` exists and ``force`` is False (see :mod:`motionfusion.io.atomic`).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.io.hdf5 import create, open_checked
+    >>> tmp = tempfile.TemporaryDirectory(); d = tmp.name
+    >>> with create(os.path.join(d, "x.h5"), sources=["clip.amc"]) as f:
+    ...     _ = f.create_group("extra")
+    >>> with open_checked(os.path.join(d, "x.h5"), "extra") as f:
+    ...     int(f.attrs["format_version"]), f.attrs["sources"]
+    (2, '["clip.amc"]')
+    >>> tmp.cleanup()
+    """
     with atomic_path(path, force=force) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs["format_version"] = FORMAT_VERSION
@@ -68,7 +117,39 @@ def create(path, force: bool = False, sources=()):
 
 
 def open_hdf5(path, hint: str = "") -> h5py.File:
-    """Open any HDF5 file for reading; a missing or non-HDF5 file is a :class:`FormatError`."""
+    """Open any HDF5 file for reading.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    hint : str, optional
+        Added to the message when the file is not HDF5.
+
+    Returns
+    -------
+    f : h5py.File
+        Open for reading; the caller closes it.
+
+    Raises
+    ------
+    FormatError
+        If the file is missing or is not HDF5.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.errors import FormatError
+    >>> from motionfusion.io.hdf5 import open_hdf5
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "notes.txt")
+    >>> _ = open(p, "w").write("hello")
+    >>> try:
+    ...     open_hdf5(p, hint="expected a .h5 container")
+    ... except FormatError as e:
+    ...     print(str(e).endswith("not an HDF5 file (expected a .h5 container)"))
+    True
+    >>> tmp.cleanup()
+    """
     path = Path(path)
     if not path.is_file():
         raise FormatError(path, "no such file")
@@ -80,7 +161,39 @@ def open_hdf5(path, hint: str = "") -> h5py.File:
 
 @contextlib.contextmanager
 def open_checked(path, group: str | None = None):
-    """Open a container for reading; check its version and (optionally) that ``group`` exists."""
+    """Open a container for reading; check its version and (optionally) that ``group`` exists.
+
+    A context manager yielding the open ``h5py.File``; it is closed on exit.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container.
+    group : str, optional
+        A group that must be there (``"motion"``, ``"imu"`` …).
+
+    Raises
+    ------
+    FormatError
+        If the file is missing, not HDF5, has no ``format_version``, a newer version than this
+        motionfusion reads, or lacks ``group``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.errors import FormatError
+    >>> from motionfusion.io.hdf5 import create, open_checked
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "x.h5")
+    >>> with create(p) as f:
+    ...     pass
+    >>> try:
+    ...     with open_checked(p, "imu"):
+    ...         pass
+    ... except FormatError as e:
+    ...     print(str(e).split(": ", 1)[1])
+    no '/imu' group (has: nothing)
+    >>> tmp.cleanup()
+    """
     path = Path(path)
     f = open_hdf5(path)
     try:
@@ -107,12 +220,66 @@ def _rate_attr(g: h5py.Group) -> float:
 
 
 def read_strings(ds) -> list[str]:
-    """A string dataset (bytes or str elements) as a list of ``str``."""
+    """A string dataset (bytes or str elements) as a list of ``str``.
+
+    Parameters
+    ----------
+    ds : h5py.Dataset
+        A 1-D string dataset.
+
+    Returns
+    -------
+    strings : list of str
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.io.hdf5 import STRING_DTYPE, create, open_checked, read_strings
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "x.h5")
+    >>> with create(p) as f:
+    ...     _ = f.create_dataset("names", data=np.array(["hip", "wrist"], dtype=object), dtype=STRING_DTYPE)
+    >>> with open_checked(p) as f:
+    ...     read_strings(f["names"])
+    ['hip', 'wrist']
+    >>> tmp.cleanup()
+    """
     return [s.decode() if isinstance(s, bytes) else str(s) for s in ds[()]]
 
 
 # ---------------------------------------------------------------------- motion
 def write_motion_group(f: h5py.Group, motion: Motion, name: str = "motion") -> None:
+    """Write a motion (channels, names, units, labels, time stamps, skeleton) as a group.
+
+    The layout is in the module docstring.
+
+    Parameters
+    ----------
+    f : h5py.Group
+        Parent group (usually the file from :func:`create`).
+    motion : Motion
+        N frames of C channels.
+    name : str, optional
+        Group name (default ``"motion"``).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf
+    >>> from motionfusion.motion import Motion
+    >>> from motionfusion.io.hdf5 import create, open_checked, read_motion_group, write_motion_group
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "m.h5")
+    >>> with create(p) as f:
+    ...     write_motion_group(f, Motion(sk, np.zeros((4, sk.n_channels)), rate=120.0), name="take1")
+    >>> with open_checked(p, "take1") as f:
+    ...     m = read_motion_group(f["take1"])
+    >>> m.n_frames, m.rate, m.skeleton.names == sk.names
+    (4, 120.0, True)
+    >>> tmp.cleanup()
+    """
     g = f.create_group(name)
     sk = motion.skeleton
     g.attrs["rate"] = motion.rate
@@ -141,6 +308,27 @@ def write_motion_group(f: h5py.Group, motion: Motion, name: str = "motion") -> N
 
 
 def read_motion_group(g: h5py.Group) -> Motion:
+    """Read a group written by :func:`write_motion_group`.
+
+    Parameters
+    ----------
+    g : h5py.Group
+        The motion group.
+
+    Returns
+    -------
+    motion : Motion
+        Version-1 groups (``fps`` attribute) read too.
+
+    Raises
+    ------
+    FormatError
+        If the group has no rate.
+
+    Examples
+    --------
+    See :func:`write_motion_group`.
+    """
     s = g["skeleton"]
     sk = Skeleton(
         names=read_strings(s["names"]), parents=s["parents"][()], offsets=s["offsets"][()],
@@ -156,6 +344,31 @@ def read_motion_group(g: h5py.Group) -> Motion:
 
 # ---------------------------------------------------------------------- imu
 def write_imu_group(f: h5py.Group, stream: ImuStream, name: str = "imu") -> None:
+    """Write an IMU stream as a group: sensor names, bones, each field with its ``units``, ``t``.
+
+    Parameters
+    ----------
+    f : h5py.Group
+        Parent group (usually the file from :func:`create`).
+    stream : ImuStream
+        N samples of S sensors.
+    name : str, optional
+        Group name (default ``"imu"``).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.io.hdf5 import create, open_checked, read_imu_group, write_imu_group
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "s.h5")
+    >>> with create(p) as f:
+    ...     write_imu_group(f, ImuStream(["hip"], rate=50.0, gyr=np.ones((3, 1, 3))))
+    >>> with open_checked(p, "imu") as f:
+    ...     f["imu/gyr"].attrs["units"], read_imu_group(f["imu"], p).gyr.shape
+    ('rad/s', (3, 1, 3))
+    >>> tmp.cleanup()
+    """
     g = f.create_group(name)
     g.attrs["rate"] = stream.rate
     g.attrs["frame"] = stream.frame
@@ -172,6 +385,28 @@ def write_imu_group(f: h5py.Group, stream: ImuStream, name: str = "imu") -> None
 
 
 def read_imu_group(g: h5py.Group, path="") -> ImuStream:
+    """Read a group written by :func:`write_imu_group`.
+
+    Parameters
+    ----------
+    g : h5py.Group
+        The IMU group.
+    path : str, optional
+        The file, for messages.
+
+    Returns
+    -------
+    stream : ImuStream
+
+    Raises
+    ------
+    FormatError
+        If a field is stored in other units than the package's.
+
+    Examples
+    --------
+    See :func:`write_imu_group`.
+    """
     kw = {}
     for k in FIELDS:
         if k in g:
@@ -194,7 +429,43 @@ def read_imu_group(g: h5py.Group, path="") -> ImuStream:
 # ---------------------------------------------------------------------- files
 def write_h5(path, motion: Motion | None = None, imu: ImuStream | None = None, force: bool = False,
              sources=()) -> None:
-    """Write a motion and/or an IMU stream into one container (atomically)."""
+    """Write a motion and/or an IMU stream into one container (atomically).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container to write.
+    motion : Motion, optional
+        Written as ``/motion``.
+    imu : ImuStream, optional
+        Written as ``/imu``.
+    force : bool, optional
+        Replace an existing file.
+    sources : iterable of str, optional
+        Source files, stored as a root attribute.
+
+    Raises
+    ------
+    ParameterError
+        If neither ``motion`` nor ``imu`` is given.
+    OutputExistsError
+        If ``path`` exists and ``force`` is False.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.io.hdf5 import describe_h5, read_imu_h5, write_h5
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "s.h5")
+    >>> acc = np.zeros((10, 2, 3)); acc[..., 2] = 9.81
+    >>> write_h5(p, imu=ImuStream(["hip", "wrist"], rate=100.0, acc=acc))
+    >>> read_imu_h5(p).names
+    ['hip', 'wrist']
+    >>> describe_h5(p)["imu"]["samples"]
+    10
+    >>> tmp.cleanup()
+    """
     if motion is None and imu is None:
         raise ParameterError("write_h5: nothing to write")
     with create(path, force=force, sources=sources) as f:
@@ -205,17 +476,98 @@ def write_h5(path, motion: Motion | None = None, imu: ImuStream | None = None, f
 
 
 def read_motion_h5(path) -> Motion:
+    """Read the ``/motion`` group of a container.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container.
+
+    Returns
+    -------
+    motion : Motion
+
+    Raises
+    ------
+    FormatError
+        If the file is not a readable container or has no ``/motion``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf
+    >>> from motionfusion.motion import Motion
+    >>> from motionfusion.io.hdf5 import read_motion_h5, write_h5
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "m.h5")
+    >>> write_h5(p, motion=Motion(sk, np.zeros((2, sk.n_channels)), rate=120.0, name="rest"))
+    >>> read_motion_h5(p).name
+    'rest'
+    >>> tmp.cleanup()
+    """
     with open_checked(path, "motion") as f:
         return read_motion_group(f["motion"])
 
 
 def read_imu_h5(path) -> ImuStream:
+    """Read the ``/imu`` group of a container.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container.
+
+    Returns
+    -------
+    stream : ImuStream
+
+    Raises
+    ------
+    FormatError
+        If the file is not a readable container, has no ``/imu`` or stores other units.
+
+    Examples
+    --------
+    See :func:`write_h5`.
+    """
     with open_checked(path, "imu") as f:
         return read_imu_group(f["imu"], path)
 
 
 def describe_h5(path) -> dict:
-    """Groups and headline facts of a container, for ``motionfusion info``."""
+    """Groups and headline facts of a container, for ``motionfusion info``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container.
+
+    Returns
+    -------
+    info : dict
+        ``format_version``, ``groups`` and, where present, ``motion`` (frames, channels, rate,
+        bones) and ``imu`` (sensors, samples, rate, fields, frame).
+
+    Raises
+    ------
+    FormatError
+        If the file is not a readable container.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.io.hdf5 import describe_h5, write_h5
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "s.h5")
+    >>> write_h5(p, imu=ImuStream(["hip"], rate=50.0, gyr=np.zeros((5, 1, 3))))
+    >>> info = describe_h5(p)
+    >>> info["groups"], info["imu"]["fields"], info["imu"]["rate"]
+    (['imu'], ['gyr'], 50.0)
+    >>> tmp.cleanup()
+    """
     out = {}
     with open_checked(path) as f:
         out["format_version"] = int(f.attrs["format_version"])
