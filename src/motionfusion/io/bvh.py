@@ -47,8 +47,8 @@ dropped silently) raise :class:`FormatError` with the line.
 We parse BVH ourselves (it is a small text format) so that errors carry line numbers and the
 chain maps one-to-one onto the thesis's kinematic chain; ``bvhio`` is used as the peer in
 ``benchmarks/bench_kinematics.py`` and to cross-check joint positions in the tests (Bandai
-Namco, Mixamo-, CMU/PyMO- and bvh-python-style files: agreement to bvhio's float32 precision,
-about 1e-6 m).
+Namco, Mixamo-, CMU/PyMO- and bvh-python-style files: within bvhio's float32 precision, ≤ 3e-6 m
+on all 174 Bandai files, and within 1e-14 m of bvhio's reading recomputed in float64).
 """
 from __future__ import annotations
 
