@@ -77,7 +77,7 @@ def _query_features(db, path, asf):
         return stream_features(s)
     from ..io.formats import load_motion
 
-    return query_features(db, load_motion(path, asf=asf))
+    return query_features(db, load_motion(path, asf=asf), progress=True)
 
 
 def cmd_retrieve(a) -> int:

@@ -28,9 +28,11 @@ load_query_motion = load_clip  # one implementation, in motionfusion.io.formats
 
 
 def query_features(db: Database, motion: Motion, noise: NoiseModel | None = None, rng=None,
-                   speed: float = 1.0, smooth_hz="db", estimate_orientation: str | None = None) -> dict[str, np.ndarray]:
+                   speed: float = 1.0, smooth_hz="db", estimate_orientation: str | None = None,
+                   progress=False) -> dict[str, np.ndarray]:
+    """A query clip's features under the database's settings (layout, rate, smoothing)."""
     sm = db.smooth_hz if smooth_hz == "db" else smooth_hz
-    s = clip_stream(motion, db.layout, db.rate, sm, noise, rng, speed, estimate_orientation)
+    s = clip_stream(motion, db.layout, db.rate, sm, noise, rng, speed, estimate_orientation, progress=progress)
     return stream_features(s)
 
 
