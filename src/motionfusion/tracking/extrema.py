@@ -83,6 +83,7 @@ class FrameGrid:
     step: int
     centre: np.ndarray  # (3,) centroid of the person's grid points
     source: int = -1
+    depth: np.ndarray | None = None  # (h*w,) block-mean depth of the person's nodes [m], NaN elsewhere
 
 
 @dataclass
@@ -162,7 +163,7 @@ def frame_grid(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,
     K.bridge_components(Pc, valid, dist, w, options.max_edge, options.bridge_max, options.min_component)
     reached = np.isfinite(dist)
     centre = np.mean(P[reached], axis=0)
-    return FrameGrid(P, reached, dist, w, h, s, centre, src)
+    return FrameGrid(P, reached, dist, w, h, s, centre, src, np.where(reached, Z.ravel(), np.nan))
 
 
 def geodesic_extrema(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,

@@ -32,7 +32,8 @@ from ..sensors.raster import render_depth
 from . import _tracking_kernels as K
 
 __all__ = ["OptimOptions", "BodyRig", "OptimResult", "optimize_pose", "DEFAULT_ACTIVE_BONES", "active_channels",
-           "energy", "FrameData", "visible_samples", "part_visibility"]
+           "energy", "FrameData", "visible_samples", "part_visibility",
+           "depth_energy"]
 
 #: bones whose channels the tracker optimizes by default (fingers, toes, clavicles and the neck
 #: chain's upper joints stay at their start values: depth at 320×240 cannot see them)
@@ -213,6 +214,25 @@ def _depth_test(V, zb, intr, pose, tol, two_sided: bool = False):
     with np.errstate(invalid="ignore"):
         out[ok] = (np.abs(Z[ok] - zr) <= tol) if two_sided else (Z[ok] <= zr + tol)
     return out
+
+
+def depth_energy(rig: BodyRig, ch, grid, intrinsics, pose, tau: float = 0.10) -> float:
+    """Mean truncated depth difference between the posed model rendered on the person's grid and the
+    grid's measured depth, over the cells where either has the body (m). A limb where nothing
+    was measured, or a measured limb the model misses, costs ``tau``; used to break ties in the
+    late fusion (the symmetric distance of eq. 6.3 alone cannot tell a limb in front of the torso
+    from one beside it when both are near some data)."""
+    V = rig.full_vertices(ch)
+    intr = intrinsics.scaled(1.0 / grid.step) if grid.step != 1 else intrinsics
+    zm, _ = render_depth(V, rig.mesh.faces, intr, pose, cull_backfaces=True)
+    zm = zm[: grid.height, : grid.width].ravel()
+    zd = grid.depth
+    m = np.isfinite(zm) | np.isfinite(zd)
+    if not m.any():
+        return tau
+    with np.errstate(invalid="ignore"):
+        d = np.where(np.isfinite(zm) & np.isfinite(zd), np.minimum(np.abs(zm - zd), tau), tau)
+    return float(d[m].mean())
 
 
 def part_visibility(rig: BodyRig, vis_all) -> np.ndarray:

@@ -128,6 +128,12 @@ def pose_features(effectors) -> tuple[np.ndarray, np.ndarray]:
     return full, upper
 
 
+def head_features(effectors) -> np.ndarray:
+    """(N, 12): hands and feet relative to the head end effector (no body centre needed)."""
+    e = np.asarray(effectors, dtype=float)
+    return (e[:, 1:] - e[:, :1]).reshape(e.shape[0], 12)
+
+
 @dataclass
 class PoseDatabase:
     """Normalized poses of one body with their end-effector features (see the module notes)."""
@@ -158,6 +164,7 @@ class PoseDatabase:
     def _tree(self, which: str):
         if self._trees is None:
             full, upper = pose_features(self.effectors)
+            head = head_features(self.effectors)
             kind = self.kdtree
             if kind == "auto":
                 try:
@@ -170,11 +177,12 @@ class PoseDatabase:
                 from pykdtree.kdtree import KDTree
 
                 self._trees = {"full": KDTree(np.ascontiguousarray(full, dtype=float)),
-                               "upper": KDTree(np.ascontiguousarray(upper, dtype=float))}
+                               "upper": KDTree(np.ascontiguousarray(upper, dtype=float)),
+                               "head": KDTree(np.ascontiguousarray(head, dtype=float))}
             else:
                 from scipy.spatial import cKDTree
 
-                self._trees = {"full": cKDTree(full), "upper": cKDTree(upper)}
+                self._trees = {"full": cKDTree(full), "upper": cKDTree(upper), "head": cKDTree(head)}
         return self._trees[which]
 
     def query(self, feature, which: str = "full", k: int = 1):

@@ -59,7 +59,7 @@ from ..errors import ParameterError
 from ..progress import track as _progress
 from ..sensors.depth_camera import CameraPose, as_pose, look_at
 from .extrema import LABELS, ExtremaOptions, estimate_heading, frame_grid, geodesic_extrema
-from .optimize import (DEFAULT_ACTIVE_BONES, _depth_test, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
+from .optimize import (DEFAULT_ACTIVE_BONES, _depth_test, depth_energy, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
                        part_visibility, visible_samples)
 from .posedb import PoseDatabase, _rz, pose_features
 
@@ -83,6 +83,9 @@ class TrackerOptions:
     min_nodes: int = 60  #: fewer person grid nodes: failed frame
     lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame is flagged lost
     extrapolate: float = 0.5  #: the previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2))
+    max_db_distance: float = np.inf  #: while tracking, skip database poses farther than this in feature space [m]
+    lookup_origin: str = "centre"  #: full lookups relative to the body centre (Baak) or to the head extremum
+    depth_weight: float = 0.0  #: weight of the rendered-depth difference in the late fusion (0 = eq. 6.3 only)
     db_margin: float = 0.0  #: energy margin [m] the database hypothesis needs to replace the tracked one
     try_headings: bool = False  #: also look up with the torso heading turned by ±90° and 180°
     visible_threshold: float = 0.10  #: τ₃ of §6.2: a part with more visible vertices is "visible"
@@ -269,7 +272,12 @@ class Tracker:
             lab = {lb: ex.points[k] for k, lb in enumerate(labels) if lb}
             psi = float(np.arctan2(f[1], f[0]))
             Rn = _rz(-psi)
-            if all(n in lab for n in LABELS):
+            if all(n in lab for n in LABELS) and self.o.lookup_origin == "head":
+                e = np.stack([lab[n] for n in LABELS])
+                feat = (e - e[0]) @ Rn.T
+                d, i = self.db.query(feat[1:].ravel(), "head")
+                cand = (float(d[0]), int(i[0]), psi, "upper", labels, lab)
+            elif all(n in lab for n in LABELS):
                 e = np.stack([lab[n] for n in LABELS])
                 feat = (e - c) @ Rn.T
                 d, i = self.db.query(pose_features(feat[None])[0][0], "full")
@@ -325,6 +333,8 @@ class Tracker:
         use_db = o.mode in ("fusion", "db") or self.prev is None
         if use_db:
             lk = self.lookup(ex, grid, front, pred)
+            if lk is not None and self.prev is not None and lk[2] > o.max_db_distance:
+                lk = None  # the extrema match no database pose well: unreliable, keep tracking
             if lk is not None:
                 hyp["database"] = lk[0]
                 db_i = lk[1]
@@ -347,8 +357,13 @@ class Tracker:
             r = optimize_pose(self.rig, ch0, fd, vis=vis_s, active=self.active, lo=self.lo, hi=self.hi,
                               options=o.optim)
             results[name] = (r.channels, r.energy, vis_all)
-        # late fusion: the lower energy wins; the database pose must beat the tracked one by db_margin
-        win = min(results, key=lambda k: results[k][1] + (o.db_margin if k == "database" and len(results) > 1 else 0.0))
+        # late fusion: the lower energy wins (eq. 6.3, plus the rendered-depth term if depth_weight > 0);
+        # the database pose must beat the tracked one by db_margin
+        score = {k: v[1] for k, v in results.items()}
+        if o.depth_weight > 0 and len(results) > 1:
+            for k, v in results.items():
+                score[k] += o.depth_weight * depth_energy(self.rig, v[0], grid, self.intr, self.pose)
+        win = min(score, key=lambda k: score[k] + (o.db_margin if k == "database" and len(results) > 1 else 0.0))
         ch, E, vis_all = results[win]
         joints = self.rig.joints(ch)
         # reported visibility (eq. 6.2) counts a vertex only where the sensor measured it: seen in the
