@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from motionfusion.templates.kernels import MaskedCost, masked_cost_matrix, segment_dp
+from motionfusion.templates.costs import MaskedCost, masked_cost_matrix, segment_dp
 
 
 def masked_cost_py(X, M, Y):
@@ -26,7 +26,7 @@ def masked_cost_py(X, M, Y):
 
 
 def segment_dp_py(delta, start, lam, beta=0.0):
-    """Plain-Python twin of kernels.segment_dp (same recursion, same tie rule: strict <)."""
+    """Plain-Python twin of _template_kernels.segment_dp (same recursion, same tie rule: strict <)."""
     C, L = delta.shape
     best = [0.0] + [0.0] * L
     arg = [-1] * (L + 1)

@@ -58,7 +58,7 @@ def test_identical_examples_give_zero_variance_and_the_example():
     # offset δ in every feature costs at most δ (mask "none": c = δ on the diagonal path, and
     # the thesis weights along any path add up to K, so Δ_C is a mean local cost)
     from motionfusion.templates.classify import template_distance
-    from motionfusion.templates.kernels import MaskedCost
+    from motionfusion.templates.costs import MaskedCost
 
     mc = MaskedCost(t.average, t.mask("none"))
     assert template_distance(mc, A, "thesis") == pytest.approx(0.0, abs=1e-12)

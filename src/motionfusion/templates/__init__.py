@@ -2,7 +2,8 @@
 label IMU streams (Helten 2013, ch. 4; Müller & Röder 2006; Helten et al. 2011).
 
 * :mod:`.model` — DTW averaging, variance templates, quantile / weighted masks (§4.5)
-* :mod:`.kernels` — masked local cost (eq. 4.11, numba) and the segmentation DP
+* :mod:`.costs` — masked local cost (eq. 4.11) and the segmentation DP (numba kernels in
+  ``_template_kernels``)
 * :mod:`.classify` — Δ_C (eq. 4.12), nearest template with runner-up (§4.6)
 * :mod:`.search` — segmentation of streams without contact phases (subsequence DTW)
 * :mod:`.io` — the ``/templates`` group of the HDF5 container
@@ -16,9 +17,10 @@ Contact-phase segmentation of jumps (§4.3) and the features (§4.4) live in
 """
 import lazy_loader as _lazy
 
-_SUBMODULES = ["model", "kernels", "classify", "search", "io", "data", "jobs", "evaluation"]
+_SUBMODULES = ["model", "costs", "classify", "search", "io", "data", "jobs", "evaluation"]
 _ATTRS = {
     "model": ["MotionTemplate", "TemplateSet", "learn_template", "average_template", "quantile_mask", "weighted_mask"],
+    "costs": ["MaskedCost", "masked_cost_matrix", "segment_dp"],
     "classify": ["SegmentResult", "template_distance", "classify", "classify_segments"],
     "search": ["masked_subsequence_dtw", "segment_optimal", "segment_greedy"],
     "io": ["save_templates", "load_templates"],

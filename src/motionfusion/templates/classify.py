@@ -6,7 +6,7 @@ M_C, the distance is
 .. math:: \\Delta_C(Y) = \\frac{1}{K}\\,\\mathrm{DTW}(X_C, Y),
 
 the full (start-to-end) DTW cost under the masked local cost c of eq. (4.11)
-(:mod:`motionfusion.templates.kernels`) divided by the template length; the label is the class
+(:mod:`motionfusion.templates.costs`) divided by the template length; the label is the class
 with the smallest Δ_C. Every result also carries the runner-up class and its distance, so a
 user sees how clear the decision was (a margin ``runner_up_cost − cost`` near 0 is a toss-up).
 
@@ -80,7 +80,7 @@ class SegmentResult:
 
 
 def template_distance(cost, Y, steps="thesis") -> float:
-    """Δ_C(Y) (eq. 4.12) for a :class:`~motionfusion.templates.kernels.MaskedCost` template."""
+    """Δ_C(Y) (eq. 4.12) for a :class:`~motionfusion.templates.costs.MaskedCost` template."""
     Y = np.asarray(Y, dtype=float)
     if Y.shape[0] == 0:
         return float("inf")
@@ -172,7 +172,7 @@ def example_distances(Y, tset: TemplateSet, mask: str | None = None, steps: str 
     """Per class, the smallest Δ of ``Y`` to the class's training examples *warped onto the
     template's time axis*, each compared under the class mask (a nearest-neighbour variant of
     eq. 4.12 over the learned, masked templates; needs templates with ``warped`` examples)."""
-    from .kernels import MaskedCost
+    from .costs import MaskedCost
 
     steps = steps or tset.steps
     out = np.full(len(tset.templates), np.inf)

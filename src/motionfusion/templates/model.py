@@ -190,9 +190,9 @@ class TemplateSet:
         return [t.mask(strategy, self.quantile, self.weight_rows(), self.weight) for t in self.templates]
 
     def costs(self, strategy: str | None = None, decimate: int = 1):
-        """Cached :class:`~motionfusion.templates.kernels.MaskedCost` objects, one per template
+        """Cached :class:`~motionfusion.templates.costs.MaskedCost` objects, one per template
         (with ``decimate`` > 1: of every ``decimate``-th template frame)."""
-        from .kernels import MaskedCost
+        from .costs import MaskedCost
 
         key = (strategy or self.mask, int(decimate))
         if key not in self._cache:

@@ -16,7 +16,7 @@ classifier's Δ_C of the segment [a_ℓ, ℓ].
 
     Σ_segments (segment length) · Δ_C  +  λ · (frames left unlabelled)
 
-exactly, by dynamic programming over end frames (:func:`~motionfusion.templates.kernels.segment_dp`),
+exactly, by dynamic programming over end frames (:func:`~motionfusion.templates.costs.segment_dp`),
 using for every class and end frame ℓ the best start a_ℓ of the subsequence DTW. λ is the reject
 threshold per frame: a stretch of stream matching no template better than λ stays unlabelled;
 by default λ = 1.5 × the largest Δ of a training example to its own template (stored with the
@@ -44,7 +44,7 @@ import numpy as np
 
 from ..retrieval.dtw import SubsequenceDTW, dtw, find_matches
 from .classify import SegmentResult, distances, step_config
-from .kernels import MaskedCost
+from .costs import MaskedCost
 from .model import TemplateSet
 
 CHUNK = 4096
@@ -139,8 +139,8 @@ def distance_functions(Y, tset: TemplateSet, mask: str | None = None, decimate: 
 def segment_optimal(Y, tset: TemplateSet, mask: str | None = None, unlabelled_cost: float | None = None,
                     segment_cost: float = 0.0, decimate: int = 1, duration_range=DURATION_RANGE,
                     trim: bool = True):
-    """(label, start, stop) rows of the optimal segmentation (:func:`kernels.segment_dp`)."""
-    from .kernels import segment_dp
+    """(label, start, stop) rows of the optimal segmentation (:func:`costs.segment_dp`)."""
+    from .costs import segment_dp
 
     decimate = max(1, int(decimate))
     D, S = distance_functions(Y, tset, mask, decimate)
