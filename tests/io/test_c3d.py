@@ -198,3 +198,22 @@ def test_truncation_with_integer_storage(tmp_path):
     cut.write_bytes(body[:-1])
     with pytest.raises(FormatError, match=r"intcut.c3d: header announces 10 frames, the file holds 9"):
         read_c3d(cut)
+
+
+def test_info_takes_the_c3d_up_axis(tmp_path, capsys):
+    import json
+
+    from motionfusion.cli import main
+
+    pts = np.ones((4, 2, 10))
+    pts[:3, 0] = np.array([100.0, 1700.0, 200.0])[:, None]
+    pts[:3, 1] = np.array([120.0, 50.0, 210.0])[:, None]
+    p = _write(tmp_path / "yup.c3d", labels=("HEAD", "FOOT"), pts=pts)
+    assert main(["info", str(p), "--c3d-up", "y", "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)[0]
+    assert d["markers"] == 2 and d["frames"] == 10 and d["lab_up_axis"] == "y"
+    assert d["height_range_m"] == pytest.approx(1.65)  # head above foot once y is the vertical
+    assert main(["info", str(p), "--format", "json"]) == 0
+    assert json.loads(capsys.readouterr().out)[0]["height_range_m"] == pytest.approx(0.01)
+    with pytest.raises(SystemExit):
+        main(["info", str(p), "--c3d-up", "w"])  # argparse: not a choice

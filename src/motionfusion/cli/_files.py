@@ -30,7 +30,7 @@ def _bone_map_opt(sp) -> None:
 def cmd_info(a) -> int:
     from ..io.formats import describe
 
-    d = describe(a.file, asf=a.asf, camera=a.camera, size=a.size, depth_scale=a.depth_scale)
+    d = describe(a.file, asf=a.asf, camera=a.camera, size=a.size, depth_scale=a.depth_scale, c3d_up=a.c3d_up)
     if a.format == "table":
         print_table(kv_rows(d))
     else:
@@ -140,6 +140,8 @@ def register(sub, verb) -> None:
     sp = verb("info", "Show what a file holds: skeleton, markers, sensors; frames, rate, duration, units.", cmd_info)
     sp.add_argument("file")
     sp.add_argument("--asf", help="ASF skeleton of an AMC file (default: found next to it)")
+    sp.add_argument("--c3d-up", choices=("z", "y", "x"), default="z",
+                    help="vertical axis of a C3D lab frame, mapped to our z-up world (default z)")
     from ._depth import depth_opts
 
     depth_opts(sp)

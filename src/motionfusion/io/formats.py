@@ -225,7 +225,7 @@ def save_motion(path, motion: Motion, force: bool = False, target_asf=None, bvh_
                             f"{', '.join(MOTION_FORMATS)}")
 
 
-def describe(path, asf=None, *, camera=None, size=None, depth_scale: float = 1000.0) -> dict:
+def describe(path, asf=None, *, camera=None, size=None, depth_scale: float = 1000.0, c3d_up: str = "z") -> dict:
     """What a file holds: kind, frames, rate, duration, units — for ``motionfusion info``.
 
     Depth inputs (a folder or glob of frames, ``.png``/``.u16``/``.raw``/``.npy``) and point clouds
@@ -250,11 +250,14 @@ def describe(path, asf=None, *, camera=None, size=None, depth_scale: float = 100
                     height_m=round(float(np.ptp(sk.tip_positions(*sk.forward_kinematics(sk.zero_pose()))[0][:, 2])), 3))
         return info
     if ext == ".c3d":
-        mk = c3d.read_c3d(path)
+        mk = c3d.read_c3d(path, up=c3d_up)
         info.update(kind="markers", markers=len(mk.labels), frames=mk.n_frames, rate_hz=mk.rate,
                     duration_s=round(mk.duration, 3), units=f"m (file: {mk.meta['units_in_file']})",
                     missing_samples=int(np.isnan(mk.positions[..., 0]).sum()),
-                    labels=" ".join(lab.split(":")[-1] for lab in mk.labels))
+                    labels=" ".join(lab.split(":")[-1] for lab in mk.labels),
+                    lab_up_axis=mk.meta["up"], height_range_m=round(float(np.nanmax(mk.positions[..., 2])
+                                                                          - np.nanmin(mk.positions[..., 2])), 3),
+                    model_outputs_left_out=len(mk.meta.get("model_outputs", [])))
         return info
     if ext in (".h5", ".hdf5"):
         from .broad import is_broad
