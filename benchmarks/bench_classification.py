@@ -185,7 +185,7 @@ def main(argv=None):
     # -------------------------------------------------------------- 2. routines
     cols = columns("I5A3W", "I5A3W")
     tsets = logo["I5A3W"]["templates"]
-    rr = routine_experiment(clips, tsets, cols, RATE, TOL, seed=0)
+    rr = routine_experiment(clips, tsets, cols, rate=RATE, tol_s=TOL, seed=0)
     peer_ok = {"knn_dtw": 0, "minirocket": 0}
     peer_ol = {"knn_dtw": 0.0, "minirocket": 0.0}
     for g, per in rr["per_group"].items():

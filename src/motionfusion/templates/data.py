@@ -6,6 +6,8 @@ the clip's rate with a low-pass of ``smooth_hz`` on the trajectories
 (:func:`motionfusion.sensors.virtual.simulate_imu`) and then resampled to ``rate``
 (:meth:`motionfusion.sensors.imu.ImuStream.resample`: linear for acc/gyr, slerp
 for q).
+
+Shapes: N samples, S sensors, f features.
 """
 from __future__ import annotations
 
@@ -28,7 +30,28 @@ DEFAULT_LAYOUT = "thesis-ch4"
 
 
 def layout_spec(sensors) -> str:
-    """What to store for a layout: the preset name, or the JSON text of a layout file."""
+    """What to store for a layout: the preset name, or the JSON text of a layout file.
+
+    Parameters
+    ----------
+    sensors : str or os.PathLike
+        A preset of :mod:`motionfusion.sensors.layouts` or a layout JSON file.
+
+    Returns
+    -------
+    spec : str
+
+    Raises
+    ------
+    ParameterError
+        If it is neither a preset nor a file.
+
+    Examples
+    --------
+    >>> from motionfusion.templates.data import layout_arg, layout_spec
+    >>> layout_spec("thesis-ch4")
+    'thesis-ch4'
+    """
     if isinstance(sensors, str) and sensors in PRESETS:
         return sensors
     p = Path(str(sensors))
@@ -38,7 +61,23 @@ def layout_spec(sensors) -> str:
 
 
 def layout_arg(spec: str):
-    """The inverse of :func:`layout_spec`: a preset name or a list of sensor dicts."""
+    """The inverse of :func:`layout_spec`: a preset name or a list of sensor dicts.
+
+    Parameters
+    ----------
+    spec : str
+        A stored layout spec.
+
+    Returns
+    -------
+    layout : str or list of dict
+
+    Examples
+    --------
+    >>> from motionfusion.templates.data import layout_arg
+    >>> layout_arg("thesis-ch4"), layout_arg('{"sensors": [{"name": "hip", "bone": "root"}]}')
+    ('thesis-ch4', [{'name': 'hip', 'bone': 'root'}])
+    """
     if spec in PRESETS:
         return spec
     return json.loads(spec)["sensors"]
@@ -46,7 +85,35 @@ def layout_arg(spec: str):
 
 def motion_stream(motion: Motion, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
                   smooth_hz: float | None = DEFAULT_SMOOTH_HZ) -> ImuStream:
-    """Virtual IMUs on a motion at ``rate``; ``layout`` is a preset, a JSON path or a stored spec."""
+    """Virtual IMUs on a motion at ``rate``.
+
+    Parameters
+    ----------
+    motion : Motion
+        The clip.
+    layout : str or list, optional
+        A preset, a layout JSON path, or a stored spec (JSON text); default ``"thesis-ch4"``.
+    rate : float, optional
+        Output rate in Hz (default 100, the thesis's Xsens rate).
+    smooth_hz : float, optional
+        Low-pass of the virtual-sensor trajectories (default 10 Hz; None: none).
+
+    Returns
+    -------
+    stream : ImuStream
+        The layout's S sensors at ``rate``.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf, read_amc
+    >>> from motionfusion.templates.data import motion_stream
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_hopBothLegs1hops_001_120.amc.gz"), sk)
+    >>> s = motion_stream(m)                       # 82 frames at 120 Hz → 100 Hz
+    >>> s.rate, s.n_samples, s.names[:3]
+    (100.0, 68, ['trunk', 'forearm_l', 'forearm_r'])
+    """
     if isinstance(layout, str) and layout.lstrip().startswith("{"):
         layout = layout_arg(layout)
     s = simulate_imu(motion, layout, smooth_hz=smooth_hz)
@@ -58,7 +125,29 @@ def motion_stream(motion: Motion, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_R
 
 
 def stream_at(stream: ImuStream, rate: float) -> ImuStream:
-    """The stream at ``rate`` (unchanged if it already is)."""
+    """The stream at ``rate`` (unchanged if it already is).
+
+    Parameters
+    ----------
+    stream : ImuStream
+        N samples.
+    rate : float
+        Rate in Hz.
+
+    Returns
+    -------
+    stream : ImuStream
+        ``stream`` itself, or a resampled copy (:meth:`ImuStream.resample`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.templates.data import stream_at
+    >>> s = ImuStream(["a"], rate=50.0, gyr=np.zeros((11, 1, 3)))
+    >>> stream_at(s, 50.0) is s, stream_at(s, 100.0).n_samples
+    (True, 21)
+    """
     if abs(stream.rate - rate) > 1e-9:
         return stream.resample(rate)
     return stream
@@ -67,16 +156,74 @@ def stream_at(stream: ImuStream, rate: float) -> ImuStream:
 load_clip_motion = load_clip  # one implementation, in motionfusion.io.formats
 
 
-def clip_features(motion: Motion, features="I5A3W", layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
+def clip_features(motion: Motion, features="I5A3W", *, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
                   smooth_hz: float | None = DEFAULT_SMOOTH_HZ) -> tuple[np.ndarray, ImuStream]:
-    """Feature matrix ``(frames, f)`` and the virtual stream of one clip."""
+    """Feature matrix and the virtual stream of one clip.
+
+    Parameters
+    ----------
+    motion : Motion
+        The clip.
+    features : str or sequence, optional
+        Feature set (default ``"I5A3W"``).
+    layout, rate, smooth_hz
+        As in :func:`motion_stream`.
+
+    Returns
+    -------
+    F : ndarray, shape (N, f)
+        Features of the stream.
+    stream : ImuStream
+        The virtual stream, N samples at ``rate``.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf, read_amc
+    >>> from motionfusion.templates.data import clip_features
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_hopBothLegs1hops_001_120.amc.gz"), sk)
+    >>> F, s = clip_features(m[:60], "A3W")
+    >>> F.shape
+    (50, 4)
+    """
     s = motion_stream(motion, layout, rate, smooth_hz)
     return compute_features(s, features), s
 
 
 def concatenate_streams(streams, name: str = "") -> ImuStream:
-    """Join IMU streams of the same sensors and rate end to end (each keeps its own derivatives:
-    no spikes at the joins, unlike simulating sensors on concatenated motions)."""
+    """Join IMU streams of the same sensors and rate end to end.
+
+    Each keeps its own derivatives: no spikes at the joins, unlike simulating sensors on
+    concatenated motions. A field missing from any stream is dropped.
+
+    Parameters
+    ----------
+    streams : iterable of ImuStream
+        Same sensor names and rate.
+    name : str, optional
+        Stored in ``meta["name"]``.
+
+    Returns
+    -------
+    stream : ImuStream
+
+    Raises
+    ------
+    ParameterError
+        For no streams, or differing sensors or rates.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> from motionfusion.templates.data import concatenate_streams
+    >>> a = ImuStream(["hip"], rate=100.0, gyr=np.zeros((3, 1, 3)), acc=np.zeros((3, 1, 3)))
+    >>> b = ImuStream(["hip"], rate=100.0, gyr=np.ones((2, 1, 3)))
+    >>> c = concatenate_streams([a, b])
+    >>> c.n_samples, c.fields()
+    (5, ['gyr'])
+    """
     streams = list(streams)
     if not streams:
         raise ParameterError("concatenate_streams: no streams")

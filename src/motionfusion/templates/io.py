@@ -15,6 +15,8 @@ Layout (``templates_version`` 1, inside ``format_version`` 1 of :mod:`motionfusi
             self_costs  (N,)    float64  Δ_C of each training example (optional)
 
 Masks are not stored: they follow from V_C and the strategy (eq. 4.10) when loaded.
+
+Shapes: K template frames, f features, N training examples.
 """
 from __future__ import annotations
 
@@ -30,6 +32,17 @@ TEMPLATES_VERSION = 1
 
 
 def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None:
+    """Write a template set as a group (layout in the module docstring).
+
+    Parameters
+    ----------
+    f : h5py.Group
+        Parent group (usually the file from :func:`motionfusion.io.hdf5.create`).
+    tset : TemplateSet
+        The templates.
+    name : str, optional
+        Group name (default ``"templates"``).
+    """
     g = f.create_group(name)
     g.attrs["templates_version"] = TEMPLATES_VERSION
     g.attrs["features"] = tset.features
@@ -63,12 +76,63 @@ def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None
 
 
 def save_templates(path, tset: TemplateSet, force: bool = False, sources=()) -> None:
-    """Write a template set to a new container (atomic; no overwrite without ``force``)."""
+    """Write a template set to a new container (atomic; no overwrite without ``force``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container to write.
+    tset : TemplateSet
+        The templates.
+    force : bool, optional
+        Replace an existing file.
+    sources : iterable of str, optional
+        Source files, stored as a root attribute.
+
+    Raises
+    ------
+    OutputExistsError
+        If ``path`` exists and ``force`` is False.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from motionfusion.templates.io import load_templates, save_templates
+    >>> from motionfusion.templates.model import TemplateSet, learn_template
+    >>> A = np.sin(2 * np.pi * np.linspace(0, 1, 20))[:, None]
+    >>> ts = TemplateSet([learn_template("wave", [A, A])], "omega(trunk)", ["omega(trunk)"], ["omega"],
+    ...                  rate=100.0, layout="thesis-ch4")
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "t.h5")
+    >>> save_templates(p, ts)
+    >>> back = load_templates(p)
+    >>> back.labels, back.rate, bool(np.allclose(back.templates[0].average, ts.templates[0].average))
+    (['wave'], 100.0, True)
+    >>> tmp.cleanup()
+    """
     with hdf5.create(path, force=force, sources=sources) as f:
         write_templates_group(f, tset)
 
 
 def read_templates_group(g, path="") -> TemplateSet:
+    """Read a group written by :func:`write_templates_group`.
+
+    Parameters
+    ----------
+    g : h5py.Group
+        The templates group.
+    path : str, optional
+        The file, for messages.
+
+    Returns
+    -------
+    tset : TemplateSet
+
+    Raises
+    ------
+    FormatError
+        For another ``templates_version`` or a damaged group.
+    """
     v = int(g.attrs.get("templates_version", 0))
     if v < 1 or v > TEMPLATES_VERSION:
         raise FormatError(path, f"/templates has templates_version {v}; this motionfusion reads {TEMPLATES_VERSION}")
@@ -97,6 +161,25 @@ def read_templates_group(g, path="") -> TemplateSet:
 
 
 def load_templates(path) -> TemplateSet:
-    """Read the ``/templates`` group of a container."""
+    """Read the ``/templates`` group of a container.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The container.
+
+    Returns
+    -------
+    tset : TemplateSet
+
+    Raises
+    ------
+    FormatError
+        If the file is not a readable container, has no ``/templates`` or a damaged one.
+
+    Examples
+    --------
+    See :func:`save_templates`.
+    """
     with hdf5.open_checked(path, "templates") as f:
         return read_templates_group(f["templates"], path)

@@ -24,8 +24,10 @@ Masks (§4.5, §4.6.2):
   (thesis: 5 for F9, the longitudinal angular velocity);
 * ``none``: all ones (plain RMS cost).
 
-NaN: example frames with NaN features are not allowed in learning (ValueError naming the
+NaN: example frames with NaN features are not allowed in learning (ParameterError naming the
 example) — fill or cut the gaps first.
+
+Shapes: N examples, K template frames, L example frames, f features; time first.
 """
 from __future__ import annotations
 
@@ -42,13 +44,64 @@ WEIGHT = 5.0  # thesis §4.6.2: the ones of F9 are replaced by five
 
 
 def align_to(X, R, steps="classic") -> np.ndarray:
-    """DTW warping path between reference ``R`` (K, f) and ``X`` (L, f): (P, 2) pairs (k, ℓ)."""
+    """DTW warping path between a reference and an example.
+
+    Parameters
+    ----------
+    X : array_like, shape (L, f)
+        Example feature matrix.
+    R : array_like, shape (K, f)
+        Reference feature matrix.
+    steps : str or array_like, optional
+        DTW step sizes (:func:`motionfusion.retrieval.dtw.dtw`; default ``"classic"``).
+
+    Returns
+    -------
+    path : ndarray of int, shape (P, 2)
+        Pairs ``(k, ℓ)`` of reference and example frames, in order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.templates.model import align_to
+    >>> align_to(np.array([[0.0], [0.0], [1.0], [2.0]]), np.array([[0.0], [1.0], [2.0]])).tolist()
+    [[0, 0], [0, 1], [1, 2], [2, 3]]
+    """
     _, path = dtw(R, X, step_sizes_sigma=steps, backtrack=True)
     return path
 
 
 def warp_to(X, path, K: int) -> np.ndarray:
-    """``X`` warped onto a reference of ``K`` frames along ``path`` (mean of the paired frames)."""
+    """An example warped onto a reference of K frames along a warping path.
+
+    Frame k of the result is the mean of the example frames paired with reference frame k.
+
+    Parameters
+    ----------
+    X : array_like, shape (L, f)
+        Example feature matrix.
+    path : ndarray of int, shape (P, 2)
+        From :func:`align_to`.
+    K : int
+        Number of reference frames.
+
+    Returns
+    -------
+    W : ndarray, shape (K, f)
+
+    Raises
+    ------
+    ParameterError
+        If the path skips a reference frame.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.templates.model import warp_to
+    >>> X = np.array([[0.0], [0.5], [1.0], [2.0]])
+    >>> warp_to(X, np.array([[0, 0], [0, 1], [1, 2], [2, 3]]), 3).tolist()
+    [[0.25], [1.0], [2.0]]
+    """
     X = np.asarray(X, dtype=float)
     acc = np.zeros((K, X.shape[1]))
     cnt = np.zeros(K)
@@ -79,8 +132,38 @@ def _check(mats):
 def average_template(mats, rounds: int = 2, steps="classic"):
     """Reference-free averaging (Müller & Röder 2006) of example feature matrices.
 
-    Returns ``(average, variance, warped)``: X_C and V_C (both ``(K, f)``) and the examples
-    warped onto the template's time axis ``(N, K, f)``.
+    Parameters
+    ----------
+    mats : sequence of array_like, shape (K_n, f)
+        N ≥ 1 examples, at least 2 frames each, finite.
+    rounds : int, optional
+        Rounds of averaging (default 2).
+    steps : str or array_like, optional
+        DTW step sizes (default ``"classic"``).
+
+    Returns
+    -------
+    average : ndarray, shape (K, f)
+        X_C, on the time axis of the median-length final average.
+    variance : ndarray, shape (K, f)
+        V_C, entry-wise population variance.
+    warped : ndarray, shape (N, K, f)
+        The examples warped onto the template's time axis.
+
+    Raises
+    ------
+    ParameterError
+        For no examples, NaN/inf features, too-short examples or differing feature counts.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.templates.model import average_template
+    >>> A = np.sin(2 * np.pi * np.linspace(0, 1, 20))[:, None]   # one wave in 20 frames …
+    >>> B = np.sin(2 * np.pi * np.linspace(0, 1, 26))[:, None]   # … and in 26
+    >>> avg, var, W = average_template([A, B])
+    >>> avg.shape, W.shape, bool(var.max() < 0.01)
+    ((20, 1), (2, 20, 1), True)
     """
     mats = _check(mats)
     cur = mats
@@ -97,13 +180,53 @@ def average_template(mats, rounds: int = 2, steps="classic"):
 
 
 def quantile_mask(variance, q: float = QUANTILE) -> np.ndarray:
-    """Eq. (4.10): 1 where V_C ≤ Q_q(V_C), 0 elsewhere."""
+    """Quantile mask of eq. (4.10): 1 where V_C ≤ Q_q(V_C), 0 elsewhere.
+
+    Parameters
+    ----------
+    variance : array_like, shape (K, f)
+        Variance template V_C.
+    q : float, optional
+        Quantile (default 0.75).
+
+    Returns
+    -------
+    M : ndarray, shape (K, f)
+        0/1 floats.
+
+    Examples
+    --------
+    >>> from motionfusion.templates.model import quantile_mask
+    >>> quantile_mask([[0.1, 0.2], [0.3, 0.4]]).tolist()
+    [[1.0, 1.0], [1.0, 0.0]]
+    """
     V = np.asarray(variance, dtype=float)
     return (V <= np.quantile(V, q)).astype(float)
 
 
 def weighted_mask(mask, rows, weight: float = WEIGHT) -> np.ndarray:
-    """The mask with its non-zero entries in feature columns ``rows`` set to ``weight`` (§4.6.2)."""
+    """The mask with its non-zero entries in the given feature columns set to ``weight`` (§4.6.2).
+
+    Parameters
+    ----------
+    mask : array_like, shape (K, f)
+        A mask (usually from :func:`quantile_mask`).
+    rows : iterable of int
+        Feature columns to weight.
+    weight : float, optional
+        The weight (default 5, the thesis's value for F9).
+
+    Returns
+    -------
+    M : ndarray, shape (K, f)
+        A new array.
+
+    Examples
+    --------
+    >>> from motionfusion.templates.model import weighted_mask
+    >>> weighted_mask([[1.0, 0.0], [1.0, 1.0]], [1]).tolist()
+    [[1.0, 0.0], [1.0, 5.0]]
+    """
     M = np.array(mask, dtype=float, copy=True)
     for r in rows:
         M[:, r] = np.where(M[:, r] > 0, weight, 0.0)
@@ -112,7 +235,34 @@ def weighted_mask(mask, rows, weight: float = WEIGHT) -> np.ndarray:
 
 @dataclass
 class MotionTemplate:
-    """A class motion template: average X_C, variance V_C, and facts about its examples."""
+    """A class motion template: average X_C, variance V_C, and facts about its examples.
+
+    Parameters
+    ----------
+    label : str
+        Class label.
+    average, variance : ndarray, shape (K, f)
+        X_C and V_C.
+    n_examples : int
+        Number N of examples.
+    example_lengths : list of int, optional
+        Frames of each example.
+    example_files : list of str, optional
+        Where the examples came from.
+    self_costs : ndarray, shape (N,), optional
+        Δ of each example to this template (default mask).
+    warped : ndarray, shape (N, K, f), optional
+        The examples warped onto the template's time axis.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.templates.model import learn_template
+    >>> A = np.sin(2 * np.pi * np.linspace(0, 1, 20))[:, None]
+    >>> t = learn_template("wave", [A, A[::-1]])
+    >>> t.length, t.n_examples, t.mask("none").shape
+    (20, 2, (20, 1))
+    """
 
     label: str
     average: np.ndarray  # (K, f)
@@ -125,10 +275,40 @@ class MotionTemplate:
 
     @property
     def length(self) -> int:
+        """Number of template frames K."""
         return int(self.average.shape[0])
 
     def mask(self, strategy: str = "quantile", q: float = QUANTILE, weight_rows=(), weight: float = WEIGHT):
-        """The mask matrix M_C for a strategy of :data:`MASKS`."""
+        """The mask matrix M_C for a strategy of :data:`MASKS`.
+
+        Parameters
+        ----------
+        strategy : {"quantile", "none", "weighted"}, optional
+            See the module docstring.
+        q : float, optional
+            Quantile of the quantile mask.
+        weight_rows : iterable of int, optional
+            Feature columns weighted by the ``"weighted"`` strategy.
+        weight : float, optional
+            Their weight.
+
+        Returns
+        -------
+        M : ndarray, shape (K, f)
+
+        Raises
+        ------
+        ParameterError
+            For an unknown strategy.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.templates.model import MotionTemplate
+        >>> t = MotionTemplate("c", np.zeros((2, 2)), np.array([[0.1, 0.2], [0.3, 0.4]]), n_examples=3)
+        >>> t.mask("quantile").tolist(), t.mask("weighted", weight_rows=[0]).tolist()
+        ([[1.0, 1.0], [1.0, 0.0]], [[5.0, 1.0], [5.0, 0.0]])
+        """
         if strategy == "none":
             return np.ones_like(self.average)
         if strategy == "quantile":
@@ -139,7 +319,40 @@ class MotionTemplate:
 
 
 def learn_template(label: str, mats, rounds: int = 2, steps="classic", files=()) -> MotionTemplate:
-    """A :class:`MotionTemplate` from example feature matrices (see the module docstring)."""
+    """A :class:`MotionTemplate` from example feature matrices (see the module docstring).
+
+    Parameters
+    ----------
+    label : str
+        Class label.
+    mats : sequence of array_like, shape (K_n, f)
+        N examples.
+    rounds : int, optional
+        Rounds of reference-free averaging (default 2).
+    steps : str or array_like, optional
+        DTW step sizes (default ``"classic"``).
+    files : sequence of str, optional
+        Source of each example.
+
+    Returns
+    -------
+    template : MotionTemplate
+
+    Raises
+    ------
+    ParameterError
+        See :func:`average_template`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.templates.model import learn_template
+    >>> A = np.sin(2 * np.pi * np.linspace(0, 1, 20))[:, None]
+    >>> B = np.sin(2 * np.pi * np.linspace(0, 1, 26))[:, None]
+    >>> t = learn_template("wave", [A, B])
+    >>> t.label, t.length, t.example_lengths
+    ('wave', 20, [20, 26])
+    """
     avg, var, W = average_template(mats, rounds=rounds, steps=steps)
     return MotionTemplate(label=str(label), average=avg, variance=var, n_examples=len(mats),
                           example_lengths=[int(np.asarray(X).shape[0]) for X in mats],
@@ -154,6 +367,47 @@ class TemplateSet:
     :mod:`motionfusion.sensors.layouts` or the JSON text of a custom layout), so a classifier
     can simulate matching virtual sensors on a mocap file; ``rate`` and ``smooth_hz`` are the
     stream rate and the virtual-sensor low-pass of the training data.
+
+    Parameters
+    ----------
+    templates : list of MotionTemplate
+        One per class, all with f features.
+    features : str
+        Feature set (:func:`motionfusion.features.motion_features.parse_feature_set`).
+    feature_names, feature_kinds : list of str
+        Per feature.
+    rate : float
+        Stream rate in Hz.
+    layout : str
+        Sensor layout (preset name or layout JSON).
+    smooth_hz : float, optional
+        Virtual-sensor low-pass of the training data.
+    mask : str, optional
+        Default mask strategy (``"quantile"``).
+    quantile, weight : float, optional
+        Mask parameters.
+    weight_features : list of str, optional
+        Features weighted by the ``"weighted"`` mask (default: the omega features).
+    steps : str, optional
+        DTW steps of the matching (default ``"thesis"``).
+    rounds : int, optional
+        Rounds of averaging used in learning.
+    label_column : str, optional
+        The clip-list column the labels came from.
+    meta : dict, optional
+        Provenance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from motionfusion.templates.model import TemplateSet, learn_template
+    >>> A = np.sin(2 * np.pi * np.linspace(0, 1, 20))[:, None]
+    >>> ts = TemplateSet([learn_template("wave", [A, A])], "omega(trunk)", ["omega(trunk)"], ["omega"],
+    ...                  rate=100.0, layout="thesis-ch4")
+    >>> ts.labels, ts.weight_features, ts.weight_rows()
+    (['wave'], ['omega(trunk)'], [0])
+    >>> ts.costs()[0].K
+    20
     """
 
     templates: list
@@ -179,19 +433,47 @@ class TemplateSet:
 
     @property
     def labels(self) -> list[str]:
+        """Class labels, in template order."""
         return [t.label for t in self.templates]
 
     def weight_rows(self) -> list[int]:
+        """Feature columns of :attr:`weight_features`.
+
+        Returns
+        -------
+        rows : list of int
+        """
         return [self.feature_names.index(n) for n in self.weight_features if n in self.feature_names]
 
     def masks(self, strategy: str | None = None) -> list[np.ndarray]:
-        """One mask matrix per template for ``strategy`` (default: the set's own)."""
+        """One mask matrix per template for a strategy (default: the set's own).
+
+        Parameters
+        ----------
+        strategy : str, optional
+            One of :data:`MASKS`.
+
+        Returns
+        -------
+        masks : list of ndarray, shape (K_c, f)
+        """
         strategy = strategy or self.mask
         return [t.mask(strategy, self.quantile, self.weight_rows(), self.weight) for t in self.templates]
 
     def costs(self, strategy: str | None = None, decimate: int = 1):
-        """Cached :class:`~motionfusion.templates.costs.MaskedCost` objects, one per template
-        (with ``decimate`` > 1: of every ``decimate``-th template frame)."""
+        """Cached :class:`~motionfusion.templates.costs.MaskedCost` objects, one per template.
+
+        Parameters
+        ----------
+        strategy : str, optional
+            Mask strategy (default: the set's own).
+        decimate : int, optional
+            With ``decimate`` > 1: of every ``decimate``-th template frame.
+
+        Returns
+        -------
+        costs : list of MaskedCost
+        """
         from .costs import MaskedCost
 
         key = (strategy or self.mask, int(decimate))
