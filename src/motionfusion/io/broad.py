@@ -66,6 +66,7 @@ class BroadTrial(NamedTuple):
     info : str
         The file's ``info`` attribute.
     path : str
+        The file.
     """
 
     name: str
@@ -79,7 +80,21 @@ class BroadTrial(NamedTuple):
 
 
 def is_broad(path) -> bool:
-    """True if ``path`` is an HDF5 file with BROAD's datasets (no exception on other files)."""
+    """True if ``path`` is an HDF5 file with BROAD's datasets (no exception on other files).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any file.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    See :func:`read_broad`.
+    """
     try:
         with h5py.File(path, "r") as f:
             return all(k in f for k in _REQUIRED) and "sampling_rate" in f.attrs
@@ -97,7 +112,7 @@ def read_broad(path) -> BroadTrial:
 
     Returns
     -------
-    BroadTrial
+    trial : BroadTrial
 
     Raises
     ------
@@ -105,6 +120,25 @@ def read_broad(path) -> BroadTrial:
         (a ``ValueError``) naming the file: missing file, not HDF5, a missing dataset or
         attribute, a wrong shape, non-numeric or infinite values, or a non-positive sampling
         rate.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import h5py, numpy as np
+    >>> from motionfusion.io.broad import is_broad, list_broad_trials, read_broad
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "01_trial.hdf5")
+    >>> n = 4
+    >>> with h5py.File(p, "w") as f:
+    ...     f.attrs["sampling_rate"] = 285.7
+    ...     for k, w in (("imu_acc", 3), ("imu_gyr", 3), ("imu_mag", 3), ("opt_quat", 4)):
+    ...         _ = f.create_dataset(k, data=np.zeros((n, w)))
+    ...     _ = f.create_dataset("movement", data=np.ones(n, bool))
+    >>> trial = read_broad(p)
+    >>> trial.name, trial.rate, trial.stream.fields(), int(trial.movement.sum())
+    ('01_trial', 285.7, ['acc', 'gyr', 'mag'], 4)
+    >>> is_broad(p), [q.name for q in list_broad_trials(tmp.name)]
+    (True, ['01_trial.hdf5'])
+    >>> tmp.cleanup()
     """
     path = Path(path)
     with open_hdf5(path, "expected a BROAD trial, data_hdf5/*.hdf5") as f:
@@ -155,7 +189,26 @@ def read_broad(path) -> BroadTrial:
 
 
 def list_broad_trials(folder) -> list[Path]:
-    """The BROAD trial files (``*.hdf5`` with BROAD's datasets) in ``folder``, sorted by name."""
+    """The BROAD trial files (``*.hdf5`` with BROAD's datasets) in ``folder``, sorted by name.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        BROAD's ``data_hdf5`` folder.
+
+    Returns
+    -------
+    paths : list of Path
+
+    Raises
+    ------
+    FormatError
+        If ``folder`` is not a folder.
+
+    Examples
+    --------
+    See :func:`read_broad`.
+    """
     folder = Path(folder)
     if not folder.is_dir():
         raise FormatError(folder, "no such folder")

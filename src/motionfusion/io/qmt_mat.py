@@ -50,16 +50,17 @@ def read_qmt_mat(path, segments=None, with_quat: bool = False) -> ImuStream:
     Parameters
     ----------
     path : str or Path
+        The ``.mat`` file.
     segments : sequence of str, optional
         Segments to read (default: all 16 of :data:`QMT_SEGMENTS` that are present).
-    with_quat : bool
+    with_quat : bool, optional
         Also keep the file's undocumented ``quat`` arrays in ``meta["quat_file"]``
         (shape (N, S, 4)); they are not a validated orientation.
 
     Returns
     -------
-    ImuStream
-        ``acc`` [m/s²] and ``gyr`` [rad/s] of shape (N, S, 3), ``rate`` from ``t``,
+    stream : ImuStream
+        S segments, N samples: ``acc`` [m/s²] and ``gyr`` [rad/s] of shape (N, S, 3), ``rate`` from ``t``,
         ``frame="ENU"`` (for orientations estimated later), ``meta["t0"]`` = first time stamp.
 
     Raises
@@ -67,6 +68,20 @@ def read_qmt_mat(path, segments=None, with_quat: bool = False) -> ImuStream:
     FormatError
         Naming the file: unreadable, not MATLAB, no ``t``, a missing segment or field, wrong
         shapes, infinite values, or non-uniform time stamps.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np, scipy.io
+    >>> from motionfusion.io.qmt_mat import read_qmt_mat
+    >>> n = 5
+    >>> seg = {"acc": np.tile([0.0, 0.0, 9.81], (n, 1)), "gyr": np.zeros((n, 3))}
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "qmt.mat")
+    >>> scipy.io.savemat(p, {"t": 40.0 + 0.01 * np.arange(n), "hip": seg, "head": seg})
+    >>> s = read_qmt_mat(p)
+    >>> s.names, round(s.rate, 6), s.acc.shape, s.meta["t0"]
+    (['hip', 'head'], 100.0, (5, 2, 3), 40.0)
+    >>> tmp.cleanup()
     """
     import scipy.io as sio
 
