@@ -186,7 +186,26 @@ def kiel(files, motions):
         warnings.simplefilter("ignore")
         imu = read_bids_imu(str(base) + "imu_motion.tsv")
         mk = read_bids_markers(str(base) + "omc_motion.tsv")
-    kb = KnowledgeBase.from_motions(motions, layouts=("tautges2011",), rate=30.0,
+    # the knowledge base on the Bandai rig scaled to the subject (head markers' height over the
+    # ankle markers'; the rig's BVH position channels scale with it)
+    from motionfusion.bodyparts import bone_for
+    from motionfusion.motion import Motion
+    from motionfusion.skeleton import TRANS
+
+    sk0 = motions[0].skeleton
+    ref = sk0.meta.get("reference_pose")
+    _, p0 = sk0.forward_kinematics(np.asarray(ref)[None] if ref is not None else sk0.zero_pose())
+    h_kb = p0[0, bone_for(sk0, "head"), 2] - p0[0, bone_for(sk0, "foot_l"), 2]
+    head = np.nanmean([np.nanmedian(mk.get(x)[:, 2]) for x in ("rfHd", "lbHd", "rbHd")])
+    scale = float((head - np.nanmedian(mk.get("lAnk")[:, 2])) / h_kb)
+    sk = sk0.transformed(scale=scale)
+    if ref is not None:
+        sk.meta["reference_pose"] = np.asarray(ref) * np.where(np.isin(np.arange(sk.n_channels),
+                                                                        sk.dof_channel[sk.dof_kind == TRANS]), scale, 1)
+    tr = np.zeros(sk.n_channels, bool)
+    tr[sk.dof_channel[sk.dof_kind == TRANS]] = True
+    scaled = [Motion(sk, np.where(tr, m.channels * scale, m.channels), m.rate, name=m.name) for m in motions]
+    kb = KnowledgeBase.from_motions(scaled, layouts=("tautges2011",), rate=30.0,
                                     clips=[{"file": Path(f).name, "label": "walk", "actor": ""} for f in files])
     # the four sensors (Tautges: wrists and ankles → Kiel's forearms and ankles), their mounting
     from motionfusion.features.inertial import C_A
@@ -211,30 +230,41 @@ def kiel(files, motions):
     acc_i = filtfilt(b, a, imu.acc[:, imu.names.index("leftAnkle")], axis=0)
     lag, corr = time_offset(np.arange(imu.n_samples) / imu.rate, np.linalg.norm(acc_i, axis=1), t_m,
                             np.linalg.norm(acc_m, axis=1), max_lag=0.5)
-    # the output skeleton scaled to the subject (head markers' height over the ankle markers')
-    sk0 = motions[0].skeleton
-    q0, p0 = sk0.forward_kinematics(sk0.meta["reference_pose"][None] if sk0.meta.get("reference_pose") is not None
-                                    else sk0.zero_pose())
-    from motionfusion.bodyparts import bone_for
-
-    h_kb = p0[0, bone_for(sk0, "head"), 2] - p0[0, bone_for(sk0, "foot_l"), 2]
-    head = np.nanmean([np.nanmedian(mk.get(x)[:, 2]) for x in ("rfHd", "lbHd", "rbHd")])
-    h_subj = head - np.nanmedian(mk.get("lAnk")[:, 2])
-    sk = sk0.transformed(scale=float(h_subj / h_kb))
-    res = reconstruct(s4, kb, layout="tautges2011", feature="a", skeleton=sk,
-                      params=ReconstructionParams(index="brute"))
+    res = reconstruct(s4, kb, layout="tautges2011", feature="a", params=ReconstructionParams(index="brute"))
     jm = {"shank_l": ["lSk1", "lSk2"], "shank_r": ["rSk1", "rSk2"], "shank_l:tip": "lAnk", "shank_r:tip": "rAnk",
           "forearm_l": "lElbl", "forearm_r": "rElbl", "forearm_l:tip": ["lWrr", "lWru"],
           "forearm_r:tip": ["rWrr", "rWru"]}
     # knee: the shank's proximal joint against the mean of the two upper shank markers (lSk1/lSk2 sit
     # below the knee on the shank; the Kiel set has no knee marker), elbow: lateral epicondyle
     errs = marker_errors(res.motion, mk, jm, time_offset=lag)
-    mp = mean_pose_motion(kb, res.motion.n_frames, skeleton=sk)
+    mp = mean_pose_motion(kb, res.motion.n_frames)
     errs_mean = marker_errors(mp, mk, jm, time_offset=lag)
     return {"marker_error_cm": errs["marker_error_cm"], "per_joint_cm": errs["per_joint_cm"],
             "mean_pose_marker_error_cm": errs_mean["marker_error_cm"], "frames": errs["frames"],
             "time_offset_s": float(lag), "time_offset_corr": float(corr), "fps": res.fps,
-            "kb_frames": kb.n_frames, "skeleton_scale": float(h_subj / h_kb), "sensors": names}
+            "kb_frames": kb.n_frames, "skeleton_scale": scale, "sensors": names}
+
+
+def index_timing(kb, n_queries=300, k=64):
+    """ms per K-nearest-neighbour query: scipy cKDTree vs pykdtree vs brute force, same data and queries."""
+    from motionfusion.reconstruction.features import stack_window
+
+    out = {}
+    rng = np.random.default_rng(0)
+    for lay, feat in (("tautges2011", "a"), ("tautges2011", "ghat"), ("dip6", "orientation")):
+        X = stack_window(kb.features[lay][feat].astype(np.float64), (0, 3, 6), kb.starts)
+        Q = X[rng.integers(0, len(X), n_queries)] + rng.normal(0, 0.01, (n_queries, X.shape[1]))
+        row = {"dims": int(X.shape[1]), "frames": int(len(X))}
+        for name in ("kdtree", "pykdtree", "brute"):
+            rec = Reconstructor(kb, lay, feat, params=ReconstructionParams(index=name, k=k))
+            rec._prev = None
+            t0 = time.perf_counter()
+            for q in Q:
+                rec._lookup(q)
+                rec._prev = None
+            row[name + "_ms"] = 1e3 * (time.perf_counter() - t0) / n_queries
+        out[f"{lay}/{feat}"] = row
+    return out
 
 
 def main():
@@ -257,6 +287,14 @@ def main():
         print(f"{v:28s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
               f"{r['jitter_km_s3']:7.3f} {r.get('fps', float('nan')):7.1f} {r.get('latency_ms', float('nan')):7.2f}")
     out = {"hdm05_loao": h}
+    kb_full = KnowledgeBase.from_motions([load_clip(r) for r in read_clip_list(SHARED / "mocap_hdm05_cut" /
+                                                                                "labels.csv", "hdm05_class")])
+    it = index_timing(kb_full)
+    print("\nK=64 lookup, ms per query (HDM05 knowledge base, all actors):")
+    for kf, r in it.items():
+        print(f"  {kf:24s} d={r['dims']:3d}  cKDTree {r['kdtree_ms']:.3f}  pykdtree {r['pykdtree_ms']:.3f}  "
+              f"brute {r['brute_ms']:.3f}")
+    out["lookup_ms"] = it
     files, motions = ([], [])
     have_bandai = (SHARED / "mocap_bandai_namco_1").is_dir() and not a.no_bandai
     if have_bandai:

@@ -4,7 +4,8 @@ Against a motion (:func:`motion_errors`; same skeleton, or any two skeletons thr
 body parts, :mod:`motionfusion.bodyparts`):
 
 * ``joint_position_error_cm`` — mean joint distance after *root alignment*: per frame, both
-  poses are moved so the root joint is at the origin and turned about the vertical so their
+  poses are moved so the pelvis joint (:mod:`motionfusion.bodyparts`; bone 0 without one) is at
+  the origin and turned about the vertical so their
   headings agree (accelerations and inclinations cannot observe the heading, and the peers
   align the root too);
 * ``sip_error_deg`` — global orientation error of the upper arms and thighs (the
@@ -76,9 +77,15 @@ def _heading(motion: Motion, P) -> np.ndarray:
 
 def root_aligned(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions (N, B, 3) and bone orientations (N, B, 4) in the root-heading frame."""
+    from ..bodyparts import bone_for
+
     Q, P = motion.forward_kinematics()
+    try:
+        r = bone_for(motion.skeleton, "pelvis")
+    except KeyError:
+        r = 0
     qh = _yaw(-_heading(motion, P))
-    Pa = rot.rotate(qh[:, None], P - P[:, :1])
+    Pa = rot.rotate(qh[:, None], P - P[:, r:r + 1])
     Qa = rot.multiply(qh[:, None], Q)
     return Pa, Qa
 
@@ -95,8 +102,19 @@ def _correspondence(a: Motion, b: Motion, parts=COMMON_PARTS):
     """Bone index pairs (same names, else shared body parts) and whether the skeletons are the same rig."""
     sa, sb = a.skeleton, b.skeleton
     if sa.names == sb.names:
-        idx = np.arange(sa.n_bones)
-        return idx, idx, list(sa.names), True
+        from ..bodyparts import bone_for
+
+        try:  # bones above the pelvis (a static rig root such as Bandai's joint_Root) are not the body
+            r = bone_for(sa, "pelvis")
+        except KeyError:
+            r = 0
+        above = set()
+        x = sa.parents[r]
+        while x >= 0:
+            above.add(int(x))
+            x = sa.parents[x]
+        idx = np.array([i for i in range(sa.n_bones) if i not in above])
+        return idx, idx, [sa.names[i] for i in idx], True
     from ..bodyparts import bone_for
 
     ia, ib, names = [], [], []
@@ -188,8 +206,7 @@ def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
 
     sip_a = part_idx(a.skeleton, SIP_PARTS)
     if same:
-        rotb = [bb for bb in range(a.skeleton.n_bones)
-                if any(a.skeleton.dof_kind[k] == 0 for k in a.skeleton.bone_dofs(bb))]
+        rotb = [int(bb) for bb in ia if any(a.skeleton.dof_kind[k] == 0 for k in a.skeleton.bone_dofs(int(bb)))]
         ang = np.degrees(rot.angle_between(Qa[sel][:, rotb], Qb[sel][:, rotb]))
         sip = np.degrees(rot.angle_between(Qa[sel][:, sip_a], Qb[sel][:, sip_a])) if sip_a else np.full(1, np.nan)
     else:  # different rigs: directions of the segments between named joints

@@ -49,7 +49,7 @@ from ..sensors.layouts import layout as resolve_layout
 from ..sensors.virtual import simulate_imu
 from .features import frame_features, heading_angle, root_sensor_index, yaw_quat
 
-__all__ = ["KnowledgeBase", "Prepared", "LAYOUTS", "layout_entries", "layout_features", "DEFAULT_RATE",
+__all__ = ["KnowledgeBase", "Prepared", "LAYOUTS", "motion_root", "onto_skeleton", "layout_entries", "layout_features", "DEFAULT_RATE",
            "DEFAULT_WINDOW", "rest_forward", "simulate_layout"]
 
 DEFAULT_RATE = 60.0  # Hz
@@ -126,6 +126,32 @@ def _root_forward_local(motion_skeleton, specs) -> np.ndarray:
     r = root_sensor_index([s.name for s in specs])
     qs = rot.multiply(q0[specs[r].bone], specs[r].rotation)
     return rot.rotate(rot.conjugate(qs), rest_forward(motion_skeleton))
+
+
+def onto_skeleton(motion: Motion, skeleton) -> Motion:
+    """The motion on ``skeleton``: its channels as they are where both rigs have the same channels
+    and rest frames (the actors of one data set; BVH position channels stay intact), else
+    :meth:`Motion.retarget`."""
+    sk = motion.skeleton
+    if skeleton is sk:
+        return motion
+    if sk.channel_names == skeleton.channel_names and np.allclose(sk.rest_rotations, skeleton.rest_rotations) \
+            and np.allclose(sk.dof_axis, skeleton.dof_axis):
+        return Motion(skeleton, motion.channels, motion.rate, motion.labels, motion.name, dict(motion.meta))
+    return motion.retarget(skeleton)
+
+
+def motion_root(skeleton) -> int:
+    """The bone that carries the body's global motion: the pelvis where the rig has a static bone
+    above it (Bandai Namco's ``joint_Root`` stays at the origin while ``Hips`` walks), else bone 0."""
+    from ..bodyparts import bone_for
+
+    try:
+        b = bone_for(skeleton, "pelvis")
+    except KeyError:
+        return 0
+    has_trans = any(skeleton.dof_kind[k] == 1 for k in skeleton.bone_dofs(b))
+    return b if b != 0 and has_trans else 0
 
 
 @dataclass
@@ -225,8 +251,7 @@ class KnowledgeBase:
                 fwd.setdefault(lay, _root_forward_local(m.skeleton, specs))
                 per[lay] = {f: frame_features(s, f, root_forward=fwd[lay])
                             for f in layout_features(names)}
-            if pm.skeleton is not ref:
-                pm = pm.retarget(ref)
+            pm = onto_skeleton(pm, ref)
             chans.append(pm.channels[:L])
             for lay, fs in per.items():
                 for f, a in fs.items():
@@ -318,7 +343,8 @@ class Prepared:
 
     ``pos`` joint positions in the frame's heading frame (root above the origin, facing +x),
     ``vel``/``acc`` joint velocities (m/s) and accelerations (m/s²) in the same frame, ``heading``
-    ψ (rad), ``dpsi`` yaw change from the previous frame, ``droot`` horizontal root displacement
+    ψ (rad) of the root bone (:func:`motion_root`; ``q_local`` holds its *world* rotation without
+    heading), ``dpsi`` yaw change from the previous frame, ``droot`` horizontal root displacement
     from the previous frame (in the previous frame's heading frame), ``q_local`` joint rotations with the root's heading removed.
     """
 
@@ -332,18 +358,20 @@ class Prepared:
     dpsi: np.ndarray
     droot: np.ndarray
     forward: np.ndarray
+    root: int = 0
 
     @classmethod
     def build(cls, kb: KnowledgeBase, skeleton=None) -> "Prepared":
-        m = kb.poses if skeleton is None or skeleton is kb.skeleton else kb.poses.retarget(skeleton)
+        m = kb.poses if skeleton is None else onto_skeleton(kb.poses, skeleton)
         sk = m.skeleton
         q, p = m.forward_kinematics()
         fwd_w = rest_forward(sk)
         from ..sensors.layouts import _rest_frame
 
-        q_rest0 = _rest_frame(sk)[0][0]  # the rest pose, or the reference pose of rigs that do not rest standing
+        r0 = motion_root(sk)
+        q_rest0 = _rest_frame(sk)[0][r0]  # the rest pose, or the reference pose of rigs that do not rest standing
         f_root = rot.rotate(rot.conjugate(q_rest0), fwd_w)  # forward in the root bone's frame
-        psi = heading_angle(q[:, 0], f_root)
+        psi = heading_angle(q[:, r0], f_root)
         dt = 1.0 / kb.rate
         vel = np.zeros_like(p)
         acc = np.zeros_like(p)
@@ -356,7 +384,7 @@ class Prepared:
                 vel[a] = vel[a + 1]
                 dpsi[a + 1:b] = np.angle(np.exp(1j * (psi[a + 1:b] - psi[a:b - 1])))
                 dpsi[a] = dpsi[a + 1]
-                d = pp[1:, 0] - pp[:-1, 0]
+                d = pp[1:, r0] - pp[:-1, r0]
                 d[:, 2] = 0.0
                 droot[a + 1:b] = rot.rotate(yaw_quat(-psi[a:b - 1]), d)  # in the previous frame's heading frame
                 droot[a] = droot[a + 1]
@@ -365,12 +393,12 @@ class Prepared:
                 acc[a] = acc[a + 1]
                 acc[b - 1] = acc[b - 2]
         qh = yaw_quat(-psi)
-        root_xy = p[:, 0].copy()
+        root_xy = p[:, r0].copy()
         root_xy[:, 2] = 0.0
         pos = rot.rotate(qh[:, None], p - root_xy[:, None])
         vel = rot.rotate(qh[:, None], vel)
         acc = rot.rotate(qh[:, None], acc)
         ql, _ = sk.local_transforms(m.channels)
-        ql[:, 0] = rot.multiply(qh, ql[:, 0])  # root rotation without heading (root's parent is the world)
+        ql[:, r0] = rot.multiply(qh, q[:, r0])  # the root's *world* rotation without heading
         return cls(skeleton=sk, channels=m.channels, q_local=ql, pos=pos, vel=vel, acc=acc, heading=psi,
-                   dpsi=dpsi, droot=droot, forward=f_root)
+                   dpsi=dpsi, droot=droot, forward=f_root, root=r0)

@@ -237,7 +237,10 @@ class Reconstructor:
         self._rot_ch = np.ones(sk.n_channels, bool)
         self._rot_ch[sk.dof_channel[sk.dof_kind == TRANS]] = False
         self._fixed_ch = np.zeros(sk.n_channels, bool)
-        self._fixed_ch[sk.dof_channel[(sk.dof_kind == TRANS) & (sk.dof_bone != 0)]] = True
+        r0 = self.P.root
+        self._fixed_ch[sk.dof_channel[(sk.dof_kind == TRANS) & (sk.dof_bone != r0)]] = True
+        above = np.array([anc[b, r0] and b != r0 for b in sk.dof_bone], bool)  # static bones above the root
+        self._fixed_ch[sk.dof_channel[above]] = True
         self.reset()
 
     def reset(self) -> None:
@@ -301,17 +304,29 @@ class Reconstructor:
         d = C - ref
         d[:, self._rot_ch] = (d[:, self._rot_ch] + np.pi) % (2 * np.pi) - np.pi
         ch = ref + w @ d
-        q_root = rot.multiply(yaw_quat(self._psi), _average_quats(P.q_local[nb, :1], w)[0])
+        r0 = P.root
+        q_root = rot.multiply(yaw_quat(self._psi), _average_quats(P.q_local[nb, r0:r0 + 1], w)[0])
         root = self._root_xy.copy()
-        root[2] = w @ P.pos[nb, 0, 2]
+        root[2] = w @ P.pos[nb, r0, 2]
+        if r0 != 0:  # the root's parent chain is static (motion_root): express the pose in its frame
+            qp, pp = self._parent_frame(ch)
+            q_root = rot.multiply(rot.conjugate(qp), q_root)
+            root = rot.rotate(rot.conjugate(qp), root - pp)
         out = ch[None].copy()
-        self.sk._bone_channels(0, q_root[None], root[None], out)
+        self.sk._bone_channels(r0, q_root[None], root[None], out)
         ch = out[0]
         if self._poses:  # keep angles continuous with the previous frame
             prev = self._poses[-1]["channels"]
             d = ch - prev
             ch[self._rot_ch] = prev[self._rot_ch] + (d[self._rot_ch] + np.pi) % (2 * np.pi) - np.pi
         return ch
+
+    def _parent_frame(self, ch):
+        """World rotation and position of the root bone's parent frame (for ``P.root != 0``)."""
+        q, p, _, _ = _k.fk_axes(ch, self.sk.parents, self.sk.offsets, self.sk.rest_rotations, self.sk.dof_ptr,
+                                self.sk.dof_kind, self.sk.dof_axis, self.sk.dof_channel)
+        par = self.sk.parents[self.P.root]
+        return q[par], p[par]
 
     def _fk(self, ch):
         sk = self.sk
@@ -402,6 +417,7 @@ class Reconstructor:
         # start from the previous pose when there is one: consecutive frames are close, so the
         # linearization holds; the averaged pose enters as the target of the channel prior
         ch = self._poses[-1]["channels"].copy() if self._poses else ch0.copy()
+        ch[self._fixed_ch] = ch0[self._fixed_ch]
         cost, H, g = system(ch)
         lam = 1e-3
         free = ~self._fixed_ch
@@ -463,8 +479,9 @@ class Reconstructor:
         q, p, axis, pivot, qs, xs = self._fk(ch)
         self._poses.append({"channels": ch, "p": p, "xs": xs, "qs": qs})
         # heading and root position follow the final pose
-        self._psi = float(heading_angle(q[0], self.P.forward))
-        self._root_xy = np.array([p[0, 0], p[0, 1], 0.0])
+        r0 = self.P.root
+        self._psi = float(heading_angle(q[r0], self.P.forward))
+        self._root_xy = np.array([p[r0, 0], p[r0, 1], 0.0])
 
 
 #: a layout sensor's place word → words of stream sensors that stand for it (most specific first)
@@ -607,12 +624,19 @@ def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: s
 
 
 def mean_pose_motion(kb: KnowledgeBase, n_frames: int, *, skeleton=None, prepared: Prepared | None = None) -> Motion:
-    """The mean-pose baseline: the database's average pose (rotations averaged on the quaternion
+    """The mean-pose baseline: the database's average pose (joint angles averaged, wrapped; the root rotation on the quaternion
     manifold, root at the mean height, facing +x) in every frame."""
     P = prepared if prepared is not None else kb.prepare(skeleton)
     w = np.full(len(P.q_local), 1.0 / len(P.q_local))
-    ql = _average_quats(P.q_local, w)
-    r = np.broadcast_to(P.skeleton.offsets, (P.skeleton.n_bones, 3)).copy()
-    r[0] = [0.0, 0.0, float(P.pos[:, 0, 2].mean())]
-    ch = P.skeleton.channels_from_local(ql[None], r[None])[0]
+    C = P.channels
+    d = C - C[0]
+    rot_ch = np.ones(P.skeleton.n_channels, bool)
+    rot_ch[P.skeleton.dof_channel[P.skeleton.dof_kind == TRANS]] = False
+    d[:, rot_ch] = (d[:, rot_ch] + np.pi) % (2 * np.pi) - np.pi
+    ch = C[0] + w @ d  # joint angles averaged (wrapped); the root set below
+    out = ch[None].copy()
+    r0 = P.root
+    P.skeleton._bone_channels(r0, _average_quats(P.q_local[:, r0:r0 + 1], w)[0][None],
+                              np.array([[0.0, 0.0, float(P.pos[:, r0, 2].mean())]]), out)
+    ch = out[0]
     return Motion(P.skeleton, np.tile(ch, (n_frames, 1)), kb.rate, name="mean pose")
