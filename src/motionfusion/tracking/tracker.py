@@ -13,6 +13,9 @@ Per frame of a :class:`~motionfusion.sensors.depth_sequence.DepthSequence`:
 4. **Generative step** (:mod:`.optimize`): local optimization from the previous frame's pose and
    from the database pose.
 5. **Late fusion**: the hypothesis with the lower energy (eq. 6.3) wins; ``winner`` says which.
+   A hard frame (winner's energy above ``refine_energy``, e.g. fast arm motion at 30 Hz) gives the
+   winner ``refine_iterations`` more Gauss–Newton iterations (chosen on the HDM05 ``tr`` takes of
+   the mean body: 0.065 m / 4 iterations, mean joint error 59 → 50 mm there at ~10 % more time).
    The database hypothesis in every frame is what recovers the tracker after it lost track; a
    frame whose energy exceeds ``lost_energy`` is flagged ``lost`` and the next frame does not
    start from it.
@@ -83,6 +86,8 @@ class TrackerOptions:
     min_nodes: int = 60  #: fewer person grid nodes: failed frame
     lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame is flagged lost
     extrapolate: float = 0.5  #: the previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2))
+    refine_energy: float = 0.065  #: frames whose winner has a higher energy [m] get more iterations ...
+    refine_iterations: int = 4  #: ... this many (0 = off)
     max_db_distance: float = np.inf  #: while tracking, skip database poses farther than this in feature space [m]
     lookup_origin: str = "centre"  #: full lookups relative to the body centre (Baak) or to the head extremum
     depth_weight: float = 0.0  #: weight of the rendered-depth difference in the late fusion (0 = eq. 6.3 only)
@@ -365,6 +370,13 @@ class Tracker:
                 score[k] += o.depth_weight * depth_energy(self.rig, v[0], grid, self.intr, self.pose)
         win = min(score, key=lambda k: score[k] + (o.db_margin if k == "database" and len(results) > 1 else 0.0))
         ch, E, vis_all = results[win]
+        if o.refine_iterations and o.mode != "db" and E > o.refine_energy:
+            # a hard frame (fast motion): give the winner more Gauss-Newton iterations
+            vis_s = vis_all[self.rig.samples]
+            r = optimize_pose(self.rig, ch, fd, vis=vis_s, active=self.active, lo=self.lo, hi=self.hi,
+                              options=o.optim._replace(iterations=o.refine_iterations))
+            if r.energy < E:
+                ch, E = r.channels, r.energy
         joints = self.rig.joints(ch)
         # reported visibility (eq. 6.2) counts a vertex only where the sensor measured it: seen in the
         # model's z-buffer at the start pose AND within 10 cm of the measured depth at its pixel
