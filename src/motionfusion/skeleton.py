@@ -28,6 +28,8 @@ channel ``dof_channel[k]`` — readers use this to keep a file's channel order.
 
 Forward kinematics of all bones for all frames runs in one numba kernel
 (:func:`forward_kinematics`); the plain-Python twin lives in ``tests/test_skeleton.py``.
+
+Shapes: N frames, B bones, C channels, D DOFs.
 """
 from __future__ import annotations
 
@@ -66,6 +68,26 @@ class Skeleton:
         Name of each channel, e.g. ``"lfemur.rx"``.
     meta : dict
         Provenance, e.g. ``{"source": "HDM_bd.asf", "format": "asf", ...}``.
+
+    Raises
+    ------
+    ParameterError
+        For duplicate names, bones not ordered parents first, DOFs not grouped by bone, or a
+        DOF reading a channel outside ``channel_names``.
+
+    Examples
+    --------
+    A root that slides along x and a child bone 1 m above it that turns about z:
+
+    >>> import numpy as np
+    >>> from motionfusion.skeleton import ROT, TRANS, Skeleton
+    >>> sk = Skeleton(names=["root", "arm"], parents=[-1, 0], offsets=[[0, 0, 0], [0, 0, 1.0]],
+    ...               rest_rotations=[[1.0, 0, 0, 0]] * 2, tips=[[0, 0, 0], [1.0, 0, 0]],
+    ...               dof_bone=[0, 1], dof_kind=[TRANS, ROT], dof_axis=[[1.0, 0, 0], [0, 0, 1.0]],
+    ...               dof_channel=[0, 1], dof_label=["tx", "rz"], channel_names=["root.tx", "arm.rz"])
+    >>> q, p = sk.forward_kinematics([[0.5, np.pi / 2]])
+    >>> np.round(sk.tip_positions(q, p)[0, 1], 6).tolist()
+    [0.5, 1.0, 1.0]
     """
 
     names: list
@@ -111,46 +133,114 @@ class Skeleton:
     # ------------------------------------------------------------------ basic facts
     @property
     def n_bones(self) -> int:
+        """Number of bones B."""
         return len(self.names)
 
     @property
     def n_channels(self) -> int:
+        """Number of channels C."""
         return len(self.channel_names)
 
     @property
     def n_dofs(self) -> int:
+        """Number of degrees of freedom D."""
         return int(self.dof_bone.size)
 
     def index(self, name: str) -> int:
-        """Index of the bone called ``name`` (``KeyError`` naming the bones otherwise)."""
+        """Index of the bone called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Bone name.
+
+        Returns
+        -------
+        index : int
+
+        Raises
+        ------
+        UnknownNameError
+            (a ``KeyError``) naming the bones, if there is none of that name.
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> sk.index("lfemur"), sk.names[0]
+        (4, 'root')
+        """
         try:
             return self.names.index(name)
         except ValueError:
             raise UnknownNameError(f"no bone {name!r} in skeleton (bones: {', '.join(self.names)})") from None
 
     def children(self, b: int) -> list[int]:
+        """Indices of the bones whose parent is bone ``b``.
+
+        Parameters
+        ----------
+        b : int
+            Bone index.
+
+        Returns
+        -------
+        children : list of int
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> [sk.names[c] for c in sk.children(0)]
+        ['lhipjoint', 'rhipjoint', 'lowerback']
+        """
         return [int(i) for i in np.nonzero(self.parents == b)[0]]
 
     def bone_dofs(self, b: int) -> range:
+        """The DOF indices of bone ``b``, in product order.
+
+        Parameters
+        ----------
+        b : int
+            Bone index.
+
+        Returns
+        -------
+        dofs : range
+        """
         return range(int(self.dof_ptr[b]), int(self.dof_ptr[b + 1]))
 
     def zero_pose(self, n_frames: int = 1) -> np.ndarray:
-        """Channels of the rest pose (all DOFs zero), shape ``(n_frames, C)``."""
+        """Channels of the rest pose (all DOFs zero).
+
+        Parameters
+        ----------
+        n_frames : int, optional
+            Number of frames N (default 1).
+
+        Returns
+        -------
+        channels : ndarray, shape (N, C)
+        """
         return np.zeros((n_frames, self.n_channels))
 
     # ------------------------------------------------------------------ kinematics
     def forward_kinematics(self, channels) -> tuple[np.ndarray, np.ndarray]:
-        """Global orientation and position of every bone frame for every frame (eq. 2.7).
+        """Function form of :meth:`Skeleton.forward_kinematics`.
 
         Parameters
         ----------
-        channels : (N, C) array
-            Pose parameters χ per frame (NaN propagates to the affected bones).
+        skeleton : Skeleton
+            The chain.
+        channels : array_like, shape (N, C)
+            Pose parameters.
 
         Returns
         -------
-        q : (N, B, 4) — bone frame → world, (w, x, y, z).
-        p : (N, B, 3) — position of each bone's joint (the bone frame's origin), metres.
+        q : ndarray, shape (N, B, 4)
+        p : ndarray, shape (N, B, 3)
         """
         ch = np.ascontiguousarray(np.atleast_2d(np.asarray(channels, dtype=float)))
         if ch.shape[1] != self.n_channels:
@@ -161,11 +251,46 @@ class Skeleton:
         )
 
     def tip_positions(self, q, p) -> np.ndarray:
-        """World positions of the bone tips from the output of :meth:`forward_kinematics`."""
+        """World positions of the bone tips from the output of :meth:`forward_kinematics`.
+
+        Parameters
+        ----------
+        q : array_like, shape (N, B, 4)
+            Bone orientations.
+        p : array_like, shape (N, B, 3)
+            Joint positions.
+
+        Returns
+        -------
+        tips : ndarray, shape (N, B, 3)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> tips = sk.tip_positions(*sk.forward_kinematics(sk.zero_pose()))
+        >>> np.round(tips[0, sk.index("lfemur")], 3).tolist()   # the knee
+        [0.033, 0.215, -0.49]
+        """
         return p + rot.rotate(q, self.tips)
 
     def local_transforms(self, channels) -> tuple[np.ndarray, np.ndarray]:
-        """Joint transformations T_b(χ) = (q, r) in the parent's frame, (N,B,4) and (N,B,3)."""
+        """Joint transformations T_b(χ) = (q, r) in the parent's frame.
+
+        Parameters
+        ----------
+        channels : array_like, shape (N, C) or (C,)
+            Pose parameters.
+
+        Returns
+        -------
+        q : ndarray, shape (N, B, 4)
+            Joint rotations.
+        r : ndarray, shape (N, B, 3)
+            Joint translations (m).
+        """
         ch = np.atleast_2d(np.asarray(channels, dtype=float))
         N = ch.shape[0]
         q = np.broadcast_to(self.rest_rotations, (N, self.n_bones, 4)).copy()
@@ -190,6 +315,35 @@ class Skeleton:
         A rotation that the bone's DOFs cannot express (e.g. a twist of a 1-DOF knee) is
         projected: 1 DOF by swing–twist (the twist about the axis), 2 DOFs by an Euler
         decomposition that drops the missing axis.
+
+        Parameters
+        ----------
+        q_local : array_like, shape (N, B, 4)
+            Joint rotations in the parent frames.
+        r_local : array_like, shape (N, B, 3), optional
+            Joint translations; needed for bones with prismatic DOFs.
+
+        Returns
+        -------
+        channels : ndarray, shape (N, C)
+            NaN rows for frames with a NaN input.
+
+        Raises
+        ------
+        ParameterError
+            If a bone has prismatic DOFs and ``r_local`` is None.
+        NotImplementedError
+            For DOF layouts outside the ones above.
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> ch = sk.zero_pose(); c = sk.channel_names.index("lfemur.rx"); ch[0, c] = 0.3
+        >>> q, r = sk.local_transforms(ch)
+        >>> round(float(sk.channels_from_local(q, r)[0, c]), 6)
+        0.3
         """
         q_local = np.asarray(q_local, dtype=float)
         N = q_local.shape[0]
@@ -247,6 +401,29 @@ class Skeleton:
         Every joint T is replaced by R·T·R⁻¹ with lengths scaled: axes and offsets are rotated,
         rest rotations conjugated. Forward kinematics of the result equals ``q[p]·scale`` of the
         original for the same angles and for translations already given in the new unit.
+
+        Parameters
+        ----------
+        q : array_like, shape (4,), optional
+            Rotation world_new ← world_old (default identity).
+        scale : float, optional
+            Length factor.
+
+        Returns
+        -------
+        skeleton : Skeleton
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion import rotations as rot
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> big = sk.transformed(rot.from_axis_angle([0, 0, 1], np.pi / 2), scale=2.0)
+        >>> i = sk.index("lfemur")
+        >>> np.round(big.forward_kinematics(big.zero_pose())[1][0, i], 3).tolist()
+        [-0.146, 0.066, -0.202]
         """
         q = rot.identity() if q is None else rot.normalize(q)
         qc = rot.conjugate(q)
@@ -266,6 +443,24 @@ class Skeleton:
         )
 
     def bone_length(self, b) -> float:
+        """Length of a bone's tip vector in metres.
+
+        Parameters
+        ----------
+        b : int or str
+            Bone index or name.
+
+        Returns
+        -------
+        length : float
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> round(read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz")).bone_length("lfemur"), 3)
+        0.414
+        """
         return float(np.linalg.norm(self.tips[self.index(b) if isinstance(b, str) else b]))
 
 
