@@ -80,3 +80,28 @@ def test_pose_only_fit_keeps_phi(body):
     r = fit_shape(body, [front], phi0=phi0, fit_phi=False,
                   options=FitOptions(levels=((300, 600, 3),), gates=(0.2,)))
     assert np.array_equal(r.phi, phi0)
+
+
+def test_camera_frame_obj_clouds_with_floor_and_wall(tmp_path, body, scanned, capsys):
+    """PDT13-style input: vertex-only OBJ clouds in the camera frame, nothing segmented yet."""
+    import json
+
+    from motionfusion.cli import main
+    from motionfusion.sensors.depth_camera import depth_to_points
+
+    Vt, sc = scanned
+    names = []
+    for k in range(2):
+        P = depth_to_points(sc.depth[k], sc.intrinsics, None, flat=True)
+        p = tmp_path / f"view{k}.obj"
+        np.savetxt(p, P, fmt="v %.5f %.5f %.5f")
+        names.append(str(p))
+    truth = tmp_path / "truth.obj"
+    np.savetxt(truth, Vt, fmt="v %.6f %.6f %.6f")
+    out = tmp_path / "s.h5"
+    assert main(["shape", "fit", *names, "-o", str(out), "--format", "json"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate-shape", str(out), "--truth", str(truth), "--format", "json"]) == 0
+    ev = json.loads(capsys.readouterr().out)
+    e0 = evaluate_shape(body, None, Vt)["mean_mm_no_head"]
+    assert ev["mean_mm_no_head"] < 0.3 * e0

@@ -93,10 +93,10 @@ def _views_from_inputs(a):
         ext = Path(path).suffix.lower()
         if ext in (".obj", ".ply"):
             P = read_points_file(path, unit=a.unit, frame=a.cloud_frame)
-            P = person_from_points(P, name=path)
+            P, fl = person_from_points(P, name=path, return_floor=True)
             center = level_camera_pose().t if a.cloud_frame == "camera" else np.asarray(
                 [float(x) for x in a.camera_center.split(",")])
-            views.append(View(P, center, facing=facing[k], name=path))
+            views.append(View(P, center, facing=facing[k], name=path, meta={"floor": fl}))
         else:
             from ..io.depth import read_depth
 

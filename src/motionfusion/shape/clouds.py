@@ -159,8 +159,11 @@ def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jum
     return out
 
 
-def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 0.05, name: str = "") -> np.ndarray:
-    """The person in an unorganised cloud: floor plane removed (if any), largest cluster kept."""
+def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 0.05, name: str = "",
+                       return_floor: bool = False):
+    """The person in an unorganised world-frame (z up) cloud: the floor plane removed (if there is
+    one), then the largest ``radius``-connected cluster that is person-sized (narrower than 1.6 m,
+    taller than 0.8 m) — walls behind a gap are other clusters."""
     from scipy.spatial import cKDTree
 
     P = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -168,27 +171,39 @@ def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 
     if P.shape[0] < MIN_POINTS:
         raise ParameterError(f"{name or 'cloud'}: only {P.shape[0]} points (need {MIN_POINTS}); no person in it")
     rng = np.random.default_rng(0) if rng is None else rng
+    floor = None
     try:
         n, d, inl = fit_plane_ransac(P, rng, threshold=0.03, normal_hint=up, max_angle_deg=25.0)
         # a floor is a large plane at the bottom of the cloud
         h = P @ n + d
         if inl.mean() > 0.1 and np.percentile(h, 5) > -0.05:
             P = P[h > 0.04]
+            floor = (np.asarray(n, float), float(d), 0.04)
     except ParameterError:
         pass
     if P.shape[0] < MIN_POINTS:
         raise ParameterError(f"{name or 'cloud'}: only {P.shape[0]} points off the floor; no person in it")
-    tree = cKDTree(P)
-    pairs = tree.query_pairs(radius, output_type="ndarray")
+    # cluster 2 cm voxels (a 640x480 view has ~300k points), then keep the largest person-sized cluster
+    key = np.floor(P / 0.02).astype(np.int64)
+    _, vox, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    C = P[vox]
+    pairs = cKDTree(C).query_pairs(radius, output_type="ndarray")
     import scipy.sparse as sp
 
-    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(P.shape[0],) * 2)
-    _, lab = connected_components(G, directed=False)
-    big = np.bincount(lab).argmax()
-    out = P[lab == big]
-    if out.shape[0] < MIN_POINTS:
-        raise ParameterError(f"{name or 'cloud'}: largest cluster has only {out.shape[0]} points")
-    return out
+    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(C.shape[0],) * 2)
+    _, lab_v = connected_components(G, directed=False)
+    lab = lab_v[inv]
+    labels, counts = np.unique(lab, return_counts=True)
+    for L in labels[np.argsort(-counts)]:
+        out = P[lab == L]
+        if out.shape[0] < MIN_POINTS:
+            break
+        ext = np.ptp(out, axis=0)
+        if max(ext[0], ext[1]) < 1.6 and ext[2] > 0.8:
+            return (out, floor) if return_floor else out
+    raise ParameterError(f"{name or 'cloud'}: no person-sized cluster (≥ {MIN_POINTS} points, taller than 0.8 m, "
+                         "narrower than 1.6 m)")
 
 
 # ------------------------------------------------------------------------------------ files

@@ -26,8 +26,9 @@ the benchmark reports seeds 11–30, see ``benchmarks/bench_shape.py``):
   the sensor loses the surface near silhouettes (edge and grazing dropouts, projector
   shadows), and vertices there would pull the model inside the data's shrunken outline;
 * cloud → mesh pairs end at the closest *vertex* of the decimated mesh (about 2 cm apart), so
-  their τ is widened by the vertex's mean edge length (``spacing_factor``); without it even
-  noiseless data left a ~12 mm residual.
+  their τ is widened by the vertex's mean edge length (``spacing_factor``): with τ = 15 mm on
+  noiseless data the residual went from 11.9 to 1.3 mm RMS; with the defaults above the mean
+  vertex error from 4.8 to 4.5 mm (seeds 1–5).
 
 Optimization. The thesis minimizes eq. 5.8 by conditioned gradient descent (Stoll et al.
 2011). Here the same energy is minimized by **Levenberg–Marquardt** (Gauss–Newton with
