@@ -1,6 +1,6 @@
 """``Motion``: a skeleton, per-frame pose parameters and a frame rate (thesis §2.1.2).
 
-``channels`` is ``(frames, C)`` in SI (radians, metres), in the order of
+``channels`` is ``(N, C)`` (N frames, C channels; B bones) in SI (radians, metres), in the order of
 ``skeleton.channel_names``; ``labels`` optionally gives one string per frame (a motion class,
 ``""`` for unlabelled). NaN channels mark missing frames and propagate through forward kinematics.
 """
@@ -23,18 +23,36 @@ class Motion:
     Parameters
     ----------
     skeleton : Skeleton
-    channels : (N, C) float
+        The kinematic chain (B bones, C channels).
+    channels : array_like, shape (N, C)
         Pose parameters χ per frame (radians / metres).
     rate : float
         Frame rate in Hz (``CONVENTIONS.md``: every stream has ``rate``).
-    labels : (N,) str array, optional
+    labels : array_like of str, shape (N,), optional
         Per-frame labels.
-    name : str
-    meta : dict
+    name : str, optional
+        Clip name.
+    meta : dict, optional
         Provenance (source file, format …).
-    t : (N,) array, optional
+    t : array_like, shape (N,), optional
         Time stamps in seconds (strictly increasing) of a motion whose frames are not evenly
         spaced; without it frame i is at i / rate (``CONVENTIONS.md``, Time).
+
+    Raises
+    ------
+    ParameterError
+        For a channel count other than the skeleton's, a non-positive rate, or labels or time
+        stamps of the wrong length (or not increasing).
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf
+    >>> from motionfusion.motion import Motion
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = Motion(sk, sk.zero_pose(30), rate=120.0, name="rest")
+    >>> m.n_frames, m.duration, m.joint_positions().shape
+    (30, 0.25, (30, 31, 3))
     """
 
     skeleton: Skeleton
@@ -69,6 +87,7 @@ class Motion:
     # ------------------------------------------------------------------ facts
     @property
     def n_frames(self) -> int:
+        """Number of frames N."""
         return self.channels.shape[0]
 
     @property
@@ -86,21 +105,44 @@ class Motion:
 
     # ------------------------------------------------------------------ kinematics
     def forward_kinematics(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q, p): global bone orientations (N,B,4) and joint positions (N,B,3); cached."""
+        """Global bone orientations and joint positions of every frame (cached).
+
+        Returns
+        -------
+        q : ndarray, shape (N, B, 4)
+            Bone → world.
+        p : ndarray, shape (N, B, 3)
+            Joint positions (m).
+        """
         if self._fk is None:
             self._fk = self.skeleton.forward_kinematics(self.channels)
         return self._fk
 
     def joint_positions(self) -> np.ndarray:
-        """Positions of the bone frames' origins (the joints), (N, B, 3), metres."""
+        """Positions of the bone frames' origins (the joints) in metres.
+
+        Returns
+        -------
+        p : ndarray, shape (N, B, 3)
+        """
         return self.forward_kinematics()[1]
 
     def joint_orientations(self) -> np.ndarray:
-        """Global bone orientations, bone → world, (N, B, 4)."""
+        """Global bone orientations, bone → world.
+
+        Returns
+        -------
+        q : ndarray, shape (N, B, 4)
+        """
         return self.forward_kinematics()[0]
 
     def tip_positions(self) -> np.ndarray:
-        """Positions of the bone tips (ASF bone ends, BVH end sites), (N, B, 3)."""
+        """Positions of the bone tips (ASF bone ends, BVH end sites).
+
+        Returns
+        -------
+        tips : ndarray, shape (N, B, 3)
+        """
         q, p = self.forward_kinematics()
         return self.skeleton.tip_positions(q, p)
 
@@ -110,18 +152,61 @@ class Motion:
                       self.name if name is None else name, dict(self.meta), t)
 
     def __getitem__(self, sl) -> "Motion":
-        """Frames ``sl`` (a slice or index array) as a new motion."""
+        """Frames ``sl`` (a slice or index array) as a new motion.
+
+        Parameters
+        ----------
+        sl : slice or array_like of int
+            Frames to keep.
+
+        Returns
+        -------
+        motion : Motion
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> from motionfusion.motion import Motion
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> Motion(sk, sk.zero_pose(30), rate=120.0)[10:20].n_frames
+        10
+        """
         lab = None if self.labels is None else self.labels[sl]
         return self._replace(self.channels[sl], labels=lab, t=None if self.t is None else self.t[sl])
 
     def with_labels(self, labels) -> "Motion":
-        """A copy with per-frame labels (a single string labels every frame)."""
+        """A copy with per-frame labels (a single string labels every frame).
+
+        Parameters
+        ----------
+        labels : str or array_like of str, shape (N,)
+            The labels.
+
+        Returns
+        -------
+        motion : Motion
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> from motionfusion.motion import Motion
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> Motion(sk, sk.zero_pose(3), rate=120.0).with_labels("stand").labels.tolist()
+        ['stand', 'stand', 'stand']
+        """
         if isinstance(labels, str):
             labels = np.full(self.n_frames, labels)
         return self._replace(self.channels, labels=labels, t=self.t)
 
     def local_rotations(self) -> np.ndarray:
-        """Joint rotations in the parent frame, (N, B, 4)."""
+        """Joint rotations in the parent frame.
+
+        Returns
+        -------
+        q : ndarray, shape (N, B, 4)
+        """
         return self.skeleton.local_transforms(self.channels)[0]
 
     def resample(self, rate: float) -> "Motion":
@@ -140,7 +225,23 @@ class Motion:
 
         Returns
         -------
-        Motion
+        motion : Motion
+            ``meta["resampled_from_rate"]`` holds the old rate.
+
+        Raises
+        ------
+        ParameterError
+            If ``rate`` is not a positive number.
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf, read_amc
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_hopBothLegs1hops_001_120.amc.gz"), sk)
+        >>> r = m.resample(60.0)
+        >>> m.n_frames, r.n_frames, r.rate
+        (82, 41, 60.0)
         """
         if not (np.isfinite(rate) and rate > 0):
             raise ParameterError(f"resample: rate must be a positive number of Hz, got {rate!r}")
@@ -193,8 +294,27 @@ class Motion:
 
         Returns
         -------
-        Motion
+        motion : Motion
             Same frames, rate and labels, channels of ``skeleton``. NaN frames stay NaN.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown ``by``.
+        UnknownNameError
+            If ``by="name"`` and a target bone with DOFs is not in the source, or ``by="parts"``
+            and a skeleton has no pelvis.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf, read_amc
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_hopBothLegs1hops_001_120.amc.gz"), sk)
+        >>> same = m.retarget(read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz")), by="name")
+        >>> bool(np.allclose(same.joint_positions(), m.joint_positions(), atol=1e-9))
+        True
         """
         if by not in ("auto", "name", "parts"):
             raise ParameterError(f"retarget: by must be 'auto', 'name' or 'parts', got {by!r}")
@@ -364,7 +484,39 @@ def _wrap(x):
 
 
 def concatenate(motions, name: str = "") -> Motion:
-    """Join motions on the same skeleton and frame rate end to end (labels kept; missing → "")."""
+    """Join motions on the same skeleton and frame rate end to end.
+
+    Labels are kept; motions without labels get ``""`` where another has some.
+
+    Parameters
+    ----------
+    motions : iterable of Motion
+        Same channel names and rate.
+    name : str, optional
+        Name of the result (default: the first motion's).
+
+    Returns
+    -------
+    motion : Motion
+        ``meta["parts"]`` lists the names of the parts.
+
+    Raises
+    ------
+    ParameterError
+        For no motions, different skeletons or different rates.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io import read_asf
+    >>> from motionfusion.motion import Motion, concatenate
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> a = Motion(sk, sk.zero_pose(2), rate=120.0, name="a")
+    >>> b = Motion(sk, sk.zero_pose(3), rate=120.0, name="b").with_labels("x")
+    >>> c = concatenate([a, b])
+    >>> c.n_frames, c.labels.tolist(), c.meta["parts"]
+    (5, ['', '', 'x', 'x', 'x'], ['a', 'b'])
+    """
     motions = list(motions)
     if not motions:
         raise ParameterError("concatenate: no motions")
