@@ -330,6 +330,7 @@ def main(argv=None):
     tuned = [v + "-tuned" for v in ("hDB", "hDB+orient") if v in a.variants and "hDB" in a.variants and a.tune]
     results = {v: {} for v in list(a.variants) + tuned}
     hdb_stats = {}
+    failed = {v: {} for v in results}  # frames without a pose (no person found): left out of the mean
     frames_total = 0
     time_total = {v: 0.0 for v in results}
     extra = {v: {} for v in results}
@@ -339,6 +340,7 @@ def main(argv=None):
             ch, infos, dt = track(s, body, None if generic else phi, db_generic if generic else db, v, eps_ref)
             err = joint_error_mm(body, None if generic else phi, ch, s["joints"], s["q_truth"])
             results[v][name] = round(float(np.nanmean(err)), 1)
+            failed[v][name] = int(np.sum(~np.isfinite(err)))
             time_total[v] += dt
             if infos:
                 extra[v][name] = {"inertial_share": round(float(np.mean([i.lookup == "inertial" for i in infos])), 3)}
@@ -358,6 +360,7 @@ def main(argv=None):
             ch, infos, dt = track(s, body, phi, db, v[:-6], eps_ref, tau1=t1, tau2=t2)
             err = joint_error_mm(body, phi, ch, s["joints"], s["q_truth"])
             results[v][name] = round(float(np.nanmean(err)), 1)
+            failed[v][name] = int(np.sum(~np.isfinite(err)))
             time_total[v] += dt
             extra[v][name] = {"inertial_share": round(float(np.mean([i.lookup == "inertial" for i in infos])), 3),
                               "tau1": t1, "tau2": t2}
@@ -371,6 +374,7 @@ def main(argv=None):
            "calibration_yaw_error_deg": {n: round(s["cal_yaw_err_deg"], 3) for n, s in seqs.items()},
            "lookup_stats": extra, "database_poses": db.n_poses, "test_actor": TEST_ACTOR, "db_actors": list(DB_ACTORS)}
     out["tau_loso"] = taus
+    out["failed_frames"] = failed
     for v in results:
         e = [results[v][n] for n in names]
         hard = [results[v][n] for n in ("D5", "D6") if n in results[v]]
