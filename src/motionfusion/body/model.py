@@ -46,7 +46,8 @@ The data ship as ``motionfusion/data/body/body_model.npz`` and load with NumPy a
 rebuilt by :func:`motionfusion.body.build.build` (needs anny and torch). NaN in φ or χ propagates
 to every output it touches.
 
-Skinning runs in a numba kernel (:func:`skin_vertices`); its plain-Python twin is in
+Skinning (:func:`skin_vertices`, :func:`skin_normals`) runs in the numba kernels of
+:mod:`motionfusion.body._skinning_kernels`; their plain-Python twins are in
 ``tests/body/test_body_model.py``.
 
 Shapes: N frames, V vertices (the thesis's P), F triangles, B bones, C channels (pose
@@ -58,7 +59,6 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -66,6 +66,7 @@ from .. import rotations as rot
 from ..datasets import bundled
 from ..skeleton import ROT, TRANS, Skeleton
 from ..errors import ParameterError, UnknownNameError
+from ._skinning_kernels import lbs_kernel, lbs_normals_kernel
 
 __all__ = [
     "FORMAT_VERSION", "DEFAULT_PATH", "PART_NAMES", "BodyMesh", "BodyModel", "PosedBody",
@@ -75,60 +76,6 @@ __all__ = [
 FORMAT_VERSION = 1
 DEFAULT_PATH = bundled("body", "body_model.npz")
 PART_NAMES = ("larm", "rarm", "lleg", "rleg", "body")
-
-
-# ---------------------------------------------------------------------------------------- kernels
-@numba.njit(cache=True, fastmath=False)
-def _lbs_kernel(V, idx, w, R, t):
-    N = R.shape[0]
-    P = V.shape[0]
-    K = idx.shape[1]
-    out = np.empty((N, P, 3))
-    for n in range(N):
-        for p in range(P):
-            vx, vy, vz = V[p, 0], V[p, 1], V[p, 2]
-            x = 0.0
-            y = 0.0
-            z = 0.0
-            for k in range(K):
-                ww = w[p, k]
-                if ww == 0.0:
-                    continue
-                b = idx[p, k]
-                x += ww * (R[n, b, 0, 0] * vx + R[n, b, 0, 1] * vy + R[n, b, 0, 2] * vz + t[n, b, 0])
-                y += ww * (R[n, b, 1, 0] * vx + R[n, b, 1, 1] * vy + R[n, b, 1, 2] * vz + t[n, b, 1])
-                z += ww * (R[n, b, 2, 0] * vx + R[n, b, 2, 1] * vy + R[n, b, 2, 2] * vz + t[n, b, 2])
-            out[n, p, 0] = x
-            out[n, p, 1] = y
-            out[n, p, 2] = z
-    return out
-
-
-@numba.njit(cache=True, fastmath=False)
-def _lbs_normals_kernel(Nr, idx, w, R):
-    N = R.shape[0]
-    P = Nr.shape[0]
-    K = idx.shape[1]
-    out = np.empty((N, P, 3))
-    for n in range(N):
-        for p in range(P):
-            vx, vy, vz = Nr[p, 0], Nr[p, 1], Nr[p, 2]
-            x = 0.0
-            y = 0.0
-            z = 0.0
-            for k in range(K):
-                ww = w[p, k]
-                if ww == 0.0:
-                    continue
-                b = idx[p, k]
-                x += ww * (R[n, b, 0, 0] * vx + R[n, b, 0, 1] * vy + R[n, b, 0, 2] * vz)
-                y += ww * (R[n, b, 1, 0] * vx + R[n, b, 1, 1] * vy + R[n, b, 1, 2] * vz)
-                z += ww * (R[n, b, 2, 0] * vx + R[n, b, 2, 1] * vy + R[n, b, 2, 2] * vz)
-            s = np.sqrt(x * x + y * y + z * z)
-            out[n, p, 0] = x / s
-            out[n, p, 1] = y / s
-            out[n, p, 2] = z / s
-    return out
 
 
 def skin_vertices(rest, skin_index, skin_weight, R, t) -> np.ndarray:
@@ -161,7 +108,7 @@ def skin_vertices(rest, skin_index, skin_weight, R, t) -> np.ndarray:
     >>> skin_vertices(rest, [[0, 1]], [[0.5, 0.5]], R, t).tolist()
     [[[1.0, 0.0, 1.0]]]
     """
-    return _lbs_kernel(np.ascontiguousarray(rest, dtype=float), np.ascontiguousarray(skin_index, dtype=np.int32),
+    return lbs_kernel(np.ascontiguousarray(rest, dtype=float), np.ascontiguousarray(skin_index, dtype=np.int32),
                        np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float),
                        np.ascontiguousarray(t, dtype=float))
 
@@ -192,7 +139,7 @@ def skin_normals(rest_normals, skin_index, skin_weight, R) -> np.ndarray:
     >>> np.round(skin_normals([[1.0, 0.0, 0.0]], [[0, 1]], [[0.5, 0.5]], R), 6).tolist()
     [[[0.707107, 0.707107, 0.0]]]
     """
-    return _lbs_normals_kernel(np.ascontiguousarray(rest_normals, dtype=float),
+    return lbs_normals_kernel(np.ascontiguousarray(rest_normals, dtype=float),
                                np.ascontiguousarray(skin_index, dtype=np.int32),
                                np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float))
 
