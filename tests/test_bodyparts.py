@@ -182,6 +182,11 @@ def test_bandai_to_asf_follows_the_limbs(hdm05_bd):
     assert ang(P[:, s.index("UpperLeg_L")] - P[:, s.index("UpperLeg_R")],
                T[:, sk.index("lfemur")] - T[:, sk.index("rfemur")]) < 5.0
     assert ang(P[:, s.index("Neck")] - P[:, s.index("Hips")], T[:, sk.index("lowerneck")] - T[:, sk.index("root")]) < 5.0
+    # 1-DOF elbows and knees come out as flexion inside the ASF limits (-10°…170°), not wrapped
+    for b in ("lradius", "rradius", "ltibia", "rtibia"):
+        k = sk.dof_channel[list(sk.bone_dofs(sk.index(b)))[0]]
+        ang = np.degrees(out.channels[:, k])
+        assert -10.0 <= ang.min() and ang.max() <= 170.0, (b, ang.min(), ang.max())
     # pelvis follows, scaled by leg length; the ASF actor's feet stay near the floor
     assert 0.8 < out.meta["retarget_scale"] < 1.25
     feet = out.joint_positions()[:, [sk.index("lfoot"), sk.index("rfoot")], 2]

@@ -469,7 +469,8 @@ def _decompose(m, axes, labels, bone_name) -> np.ndarray:
     n_ax = len(axes)
     if n_ax == 1:
         a = axes[0]
-        return (2.0 * np.arctan2(m[:, 1:] @ a, m[:, 0]))[:, None]
+        ang = 2.0 * np.arctan2(m[:, 1:] @ a, m[:, 0])  # (-2π, 2π]: q and -q are one rotation
+        return ((ang + np.pi) % (2 * np.pi) - np.pi)[:, None]
     G = axes @ axes.T
     if not np.allclose(G, np.eye(n_ax), atol=1e-9):
         raise NotImplementedError(f"bone {bone_name}: revolving axes are not mutually orthogonal")
