@@ -228,19 +228,34 @@ class Skeleton:
 
     # ------------------------------------------------------------------ kinematics
     def forward_kinematics(self, channels) -> tuple[np.ndarray, np.ndarray]:
-        """Function form of :meth:`Skeleton.forward_kinematics`.
+        """Global orientation and position of every bone frame for every frame (eq. 2.7).
 
         Parameters
         ----------
-        skeleton : Skeleton
-            The chain.
-        channels : array_like, shape (N, C)
-            Pose parameters.
+        channels : array_like, shape (N, C) or (C,)
+            Pose parameters χ per frame (NaN propagates to the affected bones).
 
         Returns
         -------
         q : ndarray, shape (N, B, 4)
+            Bone frame → world, (w, x, y, z).
         p : ndarray, shape (N, B, 3)
+            Position of each bone's joint (the bone frame's origin), metres.
+
+        Raises
+        ------
+        ParameterError
+            If ``channels`` does not have C columns.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io import read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> q, p = sk.forward_kinematics(sk.zero_pose(2))
+        >>> q.shape, p.shape, np.round(p[0, sk.index("lfemur")], 3).tolist()
+        ((2, 31, 4), (2, 31, 3), [0.033, 0.073, -0.101])
         """
         ch = np.ascontiguousarray(np.atleast_2d(np.asarray(channels, dtype=float)))
         if ch.shape[1] != self.n_channels:
@@ -555,5 +570,18 @@ def _fk_kernel(ch, parents, offsets, rest_q, dof_ptr, dof_kind, dof_axis, dof_ch
 
 
 def forward_kinematics(skeleton: Skeleton, channels):
-    """Function form of :meth:`Skeleton.forward_kinematics`."""
+    """Function form of :meth:`Skeleton.forward_kinematics`.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        The chain.
+    channels : array_like, shape (N, C)
+        Pose parameters.
+
+    Returns
+    -------
+    q : ndarray, shape (N, B, 4)
+    p : ndarray, shape (N, B, 3)
+    """
     return skeleton.forward_kinematics(channels)

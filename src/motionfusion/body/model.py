@@ -406,24 +406,31 @@ class BodyModel:
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(cls, path=None, n_shape: int = 13) -> "BodyModel":
-        """Load the body model; the same as :meth:`BodyModel.load`.
+        """Read a body model ``.npz`` (default: the bundled one) with NumPy only.
 
         Parameters
         ----------
         path : str or os.PathLike, optional
-            The ``.npz`` file (default: the bundled model).
+            The file (default :data:`DEFAULT_PATH`).
         n_shape : int, optional
-            Number R of shape components used (default 13).
+            Number R of shape components used.
 
         Returns
         -------
         body : BodyModel
 
+        Raises
+        ------
+        FileNotFoundError
+            If there is no file at ``path``.
+        ParameterError
+            See :class:`BodyModel`.
+
         Examples
         --------
-        >>> from motionfusion.body import load
-        >>> load().decimated.n_vertices
-        6598
+        >>> from motionfusion.body.model import BodyModel
+        >>> BodyModel.load(n_shape=5).n_shape
+        5
         """
         path = Path(DEFAULT_PATH if path is None else path)
         if not path.is_file():
@@ -1026,5 +1033,23 @@ class BodyModel:
 
 
 def load(path=None, n_shape: int = 13) -> BodyModel:
-    """:meth:`BodyModel.load`."""
+    """Load the body model; the same as :meth:`BodyModel.load`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike, optional
+        The ``.npz`` file (default: the bundled model).
+    n_shape : int, optional
+        Number R of shape components used (default 13).
+
+    Returns
+    -------
+    body : BodyModel
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> load().decimated.n_vertices
+    6598
+    """
     return BodyModel.load(path, n_shape=n_shape)

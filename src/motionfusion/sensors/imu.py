@@ -138,7 +138,19 @@ class ImuStream:
 
     @property
     def times(self) -> np.ndarray:
-        """Sample times in seconds: the time stamps if the stream has them, else k / rate."""
+        """Sample times in seconds: the time stamps if the stream has them, else k / rate.
+
+        Returns
+        -------
+        times : ndarray, shape (N,)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from motionfusion.sensors.imu import ImuStream
+        >>> ImuStream(["a"], rate=4.0, gyr=np.zeros((3, 1, 3))).times.tolist()
+        [0.0, 0.25, 0.5]
+        """
         return self.t.copy() if self.t is not None else np.arange(self.n_samples) / self.rate
 
     def fields(self) -> list[str]:
@@ -241,7 +253,23 @@ class ImuStream:
                        t=None if self.t is None else new_t, **kw)
 
     def __getitem__(self, sl) -> "ImuStream":
-        """Slice along time: ``stream[100:200]``."""
+        """Slice along time: ``stream[100:200]``.
+
+        Parameters
+        ----------
+        sl : slice
+            Samples to keep.
+
+        Returns
+        -------
+        stream : ImuStream
+            With ``t`` sliced too.
+
+        Raises
+        ------
+        TypeError
+            For anything but a slice.
+        """
         if not isinstance(sl, slice):
             raise TypeError("ImuStream indexing takes a slice of samples")
         kw = {f: (getattr(self, f)[sl] if getattr(self, f) is not None else None) for f in FIELDS}

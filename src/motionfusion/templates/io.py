@@ -42,6 +42,10 @@ def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None
         The templates.
     name : str, optional
         Group name (default ``"templates"``).
+
+    Examples
+    --------
+    See :func:`save_templates`, which calls it.
     """
     g = f.create_group(name)
     g.attrs["templates_version"] = TEMPLATES_VERSION
