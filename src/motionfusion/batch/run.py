@@ -123,7 +123,7 @@ def _run_cli(argv) -> dict:
             "peak_rss_mb": rss}
 
 
-def run_batch(tasks: list[Task], *, scheduler=None, manifest=None, progress=True, log=None) -> BatchResult:
+def run_batch(tasks: list[Task], *, scheduler=None, manifest=None, progress=False, log=None) -> BatchResult:
     """Run ``tasks`` on ``scheduler``; skip those the manifest says are complete.
 
     Parameters
