@@ -190,14 +190,27 @@ def test_chunked_kinematics_are_bit_identical(hdm05_bd):
     assert len(seen) == -(-m.n_frames // 7)
 
 
-def test_sensor_by_sensor_is_bit_identical(hdm05_bd, monkeypatch):
-    import motionfusion.sensors.virtual as virtual
+def test_windowed_simulation_equals_the_whole_signal(hdm05_bd):
+    """Windows with overlap (imu_from_trajectory's streaming of long inputs) against one pass:
+    bit-identical raw differences, within 1e-9 with the 10 Hz low-pass."""
+    from motionfusion.motion import Motion
+    from motionfusion.sensors.layouts import layout
+    from motionfusion.sensors.virtual import chunk_overlap, imu_from_trajectory, sensor_trajectories
 
-    _, m = hdm05_bd
-    for sm in (None, 10.0):
-        whole = simulate_imu(m, "thesis-ch3", smooth_hz=sm)
-        monkeypatch.setattr(virtual, "PER_SENSOR_ABOVE", 0)
-        split = simulate_imu(m, "thesis-ch3", smooth_hz=sm)
-        monkeypatch.undo()
+    sk, m = hdm05_bd
+    ch = np.concatenate([m.channels, m.channels[::-1]] * 5)  # 1610 frames, continuous
+    q, p = sensor_trajectories(Motion(sk, ch, m.rate), layout(sk, "thesis-ch3"))
+    names = list("abcde")
+    assert chunk_overlap(m.rate, 10.0) < 600
+    for sm, exact in ((None, True), (10.0, False)):
+        whole = imu_from_trajectory(q, p, m.rate, names, smooth_hz=sm, chunk=10**9)
+        seen = []
+        win = imu_from_trajectory(q, p, m.rate, names, smooth_hz=sm, chunk=100 if sm is None else 250,
+                                  progress=lambda d, n, s: seen.append(d))
+        assert len(seen) > 2  # really windowed
         for f in ("q", "acc", "gyr", "mag", "pos"):
-            assert np.array_equal(getattr(whole, f), getattr(split, f)), (sm, f)
+            A, B = getattr(whole, f), getattr(win, f)
+            if exact:
+                assert np.array_equal(A, B), f
+            else:
+                assert np.max(np.abs(A - B)) < 1e-9, (f, np.max(np.abs(A - B)))

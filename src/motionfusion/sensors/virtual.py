@@ -124,37 +124,58 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def imu_from_trajectory(q, p, rate: float, names, *, smooth_hz: float | None = None,
                         gravity: float = GRAVITY, earth_field=EARTH_FIELD, bones=None, meta=None,
-                        progress=False) -> ImuStream:
+                        progress=False, chunk: int | None = None) -> ImuStream:
     """Simulate IMU readings from sensor orientations ``q (N,S,4)`` and positions ``p (N,S,3)``.
 
-    See the module docstring for the equations and the finite-difference scheme. Long inputs are
-    processed one sensor at a time (every sensor on its own anyway; the results are the same bit
-    for bit), so the working memory is that of one sensor's temporaries plus the outputs.
+    See the module docstring for the equations and the finite-difference scheme. Inputs longer
+    than ``chunk`` samples (default :data:`TIME_CHUNK`) are processed in windows of ``chunk``
+    samples plus an overlap on both sides (:func:`chunk_overlap`: long enough for the finite
+    differences and for the low-pass's impulse response to decay below 1e-13), so the working
+    memory is that of one window plus the outputs. Without smoothing the result is the same bit
+    for bit; with it, within 1e-9 of the whole-signal filter (tested).
     """
-    q = np.asarray(q, dtype=float)
+    q = rot.canonicalize_sequence(np.asarray(q, dtype=float))  # sign continuity over the whole signal
     p = np.asarray(p, dtype=float)
-    if q.ndim == 3 and q.shape[1] > 1 and q.shape[0] * q.shape[1] > PER_SENSOR_ABOVE:
-        out = {k: np.empty(p.shape[:2] + (4 if k == "q" else 3,)) for k in ("q", "acc", "gyr", "mag", "pos")}
+    N = q.shape[0]
+    chunk = TIME_CHUNK if chunk is None else max(1, int(chunk))
+    ov = chunk_overlap(rate, smooth_hz)
+    if N <= chunk + 2 * ov:
+        out = _imu_arrays(q, p, rate, smooth_hz, gravity, earth_field)
+    else:
         from ..progress import track
 
-        for j in track(range(q.shape[1]), progress=progress, desc="sensors", unit="sensor"):
-            r = _imu_arrays(q[:, j:j + 1], p[:, j:j + 1], rate, smooth_hz, gravity, earth_field)
+        out = {k: np.empty(p.shape[:-1] + (4 if k == "q" else 3,)) for k in ("q", "acc", "gyr", "mag", "pos")}
+        for a in track(range(0, N, chunk), progress=progress, desc="sensors", unit="window"):
+            b = min(N, a + chunk)
+            w0, w1 = max(0, a - ov), min(N, b + ov)
+            r = _imu_arrays(q[w0:w1], p[w0:w1], rate, smooth_hz, gravity, earth_field)
             for k, v in r.items():
-                out[k][:, j:j + 1] = v
-    else:
-        out = _imu_arrays(q, p, rate, smooth_hz, gravity, earth_field)
+                out[k][a:b] = v[a - w0:b - w0]
     info = {"simulated": True, "smooth_hz": smooth_hz, "gravity": gravity,
             "earth_field_uT": list(map(float, earth_field)), "derivatives": "central 2nd order; acc ends repeat neighbour"}
     info.update(meta or {})
     return ImuStream(names=list(names), rate=rate, frame="F_GO", bones=bones, meta=info, **out)
 
 
-#: samples × sensors above which :func:`imu_from_trajectory` works sensor by sensor
-PER_SENSOR_ABOVE = 200_000
+#: samples per window of :func:`imu_from_trajectory` (an hour at 120 Hz: 7 windows)
+TIME_CHUNK = 1 << 16
+
+
+def chunk_overlap(rate: float, smooth_hz: float | None) -> int:
+    """Samples of context on each side of a window: 4 for the differences, plus — with the
+    low-pass — twice the samples the filter's slowest pole needs to decay to 1e-13 (forward and
+    backward pass) and its edge padding."""
+    if not smooth_hz:
+        return 4
+    if not 0 < smooth_hz < rate / 2:
+        return 4  # _lowpass raises the error
+    b, a = signal.butter(4, smooth_hz / (rate / 2))
+    r = float(np.max(np.abs(np.roots(a))))
+    return 4 + 3 * max(len(a), len(b)) + 2 * int(np.ceil(np.log(1e-13) / np.log(r)))
 
 
 def _imu_arrays(q, p, rate, smooth_hz, gravity, earth_field) -> dict:
-    q = rot.canonicalize_sequence(q)
+    """The IMU arrays of sign-continuous ``q`` and ``p`` (one window or the whole signal)."""
     dt = 1.0 / rate
     if smooth_hz:
         p = _lowpass(p, rate, smooth_hz)
