@@ -71,6 +71,19 @@ def test_failed_or_interrupted_write_keeps_the_old_file(tmp_path):
             open(tmp, "a").write(" and the rest")
     assert ei.value.exit_status == 130
     assert target.read_text() == "old" and _leftovers(tmp_path) == []
+    # ... also when it was swallowed during the computation, before the write began
+    from motionfusion.io.atomic import interrupt_guard
+
+    with pytest.raises(Interrupted):
+        with interrupt_guard():  # the job (the CLI wraps every verb like this)
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(1)
+            except KeyboardInterrupt:
+                pass
+            with atomic_path(target, force=True) as tmp:
+                open(tmp, "w").write("computed after an interrupt")
+    assert target.read_text() == "old" and _leftovers(tmp_path) == []
     # an OSError about the temporary file names the user's path
     with pytest.raises(FileNotFoundError, match=r"out.txt: .*out.txt"):
         with atomic_path(target, force=True) as tmp:

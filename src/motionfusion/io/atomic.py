@@ -83,8 +83,11 @@ def interrupt_guard():
     signal (``SIG_IGN``, e.g. a background job of a non-interactive shell) or a handler the
     application installed is left alone. Outside the main thread nothing is installed. Nested
     guards are cheap (the inner one finds the handler already there). Yields the number of
-    signals recorded before the block: ``interrupted_since(mark)`` tells whether one came since.
+    signals recorded before the *outermost* active guard began (the whole job, e.g. a CLI verb):
+    ``interrupted_since(mark)`` tells whether one came since — so an interrupt swallowed during
+    the computation, before the write began, still stops the rename.
     """
+    global _outer_mark
     installed = {}
     if threading.current_thread() is threading.main_thread():
         for s in _SIGNALS:
@@ -92,11 +95,19 @@ def interrupt_guard():
             if cur in (signal.SIG_DFL, signal.default_int_handler):
                 installed[s] = cur
                 signal.signal(s, _handler)
+    outermost = _outer_mark is None
+    if outermost:
+        _outer_mark = len(_received)
     try:
-        yield len(_received)
+        yield _outer_mark
     finally:
+        if outermost:
+            _outer_mark = None
         for s, h in installed.items():
             signal.signal(s, h)
+
+
+_outer_mark: int | None = None
 
 
 def interrupted_since(mark: int) -> int | None:
