@@ -40,7 +40,8 @@ def _parser() -> argparse.ArgumentParser:
     examples = {k: v for m in mods for k, v in getattr(m, "EXAMPLES", {}).items()}
 
     def verb(name, help_, func):
-        sp = sub.add_parser(name, help=help_, description=help_, epilog="example:\n  " + examples.get(name, ""),
+        sp = sub.add_parser(name, help=help_.replace("%", "%%"), description=help_,
+                            epilog="example:\n  " + examples.get(name, ""),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
         sp.set_defaults(func=func)
         sp.add_argument("--format", choices=FORMATS, default="table", help="output format")
