@@ -1,11 +1,14 @@
 """Numba kernels of linear blend skinning; the public API is :mod:`motionfusion.body.model`.
 
-* :func:`lbs_kernel` — vertices Σ_k w_pk (R_{b_pk} x_p + t_{b_pk}) of N frames;
-* :func:`lbs_normals_kernel` — normals normalize(Σ_k w_pk R_{b_pk} n_p) (thesis eq. 5.10).
+* :func:`lbs_kernel` — for N frames, Σ_k w_pk (R_{b_pk} x_p + t_{b_pk}) per vertex
+  (:func:`~motionfusion.body.model.skin_vertices`);
+* :func:`lbs_normals_kernel` — normalize(Σ_k w_pk R_{b_pk} n_p), the posed normals of thesis
+  eq. 5.10 (:func:`~motionfusion.body.model.skin_normals`).
 
-They take contiguous float64 arrays and int32 bone indices (the wrappers
-:func:`~motionfusion.body.model.skin_vertices` and :func:`~motionfusion.body.model.skin_normals`
-convert); zero weights are skipped. The plain-Python twins are in ``tests/body/test_body_model.py``.
+Both are one loop (:func:`_blend`, inlined with constant flags so each compiles without the
+branches of the other). They take contiguous float64 arrays and int32 bone indices (the
+wrappers convert); zero weights are skipped. The plain-Python twins are in
+``tests/body/test_body_model.py``. Shapes: N frames, P vertices, B bones, K weights per vertex.
 """
 from __future__ import annotations
 
@@ -13,8 +16,10 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, fastmath=False)
-def lbs_kernel(V, idx, w, R, t):
+@numba.njit(inline="always", fastmath=False)
+def _blend(V, idx, w, R, t, translate, normalize):
+    """Blend ``V`` (P, 3) by weights ``w`` (P, K) of bones ``idx`` (P, K) with the rotations ``R``
+    (N, B, 3, 3) and, if ``translate``, the translations ``t`` (N, B, 3); returns (N, P, 3)."""
     N = R.shape[0]
     P = V.shape[0]
     K = idx.shape[1]
@@ -30,9 +35,21 @@ def lbs_kernel(V, idx, w, R, t):
                 if ww == 0.0:
                     continue
                 b = idx[p, k]
-                x += ww * (R[n, b, 0, 0] * vx + R[n, b, 0, 1] * vy + R[n, b, 0, 2] * vz + t[n, b, 0])
-                y += ww * (R[n, b, 1, 0] * vx + R[n, b, 1, 1] * vy + R[n, b, 1, 2] * vz + t[n, b, 1])
-                z += ww * (R[n, b, 2, 0] * vx + R[n, b, 2, 1] * vy + R[n, b, 2, 2] * vz + t[n, b, 2])
+                rx = R[n, b, 0, 0] * vx + R[n, b, 0, 1] * vy + R[n, b, 0, 2] * vz
+                ry = R[n, b, 1, 0] * vx + R[n, b, 1, 1] * vy + R[n, b, 1, 2] * vz
+                rz = R[n, b, 2, 0] * vx + R[n, b, 2, 1] * vy + R[n, b, 2, 2] * vz
+                if translate:
+                    rx += t[n, b, 0]
+                    ry += t[n, b, 1]
+                    rz += t[n, b, 2]
+                x += ww * rx
+                y += ww * ry
+                z += ww * rz
+            if normalize:
+                s = np.sqrt(x * x + y * y + z * z)
+                x /= s
+                y /= s
+                z /= s
             out[n, p, 0] = x
             out[n, p, 1] = y
             out[n, p, 2] = z
@@ -40,27 +57,12 @@ def lbs_kernel(V, idx, w, R, t):
 
 
 @numba.njit(cache=True, fastmath=False)
+def lbs_kernel(V, idx, w, R, t):
+    """Skinned vertices (N, P, 3) of rest vertices ``V`` (P, 3)."""
+    return _blend(V, idx, w, R, t, True, False)
+
+
+@numba.njit(cache=True, fastmath=False)
 def lbs_normals_kernel(Nr, idx, w, R):
-    N = R.shape[0]
-    P = Nr.shape[0]
-    K = idx.shape[1]
-    out = np.empty((N, P, 3))
-    for n in range(N):
-        for p in range(P):
-            vx, vy, vz = Nr[p, 0], Nr[p, 1], Nr[p, 2]
-            x = 0.0
-            y = 0.0
-            z = 0.0
-            for k in range(K):
-                ww = w[p, k]
-                if ww == 0.0:
-                    continue
-                b = idx[p, k]
-                x += ww * (R[n, b, 0, 0] * vx + R[n, b, 0, 1] * vy + R[n, b, 0, 2] * vz)
-                y += ww * (R[n, b, 1, 0] * vx + R[n, b, 1, 1] * vy + R[n, b, 1, 2] * vz)
-                z += ww * (R[n, b, 2, 0] * vx + R[n, b, 2, 1] * vy + R[n, b, 2, 2] * vz)
-            s = np.sqrt(x * x + y * y + z * z)
-            out[n, p, 0] = x / s
-            out[n, p, 1] = y / s
-            out[n, p, 2] = z / s
-    return out
+    """Skinned unit normals (N, P, 3) of rest normals ``Nr`` (P, 3)."""
+    return _blend(Nr, idx, w, R, R[:, :, 0, :], False, True)

@@ -109,8 +109,8 @@ def skin_vertices(rest, skin_index, skin_weight, R, t) -> np.ndarray:
     [[[1.0, 0.0, 1.0]]]
     """
     return lbs_kernel(np.ascontiguousarray(rest, dtype=float), np.ascontiguousarray(skin_index, dtype=np.int32),
-                       np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float),
-                       np.ascontiguousarray(t, dtype=float))
+                      np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float),
+                      np.ascontiguousarray(t, dtype=float))
 
 
 def skin_normals(rest_normals, skin_index, skin_weight, R) -> np.ndarray:
@@ -140,8 +140,8 @@ def skin_normals(rest_normals, skin_index, skin_weight, R) -> np.ndarray:
     [[[0.707107, 0.707107, 0.0]]]
     """
     return lbs_normals_kernel(np.ascontiguousarray(rest_normals, dtype=float),
-                               np.ascontiguousarray(skin_index, dtype=np.int32),
-                               np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float))
+                              np.ascontiguousarray(skin_index, dtype=np.int32),
+                              np.ascontiguousarray(skin_weight, dtype=float), np.ascontiguousarray(R, dtype=float))
 
 
 def _incidence(faces, n_vertices) -> sp.csr_matrix:
