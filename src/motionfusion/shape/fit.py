@@ -52,6 +52,12 @@ Parameters fitted: φ (R = the model's ``n_shape``) and per view the DOFs in :da
 Initialization (§5.2.3): φ = 0, χ_k = the standard pose turned so that the body faces the
 camera (``facing`` 0°) or away from it (180°), then moved so that the centroid of its visible
 vertices is the centroid of the cloud.
+
+Limitations (measured, ``benchmarks/bench_shape.py``): side views hurt — with K = 4 (every
+90°) the mean error is 9.4 mm against 5.3 mm for front/back only, because in profile the ICP
+often settles on a wrong turn or puts an arm into the torso (a turn prior and a rigid-first
+schedule did not cure it); a 320×240 depth image gives 4–11 mm where 640×480 gives ~5 mm on
+the same bodies.
 """
 from __future__ import annotations
 
@@ -567,11 +573,14 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
             cost += pc
             gtot += pg
             Htot[np.diag_indices_from(Htot)] += pd
+            frozen = np.zeros(theta.size, bool)
             if not fit_phi:
-                Htot[:R, :] = 0
-                Htot[:, :R] = 0
-                Htot[np.arange(R), np.arange(R)] = 1.0
-                gtot[:R] = 0
+                frozen[:R] = True
+            if frozen.any():
+                Htot[frozen, :] = 0
+                Htot[:, frozen] = 0
+                Htot[frozen, frozen] = 1.0
+                gtot[frozen] = 0
             history.append(cost)
 
             def trial(th):
