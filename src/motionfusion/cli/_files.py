@@ -104,7 +104,8 @@ def cmd_simulate_imu(a) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RigidityWarning)
             s = simulate_imu_from_markers(mk, mk.rate, groups, smooth_hz=smooth_hz, noise=noise,
-                                          rng=np.random.default_rng(a.seed))
+                                          rng=np.random.default_rng(a.seed),
+                                          max_gap_s=check_positive("--max-gap", a.max_gap, allow_zero=True))
         for w in caught:  # a non-rigid marker group: one line on stderr, the run goes on
             if issubclass(w.category, RigidityWarning):
                 log(f"motionfusion simulate-imu: warning: {a.motion}: {w.message}")
@@ -166,6 +167,9 @@ def register(sub, verb) -> None:
     _bone_map_opt(sp)
     sp.add_argument("--markers", default=None,
                     help="for C3D input: marker groups of the sensors (preset hdm05-ch3, plug-in-gait, or a JSON file)")
+    sp.add_argument("--max-gap", type=float, default=0.2,
+                    help="for marker input: fill gaps (fewer than 3 markers of a group seen) up to this long, s "
+                         "(default 0.2; longer gaps give NaN for that sensor)")
     sp.add_argument("--c3d-up", choices=("z", "y", "x"), default="z",
                     help="vertical axis of the C3D lab frame, mapped to our z-up world (default z)")
     sp.add_argument("-o", "--output", required=True,
