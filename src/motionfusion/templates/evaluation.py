@@ -304,6 +304,29 @@ def routine_experiment(clips, tsets: dict, cols, *, rate: float = DEFAULT_RATE, 
     result : dict
         ``per_group`` (per group: ``eval``, ``accuracy_at``, ``pred``, ``truth``, ``duration_s``,
         ``F``), ``accuracy``, ``overlap_label``, ``accuracy_at`` and ``moves`` over all groups.
+
+    Examples
+    --------
+    Two synthetic moves, a routine of four clips; the templates need self costs (they set the
+    cost of an unlabelled frame):
+
+    >>> import numpy as np
+    >>> from motionfusion.templates.evaluation import Clip, routine_experiment
+    >>> from motionfusion.templates.model import TemplateSet, learn_template
+    >>> rng = np.random.default_rng(0)
+    >>> x = np.linspace(0, 2 * np.pi, 40)[:, None]
+    >>> moves = {"wave": np.sin(x), "bump": 1 - np.cos(x)}
+    >>> def noisy(a):
+    ...     return a + 0.05 * rng.standard_normal(a.shape)
+    >>> clips = [Clip(lab, "A", noisy(a)) for lab, a in moves.items() for _ in range(2)]
+    >>> temps = [learn_template(lab, [noisy(a), noisy(a)]) for lab, a in moves.items()]
+    >>> for t in temps:
+    ...     t.self_costs = np.array([0.1])
+    >>> tset = TemplateSet(temps, "phi(trunk)", ["phi(trunk)"], ["phi"], rate=100.0, layout="thesis-ch4",
+    ...                    mask="none")
+    >>> r = routine_experiment(clips, {"A": tset}, [0])
+    >>> r["moves"], r["accuracy"]
+    (4, 1.0)
     """
     rng = np.random.default_rng(seed)
     per, tot = {}, {"moves": 0, "correct": 0, "overlap": 0, "at": {t: 0 for t in tolerances}}
