@@ -27,7 +27,8 @@ one float per DOF, radians for revolving and metres for prismatic joints. DOF ``
 channel ``dof_channel[k]`` — readers use this to keep a file's channel order.
 
 Forward kinematics of all bones for all frames runs in one numba kernel
-(:func:`forward_kinematics`); the plain-Python twin lives in ``tests/test_skeleton.py``.
+(:func:`forward_kinematics`; the kernel is in the private ``_skeleton_kernels`` module and takes
+the chain's arrays as a NamedTuple); the plain-Python twin lives in ``tests/test_skeleton.py``.
 
 Shapes: N frames, B bones, C channels, D DOFs.
 """
@@ -35,10 +36,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from . import rotations as rot
+from ._skeleton_kernels import ChainArrays, fk_kernel
 from .errors import ParameterError, UnknownNameError
 
 ROT, TRANS = 0, 1
@@ -260,10 +261,8 @@ class Skeleton:
         ch = np.ascontiguousarray(np.atleast_2d(np.asarray(channels, dtype=float)))
         if ch.shape[1] != self.n_channels:
             raise ParameterError(f"forward_kinematics: expected {self.n_channels} channels per frame, got {ch.shape[1]}")
-        return _fk_kernel(
-            ch, self.parents, self.offsets, self.rest_rotations, self.dof_ptr,
-            self.dof_kind, self.dof_axis, self.dof_channel,
-        )
+        return fk_kernel(ch, ChainArrays(self.parents, self.offsets, self.rest_rotations, self.dof_ptr,
+                                         self.dof_kind, self.dof_axis, self.dof_channel))
 
     def tip_positions(self, q, p) -> np.ndarray:
         """World positions of the bone tips from the output of :meth:`forward_kinematics`.
@@ -512,61 +511,6 @@ def _decompose(m, axes, labels, bone_name) -> np.ndarray:
         ang = rot.to_euler(letters[0] + missing[0] + letters[1], mm)
         return ang[:, [0, 2]]
     return rot.to_euler("".join(letters), mm)
-
-
-@numba.njit(cache=True, fastmath=False)
-def _fk_kernel(ch, parents, offsets, rest_q, dof_ptr, dof_kind, dof_axis, dof_channel):
-    N = ch.shape[0]
-    B = parents.shape[0]
-    Q = np.empty((N, B, 4))
-    P = np.empty((N, B, 3))
-    for n in range(N):
-        for b in range(B):
-            # local joint transform (q_b, r_b) · Π dofs
-            w, x, y, z = rest_q[b, 0], rest_q[b, 1], rest_q[b, 2], rest_q[b, 3]
-            rx, ry, rz = offsets[b, 0], offsets[b, 1], offsets[b, 2]
-            for k in range(dof_ptr[b], dof_ptr[b + 1]):
-                v = ch[n, dof_channel[k]]
-                ax, ay, az = dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2]
-                if dof_kind[k] == 0:
-                    c = np.cos(0.5 * v)
-                    s = np.sin(0.5 * v)
-                    bw, bx, by, bz = c, s * ax, s * ay, s * az
-                    nw = w * bw - x * bx - y * by - z * bz
-                    nx = w * bx + x * bw + y * bz - z * by
-                    ny = w * by - x * bz + y * bw + z * bx
-                    nz = w * bz + x * by - y * bx + z * bw
-                    w, x, y, z = nw, nx, ny, nz
-                else:
-                    vx, vy, vz = v * ax, v * ay, v * az
-                    tx = 2.0 * (y * vz - z * vy)
-                    ty = 2.0 * (z * vx - x * vz)
-                    tz = 2.0 * (x * vy - y * vx)
-                    rx += vx + w * tx + (y * tz - z * ty)
-                    ry += vy + w * ty + (z * tx - x * tz)
-                    rz += vz + w * tz + (x * ty - y * tx)
-            pb = parents[b]
-            if pb < 0:
-                Q[n, b, 0] = w
-                Q[n, b, 1] = x
-                Q[n, b, 2] = y
-                Q[n, b, 3] = z
-                P[n, b, 0] = rx
-                P[n, b, 1] = ry
-                P[n, b, 2] = rz
-            else:
-                pw, px, py, pz = Q[n, pb, 0], Q[n, pb, 1], Q[n, pb, 2], Q[n, pb, 3]
-                Q[n, b, 0] = pw * w - px * x - py * y - pz * z
-                Q[n, b, 1] = pw * x + px * w + py * z - pz * y
-                Q[n, b, 2] = pw * y - px * z + py * w + pz * x
-                Q[n, b, 3] = pw * z + px * y - py * x + pz * w
-                tx = 2.0 * (py * rz - pz * ry)
-                ty = 2.0 * (pz * rx - px * rz)
-                tz = 2.0 * (px * ry - py * rx)
-                P[n, b, 0] = P[n, pb, 0] + rx + pw * tx + (py * tz - pz * ty)
-                P[n, b, 1] = P[n, pb, 1] + ry + pw * ty + (pz * tx - px * tz)
-                P[n, b, 2] = P[n, pb, 2] + rz + pw * tz + (px * ty - py * tx)
-    return Q, P
 
 
 def forward_kinematics(skeleton: Skeleton, channels):
