@@ -14,6 +14,8 @@ Protocol
   v_a (Tautges), v_â, v_ĝ; 6 IMUs (``dip6``: forearms, lower legs, head, pelvis) with the
   root-relative orientation feature; each with the lazy neighbourhood graph and without
   (per-frame nearest neighbours); baselines: the mean pose, the single nearest neighbour.
+  Two ``*_exactq`` rows use the exact virtual orientations instead of the filter's — an upper
+  bound showing how much the orientation estimates cost, not the protocol.
 * **Bandai walks, leave-styles-out (3 folds of 5 styles)** for the main 4- and 6-sensor variants.
 * **Kiel (real accelerometers).** Knowledge base: all Bandai walks (30 fps BVH). Input: the
   Kiel forearm and ankle accelerometers (Tautges's wrists and ankles; g → m/s² detected by the
@@ -62,7 +64,12 @@ VARIANTS = {  # name → (layout, feature, params)
     "6imu_orientation_graph": ("dip6", "orientation", dict(graph=True, synthesis="average")),
     "6imu_orientation_graph_gn": ("dip6", "orientation", dict(graph=True)),
     "6imu_orientation_nograph_gn": ("dip6", "orientation", dict(graph=False)),
+    # upper bounds: the exact virtual orientations instead of the filter's (not the protocol)
+    "4acc_ghat_graph_exactq": ("tautges2011", "ghat", dict(graph=True)),
+    "6imu_orientation_graph_gn_exactq": ("dip6", "orientation", dict(graph=True)),
 }
+#: variants that read the exact-orientation streams
+EXACT_Q = ("4acc_ghat_graph_exactq", "6imu_orientation_graph_gn_exactq")
 QUICK = ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn")
 METRICS = ("joint_position_error_cm", "sip_error_deg", "angular_error_deg", "jitter_km_s3")
 
@@ -71,9 +78,10 @@ def _test_inputs(m, rate, max_frames, seed):
     """Noisy virtual sensors of a test clip, orientations from our filter; truth at the KB rate."""
     out = {}
     for lay in ("tautges2011", "dip6"):
-        s, _ = simulate_layout(m, lay, rate=rate, noise=NoiseModel(), rng=np.random.default_rng(seed),
-                               estimate="ours")
-        out[lay] = s[:max_frames]
+        for est in ("ours", None):
+            s, _ = simulate_layout(m, lay, rate=rate, noise=NoiseModel(), rng=np.random.default_rng(seed),
+                                   estimate=est)
+            out[lay if est else lay + "_exactq"] = s[:max_frames]
     truth = m.resample(rate)[:max_frames]
     return out, truth
 
@@ -113,7 +121,8 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label):
             per_var["mean_pose"].append(motion_errors(mp, truth))
             for v in variants:
                 lay, feat, _ = VARIANTS[v]
-                res = reconstruct(streams[lay], sub, layout=lay, feature=feat, reconstructor=recs[v])
+                key = lay + "_exactq" if v in EXACT_Q else lay
+                res = reconstruct(streams[key], sub, layout=lay, feature=feat, reconstructor=recs[v])
                 per_var[v].append(motion_errors(res.motion, truth))
                 secs[v].append(res.seconds)
         print(f"  {label} fold {g}: done ({len(tests)} clips)", file=sys.stderr, flush=True)
@@ -299,7 +308,8 @@ def main():
     have_bandai = (SHARED / "mocap_bandai_namco_1").is_dir() and not a.no_bandai
     if have_bandai:
         files, motions = bandai_walks()
-        bv = [v for v in ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn") if v in variants]
+        bv = [v for v in ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn", "4acc_ghat_graph_exactq",
+                          "6imu_orientation_graph_gn_exactq") if v in variants]
         b, folds = bandai(a, bv, files, motions)
         print(f"\nBandai walks, leave-styles-out (3 folds: {folds}); test: take 001 of each held-out style")
         for v, r in b.items():
