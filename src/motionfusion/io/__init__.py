@@ -41,6 +41,6 @@ _ATTRS = {
     "bids": ["BidsMotion", "read_bids_motion", "read_bids_imu", "read_bids_markers"],
     "depth": ["read_depth", "read_depth_h5", "write_depth_h5", "read_intrinsics", "read_views", "write_depth_pngs"],
     "pointcloud": ["read_point_cloud", "read_mesh_vertices", "write_ply"],
-    "atomic": ["OutputExistsError", "atomic_path", "check_new"],
+    "atomic": ["OutputExistsError", "Interrupted", "atomic_path", "check_new", "interrupt_guard"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)

@@ -15,7 +15,7 @@ _ATTRS = {
     "database": ["Clip", "Database", "build_database", "read_clip_list", "stream_features"],
     "dtw": ["STEPS_THESIS", "STEPS_CLASSIC", "Match", "cost_matrix", "subsequence_dtw", "SubsequenceDTW", "dtw",
             "find_matches"],
-    "search": ["RankedMatch", "distance_function", "rank_matches", "retrieve", "match_rows"],
+    "search": ["RankedMatch", "NoMatchError", "distance_function", "rank_matches", "retrieve", "match_rows"],
     "evaluation": ["QueryResult", "quality_measures", "max_f_measure", "evaluate_query", "summarize", "confusion"],
     "experiments": ["evaluate_queries", "speed_experiment"],
 }

@@ -33,7 +33,8 @@ _SUBMODULES = ["imu", "layouts", "virtual", "noise", "orientation", "imu_realism
 _ATTRS = {
     "imu": ["ImuStream"],
     "layouts": ["SensorSpec", "layout"],
-    "virtual": ["simulate_imu", "simulate_imu_from_markers"],
+    "virtual": ["simulate_imu", "simulate_imu_from_markers", "fit_cluster", "estimate_sensor_placement",
+                "RigidityWarning", "DEFAULT_SMOOTH_HZ"],
     "noise": ["NoiseModel"],
     "orientation": ["estimate_orientation", "orient_stream"],
     "calibration": ["Calibration"],
