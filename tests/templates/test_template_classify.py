@@ -203,3 +203,17 @@ def test_template_segmentation_of_a_three_clip_stream():
     j2 = j1 + parts[1].n_samples
     assert abs(long[0].stop - j1) <= 15 and abs(long[1].start - j1) <= 15 and abs(long[1].stop - j2) <= 15
     assert all(r.runner_up != r.label and r.runner_up_cost >= r.cost for r in res)
+
+
+def test_segment_optimal_needs_a_finite_unlabelled_cost():
+    """Without training self costs λ would be ∞ and the DP return one arbitrary segment: refuse."""
+    import dataclasses
+
+    from motionfusion.errors import ParameterError
+
+    tset = tset_without_tr()
+    bare = dataclasses.replace(tset, templates=[dataclasses.replace(t, self_costs=None) for t in tset.templates])
+    F = next(c for c in clips() if c.group == "tr").F
+    with pytest.raises(ParameterError, match="unlabelled_cost"):
+        segment_optimal(F, bare)
+    assert segment_optimal(F, bare, unlabelled_cost=1.0)  # an explicit λ works

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..retrieval.dtw import SubsequenceDTW, dtw, find_matches
 from .classify import SegmentResult, distances, step_config
 from .costs import MaskedCost
@@ -147,6 +148,10 @@ def segment_optimal(Y, tset: TemplateSet, mask: str | None = None, unlabelled_co
     if duration_range is not None:
         limit_durations(D, S, tset, duration_range, decimate)
     lam = default_unlabelled_cost(tset) if unlabelled_cost is None else float(unlabelled_cost)
+    if not np.isfinite(lam) or lam < 0:
+        # an infinite λ makes the DP compare ∞ with ∞ and return one arbitrary segment
+        raise ParameterError("segment_optimal: the cost of an unlabelled frame must be a finite number >= 0 "
+                             f"(got {lam}); templates learned without self costs need unlabelled_cost")
     rows = segment_dp(D, S, lam, float(segment_cost) / decimate)
     L = np.asarray(Y).shape[0]
     out = [(tset.labels[c], int(a) * decimate, min(L, int(b) * decimate)) for c, a, b in rows]
