@@ -507,6 +507,33 @@ def simulate_imu_from_markers(markers, rate: float, groups: dict, *, smooth_hz: 
     for that sensor only) and low-passed on its own; a non-rigid cluster (RMS residual >
     ``rigid_tol`` in more than ``rigid_fraction`` of its frames) raises a :class:`RigidityWarning`.
     ``meta["marker_fit"]`` holds each cluster's residual summary (:meth:`ClusterFit.rigidity`).
+
+    Parameters
+    ----------
+    markers : MarkerData
+        Positions (N, M, 3) in metres, z up, NaN = not seen.
+    rate : float
+        Hz.
+    groups : dict
+        sensor name → marker labels, or → ``{"markers", "offset", "rotation"}``.
+    smooth_hz, max_gap_s, rigid_tol, rigid_fraction, edge_trim_s
+        See the module docstring (defaults 10 Hz, 0.2 s, 10 mm, 5 %, 0.015 s).
+
+    Returns
+    -------
+    ImuStream
+        One sensor per group, frame F_GO; NaN where a group's gap was too long to fill.
+
+    Examples
+    --------
+    >>> from motionfusion.io.c3d import MarkerData
+    >>> t = np.arange(200)[:, None, None] / 100.0
+    >>> shape = np.array([[0.0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]])
+    >>> M = shape[None] + np.concatenate([0.2 * np.sin(2 * np.pi * t), 0 * t, 1 + 0 * t], axis=2)
+    >>> M[50:60, 0] = np.nan                       # one marker missing: three carry the frame
+    >>> s = simulate_imu_from_markers(MarkerData(["a", "b", "c", "d"], M, 100.0), 100.0, {"box": ["a", "b", "c", "d"]})
+    >>> bool(np.isfinite(s.acc).all()), round(float(np.abs(s.acc[20:-20, 0, 0]).max()), 1)  # 0.2 m·(2π/s)²
+    (True, 7.9)
     """
     import warnings
 

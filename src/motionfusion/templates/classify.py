@@ -127,6 +127,21 @@ def classify_whole(Y, tset: TemplateSet, mask: str | None = None, steps: str | N
     """Label a whole stream ``Y`` (L × f): by full DTW if it fits every template, else by the best
     occurrence of each template in it (see the module docstring; ``note`` says which and why).
 
+    Parameters
+    ----------
+    Y : np.ndarray [shape=(L, f)]
+        The stream's features.
+    tset : TemplateSet
+    mask, steps : str, optional
+        As in :func:`classify`.
+    rate : float, optional
+        Hz, to state durations in the note.
+
+    Returns
+    -------
+    SegmentResult
+        Over the whole stream; ``note`` is empty when full DTW decided.
+
     Examples
     --------
     A template of 20 frames and a stream of five of its repetitions (100 frames, more than three
