@@ -92,12 +92,14 @@ def ref_path(B, steps, k, m):
     return np.array(path[::-1])
 
 
-def ref_matches(delta, start, K, max_matches=None, max_cost=None):
+def ref_matches(delta, start, K, max_matches=None, max_cost=None, segment=None):
     """The thesis procedure (repeated argmin, neighbourhood set to inf) as find_matches
     documents it: the excluded neighbourhood is ℓ₀ ± K//2 (thesis) joined with the matched
     interval [a_ℓ₀, ℓ₀] (our addition); a minimum whose interval shares a frame with an accepted
-    match is skipped (our addition: accepted matches are disjoint)."""
+    match is skipped (our addition: accepted matches are disjoint); with ``segment`` the
+    neighbourhood stops where the segment (clip) of ℓ₀ ends."""
     d = np.where(np.isnan(delta), np.inf, np.array(delta, dtype=float))
+    seg = np.zeros(len(d), int) if segment is None else np.asarray(segment)
     h = K // 2
     out = []
     while max_matches is None or len(out) < max_matches:
@@ -109,7 +111,14 @@ def ref_matches(delta, start, K, max_matches=None, max_cost=None):
             continue
         out.append(Match(int(start[e]), e, float(d[e])))
         lo = max(0, min(int(start[e]), e - h))
-        d[lo:e + h + 1] = np.inf
+        u = e
+        while u <= min(len(d) - 1, e + h) and seg[u] == seg[e]:
+            d[u] = np.inf
+            u += 1
+        u = e - 1
+        while u >= lo and seg[u] == seg[e]:
+            d[u] = np.inf
+            u -= 1
     return out
 
 
@@ -478,6 +487,16 @@ def test_find_matches_equals_thesis_procedure():
         assert got == ref_matches(delta, start, K, mm, mc)
     got = find_matches(delta, start, K, max_matches=3)
     assert [m.end for m in got][:2] == [100, 700]
+    # clips: exclusion zones stop at clip boundaries (matches inside one clip, as the per-clip search gives)
+    bounds = np.sort(rng.choice(np.arange(50, L - 50), 40, replace=False))
+    segment = np.searchsorted(bounds, np.arange(L), side="right")
+    first = np.concatenate([[0], bounds])[segment]
+    start_c = np.where(np.isfinite(delta), np.maximum(start, first), -1)
+    for mm, mc in [(None, None), (7, 0.3)]:
+        got = find_matches(delta, start_c, K, max_matches=mm, max_cost=mc, segment=segment)
+        assert got == ref_matches(delta, start_c, K, mm, mc, segment)
+        assert all(segment[m.start] == segment[m.end] for m in got)
+    assert len(find_matches(delta, start_c, K, segment=segment)) > len(find_matches(delta, start_c, K))
 
 
 def test_find_matches_exclusion_and_edges():
