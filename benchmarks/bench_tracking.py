@@ -11,7 +11,8 @@ Material (nothing here is the tracker's own model):
   other four actors' takes of all 11 classes plus the CMU subject-13 exercise takes, at 120 Hz:
   ≈34 000 poses — all the mocap here; the thesis used 50 000 — retargeted onto each body): D1 slow arm rotations
   (rotateArmsBothBackward), D2 simple arm motion and grabbing (grabHighR), D3 kicks (kickLFront),
-  D4 walking in a circle (jogLeftCircle) — the thesis's D4 also turns on the spot.
+  D4 walking in a circle (jogLeftCircle) — the thesis's D4 also turns on the spot; both takes of
+  each (21–63 frames at 30 Hz: the cut clips are short; ``FRAMES`` caps longer ones).
 * **Rendering**: the body's own FULL mesh at 320×240, 30 Hz, structured-light noise, floor in view,
   camera 3.2 m in front at 1.1 m (``motionfusion.body.recording.render_recording``); the tracker fits
   the decimated mesh.
@@ -29,9 +30,15 @@ Speed: pinned to one core (``os.sched_setaffinity``), CPU time of the whole per-
 bound. Peers measured in the same run: scipy ``cKDTree`` vs ``pykdtree`` (pose database queries),
 our numba iterated Dijkstra vs ``scipy.sparse.csgraph.dijkstra`` (same grids).
 
-Tuning: the tracker's options were set on HDM05 actor ``tr`` sequences of the generic body
-(rotateArms, kick, throw, jog — the same takes as D1/D3/D4 here but on the mean body, and before
-the sampled bodies were used); no option was tuned on the sampled bodies.
+Tuning: every tracker option was chosen on HDM05 actor ``tr`` takes rendered on the MEAN body
+(rotateArms 014, kick 025, throwBasketball 012, jogLeftCircle 014 — so the first takes of D1, D3
+and D4 here are the same motions on other bodies; D2 and all second takes were never looked at;
+``per_sequence`` lists them apart), before the sampled bodies were used:
+Gauss–Newton iterations / samples (speed vs error), the constant-velocity start, the hard-frame
+refinement (0.065 m, 4 iterations). Options measured there and left off: trying the torso heading
+turned by ±90°/180° in the lookup, a margin for the database hypothesis, a rendered-depth term in
+the late fusion, head-relative lookup features, a gate on the database feature distance. No option
+was tuned on the sampled bodies; the figures below are the first runs on them.
 
 ``python benchmarks/bench_tracking.py`` (env: BODIES="4,2,6", FRAMES=120, DB_RATE=120); the last
 line is one JSON object.
@@ -50,12 +57,20 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
 HDM = SHARED / "mocap_hdm05_cut"
 
+#: both takes of actor tr per difficulty (the thesis recorded 2 takes per difficulty and actor)
 DIFFICULTIES = {
-    "D1": "rotateArmsBothBackward1Reps/HDM_tr_rotateArmsBothBackward1Reps_014_120.amc",
-    "D2": "grabHighR/HDM_tr_grabHighR_023_120.amc",
-    "D3": "kickLFront1Reps/HDM_tr_kickLFront1Reps_025_120.amc",
-    "D4": "jogLeftCircle4StepsRstart/HDM_tr_jogLeftCircle4StepsRstart_014_120.amc",
+    "D1": ["rotateArmsBothBackward1Reps/HDM_tr_rotateArmsBothBackward1Reps_014_120.amc",
+           "rotateArmsBothBackward1Reps/HDM_tr_rotateArmsBothBackward1Reps_015_120.amc"],
+    "D2": ["grabHighR/HDM_tr_grabHighR_023_120.amc", "grabHighR/HDM_tr_grabHighR_024_120.amc"],
+    "D3": ["kickLFront1Reps/HDM_tr_kickLFront1Reps_025_120.amc", "kickLFront1Reps/HDM_tr_kickLFront1Reps_026_120.amc"],
+    "D4": ["jogLeftCircle4StepsRstart/HDM_tr_jogLeftCircle4StepsRstart_014_120.amc",
+           "jogLeftCircle4StepsRstart/HDM_tr_jogLeftCircle4StepsRstart_015_120.amc"],
 }
+
+
+#: takes whose motion (on the mean body) the options were chosen on
+TUNED = {"HDM_tr_rotateArmsBothBackward1Reps_014_120.amc", "HDM_tr_kickLFront1Reps_025_120.amc",
+         "HDM_tr_jogLeftCircle4StepsRstart_014_120.amc", "HDM_tr_throwBasketball_012_120.amc"}
 
 
 def pin_one_core():
@@ -197,7 +212,7 @@ def main():
     body = load()
     t0 = time.time()
     motions = db_motions("tr")
-    sources = {k: load_motion(HDM / "amc" / v) for k, v in DIFFICULTIES.items()}
+    sources = [(k, v, load_motion(HDM / "amc" / v)) for k, vs in DIFFICULTIES.items() for v in vs]
     bodies = read_body_set(ROOT / "benchmarks" / "data" / "anny_bodies.npz", body)
     print(f"# {len(motions)} database clips (HDM05 actor tr left out; CMU 13), bodies {seeds}, {n_frames} frames per sequence, "
           f"pinned to CPU {core}", file=sys.stderr)
@@ -211,7 +226,7 @@ def main():
         phi = fitted_shape(body, rv, seed)
         phi_mesh = fit_shape_to_mesh(body, rv)
         db = build_posedb(motions, body, phi, rate=db_rate)
-        for dname, src in sources.items():
+        for dname, clip, src in sources:
             m = src.resample(30.0)[:n_frames]
             # the body's own mesh is rendered; its skeleton is that of the φ nearest to the mesh (as `render --body`)
             rec = render_recording(m, body, phi_mesh, camera="kinect1-320", noise="structured-light", seed=seed,
@@ -233,7 +248,7 @@ def main():
             res["db_only"] = track(seq, body, phi, db, options=TrackerOptions(mode="db"))
             res["opt_only"] = track(seq, body, phi, db, options=TrackerOptions(mode="opt"))
             ev = {k: evaluate(r, rec, body, surface=(k in ("fusion", "generic"))) for k, r in res.items()}
-            row = {"body": seed, "difficulty": dname, "clip": Path(DIFFICULTIES[dname]).name, "frames": len(seq)}
+            row = {"body": seed, "difficulty": dname, "clip": Path(clip).name, "frames": len(seq)}
             for k, (raw, nrm) in ev.items():
                 row[f"joint_error_mm_{k}"] = raw["joint_error_mm"]
                 row[f"joint_error_norm_mm_{k}"] = nrm["joint_error_mm"]
@@ -296,6 +311,9 @@ def main():
         "joint_error_mm_opt_only": mean("joint_error_mm_opt_only"),
         "joint_error_norm_mm": mean("joint_error_norm_mm_fusion"),
         "joint_error_norm_mm_generic": mean("joint_error_norm_mm_generic"),
+        "joint_error_mm_untuned_takes": mean("joint_error_mm_fusion", [r for r in rows if r["clip"] not in TUNED]),
+        "joint_error_mm_generic_untuned_takes": mean("joint_error_mm_generic",
+                                                     [r for r in rows if r["clip"] not in TUNED]),
         "surface_error_q97_mm": mean("surface_error_q97_mm"),
         "surface_error_q97_mm_generic": mean("surface_error_q97_mm_generic"),
         "personalized_better_every_difficulty": all(
