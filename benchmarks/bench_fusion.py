@@ -24,8 +24,8 @@ D2 kicking, fast arms, jumping (kickLFront, throwBasketball, hopBothLegs);
 D3 jumping jacks (CMU 13_29) and squats (squat1Reps);
 D4 arms touching the body (elbowToKnee, two takes);
 D5 sneaking forward (two takes) with the camera at the side (``--camera-azimuth 90``);
-D6 jogging in a circle and side twists (CMU 13_29) with the camera at 45°, so the person turns
-away from it.
+D6 jogging in a circle and side twists (CMU 13_29), the camera 3.8 m away along the minor axis of
+the path (the circle stays in view), so the person faces every direction, back included.
 
 Variants (Figure 6.8): ``baak`` depth only (generic mean body, depth heading, dDB, every
 parameter optimized), ``dDB``, ``iDB``, ``hDB`` (thesis fusion), ``hDB+orient`` (selection and
@@ -82,14 +82,15 @@ STILL_S = 3.0
 JOINTS = ("lowerback", "upperback", "thorax", "head", "lhumerus", "rhumerus", "lradius", "rradius", "lwrist", "rwrist",
           "lfemur", "rfemur", "ltibia", "rtibia", "lfoot", "rfoot")
 
-# name → (clips [(source, class or file, frame range)], camera azimuth in degrees)
+# name → (clips [(source, class or file[, take or frame range])], camera azimuth in degrees from the first
+# frame's front (None: along the minor axis of the root path, so that a circle stays in view)[, distance m])
 SEQUENCES = {
     "D1": ([("hdm", "rotateArmsBothBackward1Reps"), ("hdm", "depositFloorR"), ("hdm", "grabHighR")], 0.0),
     "D2": ([("hdm", "kickLFront1Reps"), ("hdm", "throwBasketball"), ("hdm", "hopBothLegs1hops")], 0.0),
     "D3": ([("cmu", "13_29.amc", (1, 468)), ("hdm", "squat1Reps")], 0.0),
     "D4": ([("hdm", "elbowToKnee1RepsLelbowStart"), ("hdm", "elbowToKnee1RepsLelbowStart", 1)], 0.0),
     "D5": ([("hdm", "sneak2StepsLStart"), ("hdm", "sneak2StepsLStart", 1)], 90.0),
-    "D6": ([("hdm", "jogLeftCircle4StepsRstart"), ("cmu", "13_29.amc", (469, 1212))], 45.0),
+    "D6": ([("hdm", "jogLeftCircle4StepsRstart"), ("cmu", "13_29.amc", (469, 1212))], None, 3.8),
 }
 #: variant → FusionOptions fields (None: the depth tracker alone, generic mean body)
 VARIANTS = {
@@ -188,7 +189,8 @@ def render(body, phi, channels, cam, intr, seed):
 
 
 def make_sequence(name, body, phi, frames_each, seed):
-    specs, azimuth = SEQUENCES[name]
+    specs, azimuth = SEQUENCES[name][:2]
+    distance = SEQUENCES[name][2] if len(SEQUENCES[name]) > 2 else 3.2
     ch = join_clips(body, [retarget(source_motion(s, frames_each), body, phi).channels for s in specs])
     sk = body.skeleton(phi)
     # standing still before the motion: the first pose held for STILL_S seconds
@@ -203,10 +205,17 @@ def make_sequence(name, body, phi, frames_each, seed):
     lf, rf = body.bone_index("lfemur"), body.bone_index("rfemur")
     fwd = np.cross(J[lf] - J[rf], [0.0, 0.0, 1.0])
     fwd /= np.linalg.norm(fwd)
-    fwd = rot.rotate(rot.from_axis_angle([0.0, 0.0, 1.0], np.radians(azimuth)), fwd)
-    centre = np.nanmean(body.pose(phi, ch[::8]).joint_positions[:, 0], axis=0)
+    roots = body.pose(phi, ch[::8]).joint_positions[:, 0]
+    centre = np.nanmean(roots, axis=0)
+    if azimuth is None:  # look along the minor principal axis of the walked path, at its middle
+        centre[:2] = 0.5 * (np.nanmin(roots[:, :2], axis=0) + np.nanmax(roots[:, :2], axis=0))
+        xy = roots[:, :2] - centre[:2]
+        w, V = np.linalg.eigh(xy.T @ xy)
+        fwd = np.array([V[0, 0], V[1, 0], 0.0])
+    else:
+        fwd = rot.rotate(rot.from_axis_angle([0.0, 0.0, 1.0], np.radians(azimuth)), fwd)
     target = np.array([centre[0], centre[1], 0.95])
-    eye = target + 3.2 * fwd
+    eye = target + distance * fwd
     eye[2] = 1.1
     cam = look_at(eye, target)
     intr = camera_intrinsics("kinect1-320")
