@@ -157,8 +157,8 @@ MARKER_PRESETS = {
         "hip": ["LBWT", "T10", "RBWT", "LFWT", "RFWT"],
         "forearm_l": ["LELB", "LWRA", "LWRB", "LFRM"],
         "forearm_r": ["RELB", "RWRA", "RWRB", "RFRM"],
-        "shank_l": ["LKNE", "LANK", "LSHN", "LHEE"],
-        "shank_r": ["RKNE", "RANK", "RSHN", "RHEE"],
+        "shank_l": ["LKNE", "LANK", "LSHN"],  # not the heel: it sits on the foot and moves with the ankle
+        "shank_r": ["RKNE", "RANK", "RSHN"],
     },
     # Vicon Plug-in Gait (full body): the same segments under PiG's names (pelvis LASI/RASI/
     # LPSI/RPSI, shank LTIB), plus a trunk sensor on the thorax markers (X from T10 up to C7)
@@ -167,8 +167,8 @@ MARKER_PRESETS = {
         "trunk": ["T10", "C7", "CLAV", "STRN"],
         "forearm_l": ["LELB", "LWRA", "LWRB", "LFRM"],
         "forearm_r": ["RELB", "RWRA", "RWRB", "RFRM"],
-        "shank_l": ["LKNE", "LANK", "LTIB", "LHEE"],
-        "shank_r": ["RKNE", "RANK", "RTIB", "RHEE"],
+        "shank_l": ["LKNE", "LANK", "LTIB"],
+        "shank_r": ["RKNE", "RANK", "RTIB"],
     },
 }
 

@@ -21,11 +21,10 @@ from ..io.formats import load_clip
 from ..motion import Motion
 from ..sensors.imu import FIELDS, ImuStream
 from ..sensors.layouts import PRESETS
-from ..sensors.virtual import simulate_imu
+from ..sensors.virtual import DEFAULT_SMOOTH_HZ, simulate_imu
 from ..errors import ParameterError
 
 DEFAULT_RATE = 100.0  # Hz, thesis §4.2
-DEFAULT_SMOOTH_HZ = 10.0  # Hz, as the retrieval database (raw 2nd differences of mocap are noise)
 DEFAULT_LAYOUT = "thesis-ch4"
 
 
