@@ -16,7 +16,8 @@ def cmd_render(a) -> int:
 
     from ..body import load
     from ..body.model import PART_NAMES
-    from ..body.recording import CameraPlacement, parse_shape, read_body, render_to_file
+    from ..body.recording import CameraPlacement, read_body, render_to_file
+    from ..shape.io import load_shape_arg
     from ..io.atomic import check_new
     from ..io.formats import load_motion
     from ..viz.depth import save_depth_strip
@@ -28,7 +29,7 @@ def cmd_render(a) -> int:
     body = load()
     if a.body and a.shape:
         raise UserError("--body and --shape both give the body's shape; pass one")
-    phi, rest, source = (read_body(a.body, body) if a.body else (parse_shape(a.shape, body), None, ""))
+    phi, rest, source = (read_body(a.body, body) if a.body else (load_shape_arg(a.shape, body), None, ""))
     placement = CameraPlacement(a.camera_azimuth, a.camera_distance, a.camera_height)
     rec = render_to_file(a.output, m, body, phi, force=a.force, sources=[a.motion] + ([a.body] if a.body else []),
                          camera=a.camera, noise=a.noise, placement=placement, imu=a.imu, seed=a.seed,
@@ -53,13 +54,14 @@ def cmd_body_show(a) -> int:
     import numpy as np
 
     from ..body import load
-    from ..body.recording import body_views, parse_shape
+    from ..body.recording import body_views
+    from ..shape.io import load_shape_arg
     from ..io.atomic import check_new
     from ..viz.depth import save_body_views
 
     check_new([a.output], force=a.force)
     body = load()
-    phi = parse_shape(a.shape, body)
+    phi = load_shape_arg(a.shape, body)
     V = body.shape(phi)
     h = float(V[:, 2].max() - V[:, 2].min())
     save_body_views(a.output, body_views(body, phi), force=a.force,
@@ -151,7 +153,8 @@ def register(sub, verb) -> None:
                     help="frame rate of an AMC file in Hz (default: from its name, else 120)")
     sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH length unit (default 0.01: cm)")
     sp.add_argument("--bvh-up", choices=("y", "z"), default="y", help="up axis of BVH files (default y)")
-    sp.add_argument("--shape", default=None, help="body shape: comma-separated σ of the first PCA components, or .npy φ")
+    sp.add_argument("--shape", default=None, help="body shape: comma-separated σ of the first PCA components, "
+                    "a .npy φ, or a SHAPE.h5 from shape fit")
     sp.add_argument("--body", default=None,
                     help="a subject's body: rest-pose .obj/.ply mesh in the full mesh's vertex order, or a shape "
                          ".h5 with /shape/phi")
@@ -185,7 +188,7 @@ def register(sub, verb) -> None:
                          epilog="example:\n  motionfusion body show --shape 2,-1 -o body.png",
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     sp.set_defaults(func=cmd_body_show)
-    sp.add_argument("--shape", default=None)
+    sp.add_argument("--shape", default=None, help="σ of the first PCA components, a .npy φ, or a SHAPE.h5")
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
