@@ -272,6 +272,8 @@ def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOpt
     effectors (Hungarian assignment, pairs farther than ``gate`` metres rejected); the rest by the
     body frame: feet = the lowest extrema well below the centre, head = the extremum above the
     centre nearest the torso axis, hands = the rest; left/right by the side (left = up × front).
+    A foot must also be at least 0.6 m (a leg) from the centre along the body: the bottom of a
+    torso cut off by the image is not a foot.
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     f = np.asarray(front, float)
@@ -292,12 +294,17 @@ def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOpt
             C = np.array([[np.linalg.norm(ex.points[i] - predicted[n]) for n in names] for i in ok])
             r, c = linear_sum_assignment(C)
             for a, b in zip(r, c):
-                if C[a, b] < gate:
-                    labels[ok[a]] = names[b]
+                i, n = ok[a], names[b]
+                # the body frame still rules: a foot well below the centre, the head above it
+                plausible = (hz[i] < -0.3 and ex.geodesic[i] >= 0.6) if n.endswith("foot") else \
+                    (hz[i] > 0.1 if n == "head" else True)
+                if C[a, b] < gate and plausible:
+                    labels[i] = n
     free = [i for i in ok if not labels[i]]
     used = set(labels)
     # feet: well below the centre, the lowest first
-    feet = sorted([i for i in free if hz[i] < -0.45], key=lambda i: hz[i])[:2]
+    # a foot is a leg's length away along the body (≥ 0.6 m from the centre, squatting or sitting too)
+    feet = sorted([i for i in free if hz[i] < -0.45 and ex.geodesic[i] >= 0.6], key=lambda i: hz[i])[:2]
     feet_lab = [n for n in ("lfoot", "rfoot") if n not in used]
     if len(feet) == 2 and len(feet_lab) == 2:
         a, b = feet if lat[feet[0]] > lat[feet[1]] else feet[::-1]
