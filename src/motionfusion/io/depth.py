@@ -509,6 +509,11 @@ class _ListFrames(LazyFrames):
         super().__init__(len(self.files), shp, one, None, str(Path(self.files[0]).parent))
 
 
+#: Largest float depth [m] accepted from a .npy (the uint16-mm container's limit, 65.535 m): larger
+#: values are millimetres saved as float, not metres.
+_MAX_FLOAT_METRES = 65.535
+
+
 def _npy_kind(a, path) -> str:
     if np.issubdtype(a.dtype, np.floating):
         return "f"
@@ -522,7 +527,13 @@ def _npy_metres(a, path, scale) -> np.ndarray:
     if _npy_kind(a, path) == "f":
         if np.isinf(a).any():
             raise FormatError(path, "depth holds infinite values (use NaN for no measurement)")
-        return _float_metres(a)
+        z = _float_metres(a)
+        if z.size and np.nanmax(z, initial=0.0) > _MAX_FLOAT_METRES:
+            raise FormatError(path, f"a float .npy is depth in metres, but it holds values up to "
+                                    f"{np.nanmax(z):g} (no depth camera measures beyond "
+                                    f"{_MAX_FLOAT_METRES:g} m): millimetres? save it as an integer "
+                                    f"array (units per metre: --depth-scale) or divide by 1000")
+        return z
     if a.size and a.min() < 0:
         raise FormatError(path, f"integer depth cannot be negative (min {a.min()})")
     return _to_metres(a, scale)
