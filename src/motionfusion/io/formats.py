@@ -280,8 +280,12 @@ def describe(path, asf=None, *, camera=None, size=None, depth_scale: float = 100
                         bones=m["bones"], channels=m["channels"])
         if "imu" in d:
             u = d["imu"]
-            info.update(sensors=" ".join(u["sensors"]), samples=u["samples"], rate_hz=u["rate"],
-                        duration_s=round(u["samples"] / u["rate"], 3), fields=" ".join(u["fields"]),
+            # beside a motion (render --imu, simulate-imu -o x.h5 of a resampled motion) the IMU
+            # keeps its own clock: its rate and duration get their own keys, not the motion's
+            pre = "imu_" if "motion" in d else ""
+            info.update({"sensors": " ".join(u["sensors"]), "samples": u["samples"], f"{pre}rate_hz": u["rate"],
+                         f"{pre}duration_s": round(u["samples"] / u["rate"], 3)})
+            info.update(fields=" ".join(u["fields"]),
                         frame=u["frame"], units="q [wxyz], acc m/s^2, gyr rad/s, mag uT, pos m")
         if "depth" in d["groups"]:
             dd = _depth.describe_depth(path, camera=camera)
