@@ -171,7 +171,8 @@ def register(sub, verb) -> None:
                     help="body mesh rendered (default full; the truth vertices are the decimated mesh's)")
     sp.add_argument("--noise", default="structured-light", choices=("none", "structured-light", "tof"))
     sp.add_argument("--imu", default=None, help="also simulate virtual IMUs with this layout (e.g. thesis-ch6)")
-    sp.add_argument("--max-frames", type=int, default=None, help="render only the first N frames")
+    sp.add_argument("--max-frames", type=int, default=None, help="render only the first N frames of the motion, at its own rate (a 120 Hz clip's first "
+                         "120 frames are 1 s: 30 depth frames at 30 Hz)")
     sp.add_argument("--no-floor", action="store_true", help="render the body alone (no floor plane)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("-o", "--output", required=True)
