@@ -90,6 +90,7 @@ from .depth_camera import (
     range_to_depth,
 )
 from ..errors import ParameterError
+from . import _depth_noise_kernels as _k
 
 __all__ = [
     "StructuredLightModel", "TofModel", "simulate_depth_sensor",
@@ -206,11 +207,7 @@ def correlated_noise(shape, sigma_px: float, rng: np.random.Generator) -> np.nda
         return w
     out = ndimage.gaussian_filter(w, sigma_px, mode="reflect")
     # L2 norm of the (separable, truncated) kernel: filter a unit impulse
-    n = int(4 * sigma_px + 0.5) * 2 + 1
-    imp = np.zeros(n)
-    imp[n // 2] = 1.0
-    k = ndimage.gaussian_filter1d(imp, sigma_px, mode="constant")
-    return out / (np.sum(k * k) ** (len(shape) / 2))
+    return out / _gauss_l2(sigma_px, len(shape))
 
 
 def depth_discontinuities(depth, rel_jump: float) -> np.ndarray:
@@ -288,7 +285,7 @@ def simulate_structured_light(depth, intrinsics: CameraIntrinsics, rng: np.rando
     -------
     (H, W) float depth in metres with NaN for missing pixels [, masks].
     """
-    z = np.asarray(depth, dtype=float)
+    z = np.ascontiguousarray(depth, dtype=float)
     if z.shape != intrinsics.shape:
         raise ParameterError(f"depth shape {z.shape} does not match camera {intrinsics.shape}")
     m = model
@@ -297,53 +294,97 @@ def simulate_structured_light(depth, intrinsics: CameraIntrinsics, rng: np.rando
     if random and rng is None:
         raise ParameterError("this StructuredLightModel has random effects: pass a "
                          "numpy.random.Generator (or use model.ideal())")
+    H, W = z.shape
     scale = intrinsics.fx / m.focal_px
-    valid = np.isfinite(z) & (z > 0)
+    # Everything but the projector shadow and the random draws happens in the bounding box
+    # of the finite pixels (every pixel outside is NaN in the output); the draws stay full
+    # frame, in the original order, so a seed gives the same image as the full-frame version.
+    fin = np.isfinite(z)
+    rows = np.flatnonzero(fin.any(axis=1))
+    if rows.size:
+        cols = np.flatnonzero(fin[rows[0]:rows[-1] + 1].any(axis=0))
+        r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    else:
+        r0 = r1 = c0 = c1 = 0
+    box = (slice(r0, r1), slice(c0, c1))
+    zb = z[box]
+    valid = np.isfinite(zb) & (zb > 0)
+    any_valid = bool(valid.any())
     need_angle = m.angle_noise or m.grazing_start_deg < 90.0
+    want_disc = m.edge_dropout > 0 and m.edge_width_px > 0
+    cosb, disc = _k.sl_geometry(z, _cam(intrinsics), r0, r1, c0, c1, float(m.edge_jump),
+                                need_angle and any_valid and normals is None, want_disc)
     theta = None
-    if need_angle and np.any(valid):
-        n = normals_from_depth(z, intrinsics) if normals is None else np.asarray(normals, float)
-        cos = np.clip(incidence_cosine(n, intrinsics), 0.0, 1.0)
-        theta = np.arccos(np.where(np.isfinite(cos), cos, 1.0))
+    if need_angle and any_valid:
+        if normals is not None:
+            cos = np.clip(incidence_cosine(normals, intrinsics), 0.0, 1.0)[box]
+            cosb = np.where(np.isfinite(cos), cos, 1.0)
+        theta = np.arccos(cosb)
 
-    d = disparity_from_depth(z, m.focal_px, m.baseline)
+    d = disparity_from_depth(zb, m.focal_px, m.baseline)
     if m.sigma_disparity > 0:
         cf = min(max(m.cloud_fraction, 0.0), 1.0)
-        noise = np.sqrt(1.0 - cf) * rng.standard_normal(z.shape)
+        noise = np.sqrt(1.0 - cf) * rng.standard_normal(z.shape)[box]
         if cf > 0:
-            noise += np.sqrt(cf) * correlated_noise(z.shape, m.cloud_sigma_px * scale, rng)
+            noise += np.sqrt(cf) * _correlated_noise_box(z.shape, m.cloud_sigma_px * scale,
+                                                         rng, box)
         d = d + m.sigma_disparity * noise
     if m.subpixel > 0:
         d = np.round(d / m.subpixel) * m.subpixel
-    out = depth_from_disparity(d, m.focal_px, m.baseline)
+    outb = depth_from_disparity(d, m.focal_px, m.baseline)
     if m.angle_noise and theta is not None:
         with np.errstate(invalid="ignore", divide="ignore"):
             th = np.minimum(theta, math.radians(80.0))  # the fit covers ≲ 80°
-            s_ang = 1e-4 / np.sqrt(z) * th ** 2 / (np.pi / 2 - th) ** 2
-        out = out + np.where(valid, s_ang, 0.0) * rng.standard_normal(z.shape)
+            s_ang = 1e-4 / np.sqrt(zb) * th ** 2 / (np.pi / 2 - th) ** 2
+        outb = outb + np.where(valid, s_ang, 0.0) * rng.standard_normal(z.shape)[box]
 
-    shadow = projector_shadow_mask(z, intrinsics, m.baseline, m.projector_side)
+    if m.projector_side == 0:
+        shadow = np.zeros(z.shape, dtype=bool)
+    else:
+        shadow = _k.shadow_mask(z, float(intrinsics.fx), float(m.baseline),
+                                1 if m.projector_side > 0 else -1)
     edge = np.zeros(z.shape, dtype=bool)
-    if m.edge_dropout > 0 and m.edge_width_px > 0:
-        disc = depth_discontinuities(z, m.edge_jump)
-        r = m.edge_width_px * scale
-        if np.any(disc):
-            dist = ndimage.distance_transform_edt(~disc)
-            band = (dist <= r) & valid
-            edge = band & (rng.random(z.shape) < m.edge_dropout)
+    if want_disc and disc.any():
+        band = _k.dilate_disk(disc, float(m.edge_width_px * scale)) & valid
+        edge[box] = band & (rng.random(z.shape)[box] < m.edge_dropout)
     grazing = np.zeros(z.shape, dtype=bool)
     if theta is not None and m.grazing_start_deg < 90.0:
         t0 = math.radians(m.grazing_start_deg)
         t1 = math.radians(max(m.grazing_stop_deg, m.grazing_start_deg + 1e-6))
         p = np.clip((theta - t0) / (t1 - t0), 0.0, 1.0)
-        grazing = valid & (rng.random(z.shape) < p)
+        grazing[box] = valid & (rng.random(z.shape)[box] < p)
+    rng_mask = np.zeros(z.shape, dtype=bool)
     with np.errstate(invalid="ignore"):
-        rng_mask = valid & ((out < intrinsics.near) | (out > intrinsics.far) | ~np.isfinite(out))
-    drop = shadow | edge | grazing | rng_mask | ~valid
-    out = np.where(drop, np.nan, out)
+        rng_mask[box] = valid & ((outb < intrinsics.near) | (outb > intrinsics.far)
+                                 | ~np.isfinite(outb))
+    drop = shadow[box] | edge[box] | grazing[box] | rng_mask[box] | ~valid
+    out = np.full(z.shape, np.nan)
+    out[box] = np.where(drop, np.nan, outb)
     if return_masks:
         return out, {"shadow": shadow, "edge": edge, "grazing": grazing, "range": rng_mask}
     return out
+
+
+def _gauss_l2(sigma_px: float, ndim: int) -> float:
+    """L2 norm of ``gaussian_filter``'s truncated kernel in ``ndim`` dimensions."""
+    n = int(4 * sigma_px + 0.5) * 2 + 1
+    imp = np.zeros(n)
+    imp[n // 2] = 1.0
+    k = ndimage.gaussian_filter1d(imp, sigma_px, mode="constant")
+    return np.sum(k * k) ** (ndim / 2)
+
+
+def _correlated_noise_box(shape, sigma_px, rng, box):
+    """``correlated_noise(shape, sigma_px, rng)[box]`` (same draws, same values) filtering
+    only the box and the kernel's reach around it (reflecting borders only at the image's)."""
+    w = rng.standard_normal(shape)
+    if sigma_px <= 0:
+        return w[box]
+    R = int(4.0 * sigma_px + 0.5)  # scipy's radius for truncate = 4
+    outer = tuple(slice(max(s.start - R, 0), min(s.stop + R, n)) for s, n in zip(box, shape))
+    f = ndimage.gaussian_filter(w[outer], sigma_px, mode="reflect")
+    inner = tuple(slice(s.start - o.start, s.stop - o.start) for s, o in zip(box, outer))
+    return f[inner] / _gauss_l2(sigma_px, len(shape))
 
 
 # =========================================================================== time of flight
@@ -372,6 +413,13 @@ class TofModel:
         probability exp(−t²/B): ≈ 2·10⁻⁹ for the default t = 200 e⁻ at B = 2000 e⁻.
     mixing_sigma_px : float
         Gaussian blur (output pixels) of the phasors: lens scattering / crosstalk.
+    gaussian_shot_above : float
+        Samples whose expected count λ is at least this many electrons draw their shot noise
+        from the Gaussian N(λ, λ) instead of Poisson(λ): same mean and variance, skewness
+        1/√λ ≤ 3 % at the default 1000 e⁻, and one normal draw instead of a Poisson draw plus
+        one (the Poisson draws were a third of the model's time). With the default
+        ``ambient`` every sample is above it. ``math.inf`` draws Poisson everywhere: the
+        random stream (and output, to round-off) of the exact model.
     """
 
     f_mod: float = 30e6
@@ -382,6 +430,7 @@ class TofModel:
     shot_noise: bool = True
     min_amplitude: float = 200.0
     mixing_sigma_px: float = 0.0
+    gaussian_shot_above: float = 1000.0
 
     def ideal(self) -> "TofModel":
         """Same model without noise (and without the amplitude threshold)."""
@@ -502,37 +551,55 @@ def simulate_tof(depth, intrinsics: CameraIntrinsics, rng: np.random.Generator,
     if z.shape != fine.shape:
         raise ParameterError(f"depth shape {z.shape} does not match the {k}× supersampled camera "
                          f"{fine.shape}")
-    r = depth_to_range(z, fine)
-    cos = 1.0
-    if normals is not None:
-        cos = np.nan_to_num(incidence_cosine(normals, fine), nan=0.0)
-    S = tof_amplitude(r, model, reflectivity, cos)
-    phi = tof_phase(np.nan_to_num(r, nan=0.0), model.f_mod)
-    # received light per sub-pixel as a phasor; the pixel integrates (averages) its footprint
-    P = S * np.exp(1j * phi)
-    Boff = model.ambient + S / model.modulation_contrast
-    H, W = intrinsics.shape
-    if k > 1:
-        P = P.reshape(H, k, W, k).mean(axis=(1, 3))
-        Boff = Boff.reshape(H, k, W, k).mean(axis=(1, 3))
-    if model.mixing_sigma_px > 0:
-        P = ndimage.gaussian_filter(P.real, model.mixing_sigma_px) + \
-            1j * ndimage.gaussian_filter(P.imag, model.mixing_sigma_px)
-        Boff = ndimage.gaussian_filter(Boff, model.mixing_sigma_px)
     noisy = model.shot_noise or model.read_noise > 0
     if noisy and rng is None:
         raise ParameterError("this TofModel has noise: pass a numpy.random.Generator (or use "
                          "model.ideal())")
-    samples = tof_samples(np.angle(P), np.abs(P), Boff, rng if noisy else None,
-                          model.read_noise, model.shot_noise)
-    phase, amp, off = tof_demodulate(samples)
-    rng_m = tof_distance(phase, model.f_mod)
-    out = range_to_depth(rng_m, intrinsics)
-    bad = (amp < model.min_amplitude) | (amp <= 0) | (out < intrinsics.near) | (out > intrinsics.far)
-    out = np.where(bad, np.nan, out)
+    cos = np.broadcast_to(np.float64(1.0), z.shape)
+    if normals is not None:
+        cos = np.nan_to_num(incidence_cosine(normals, fine), nan=0.0)
+    refl = np.broadcast_to(np.asarray(reflectivity, dtype=float), z.shape)
+    p = _k.TofParams(float(model.amplitude_1m), float(model.f_mod), float(model.ambient),
+                     float(model.modulation_contrast), float(SPEED_OF_LIGHT),
+                     float(model.read_noise), float(model.min_amplitude),
+                     float(intrinsics.near), float(intrinsics.far))
+    # received light per sub-pixel as a phasor; the pixel integrates (averages) its footprint
+    Pr, Pi, Boff = _k.tof_phasors(z, refl, cos, _cam(fine), k, p)
+    if model.mixing_sigma_px > 0:
+        Pr = ndimage.gaussian_filter(Pr, model.mixing_sigma_px)
+        Pi = ndimage.gaussian_filter(Pi, model.mixing_sigma_px)
+        Boff = ndimage.gaussian_filter(Boff, model.mixing_sigma_px)
+    e3 = np.zeros((0, 0, 0))
+    s, base, low, noise, split = e3, e3, np.zeros((0, 0, 0), dtype=bool), e3, e3
+    use_s = has_low = False
+    if noisy and model.shot_noise and not model.gaussian_shot_above < math.inf:
+        # exact model: Poisson draws everywhere (tof_samples' stream)
+        s = np.maximum(_k.tof_sample_stack(Pr, Pi, Boff), 0.0)
+        s = rng.poisson(s).astype(float)
+        if model.read_noise > 0:
+            s = s + model.read_noise * rng.standard_normal(s.shape)
+        noisy, use_s = False, True
+    elif noisy:
+        noise = rng.standard_normal((2,) + Pr.shape)  # A_3 − A_1, A_0 − A_2 (tof_finish)
+        if model.shot_noise and _k.tof_min_sample(Pr, Pi, Boff) < model.gaussian_shot_above:
+            s = _k.tof_sample_stack(Pr, Pi, Boff)
+            low = s < model.gaussian_shot_above
+            base = np.zeros(s.shape)
+            base[low] = rng.poisson(np.maximum(s[low], 0.0))
+            use_s = has_low = True
+        if return_details:
+            split = rng.standard_normal((2,) + Pr.shape)
+    out, rng_m, amp, off, samples = _k.tof_finish(
+        Pr, Pi, Boff, s, use_s, base, low, has_low, noise, split, _cam(intrinsics), p,
+        bool(model.shot_noise), noisy, bool(return_details))
     if return_details:
         return out, {"range": rng_m, "amplitude": amp, "offset": off, "samples": samples}
     return out
+
+
+def _cam(c: CameraIntrinsics) -> "_k.CamParams":
+    return _k.CamParams(float(c.fx), float(c.fy), float(c.cx), float(c.cy), int(c.height),
+                        int(c.width))
 
 
 # =========================================================================== switch
