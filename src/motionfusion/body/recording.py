@@ -222,6 +222,11 @@ def read_body(spec, body: BodyModel):
     raise FormatError(p, f"--body: expected an .obj/.ply rest-pose mesh or an .h5 shape file, got {ext or 'no extension'!r}")
 
 
+#: Largest |σ| that ``--shape`` accepts: the PCA is built from real bodies, far beyond them the
+#: linear model extrapolates into shapes that are no body (a 12 m tall one at +99σ).
+MAX_SHAPE_SIGMA = 5.0
+
+
 def parse_shape(text: str | None, body: BodyModel) -> np.ndarray:
     """``--shape``: comma-separated values in standard deviations of the first PCA components
     (``"2,-1"`` = +2σ on component 1, −1σ on component 2), or a ``.npy`` file with raw φ."""
@@ -240,6 +245,9 @@ def parse_shape(text: str | None, body: BodyModel) -> np.ndarray:
         raise ParameterError(f"--shape: values must be finite, got {text!r}")
     if len(vals) > body.n_shape:
         raise ParameterError(f"--shape: {len(vals)} values, the model has {body.n_shape} components")
+    if max(map(abs, vals), default=0.0) > MAX_SHAPE_SIGMA:
+        raise ParameterError(f"--shape: values are standard deviations of the model's bodies; |σ| > "
+                             f"{MAX_SHAPE_SIGMA:g} is no human body (got {text!r}; +99σ is a 12 m giant)")
     phi = np.zeros(body.n_shape)
     phi[:len(vals)] = np.asarray(vals) * body.shape_std[:len(vals)]
     return phi
