@@ -418,8 +418,12 @@ class TofModel:
         from the Gaussian N(λ, λ) instead of Poisson(λ): same mean and variance, skewness
         1/√λ ≤ 3 % at the default 1000 e⁻, and one normal draw instead of a Poisson draw plus
         one (the Poisson draws were a third of the model's time). With the default
-        ``ambient`` every sample is above it. ``math.inf`` draws Poisson everywhere: the
-        random stream (and output, to round-off) of the exact model.
+        ``ambient`` every sample is above it. The noise of the two differences
+        ``A_3 − A_1``, ``A_0 − A_2`` that give phase and amplitude is drawn directly (two
+        normals per pixel, four with ``return_details``; see
+        ``_depth_noise_kernels.tof_finish``). ``math.inf`` instead draws Poisson everywhere
+        and read noise per sample: the random stream (and output, to round-off) of the
+        reference implementation, about 3× slower.
     """
 
     f_mod: float = 30e6
@@ -572,10 +576,11 @@ def simulate_tof(depth, intrinsics: CameraIntrinsics, rng: np.random.Generator,
     e3 = np.zeros((0, 0, 0))
     s, base, low, noise, split = e3, e3, np.zeros((0, 0, 0), dtype=bool), e3, e3
     use_s = has_low = False
-    if noisy and model.shot_noise and not model.gaussian_shot_above < math.inf:
-        # exact model: Poisson draws everywhere (tof_samples' stream)
+    if noisy and not model.gaussian_shot_above < math.inf:
+        # exact model: Poisson draws everywhere, then read noise per sample (tof_samples' stream)
         s = np.maximum(_k.tof_sample_stack(Pr, Pi, Boff), 0.0)
-        s = rng.poisson(s).astype(float)
+        if model.shot_noise:
+            s = rng.poisson(s).astype(float)
         if model.read_noise > 0:
             s = s + model.read_noise * rng.standard_normal(s.shape)
         noisy, use_s = False, True
