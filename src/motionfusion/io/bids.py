@@ -50,6 +50,7 @@ Examples
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -313,17 +314,26 @@ def read_bids_motion(path, *, units=None, drop_duplicates: bool = True, rate: fl
             sidecar = json.loads(read_text(js))
         except json.JSONDecodeError as e:
             raise FormatError(js, f"not JSON ({e.msg})", e.lineno) from None
+        if not isinstance(sidecar, dict):
+            raise FormatError(js, f"expected a JSON object (BIDS sidecar) with \"SamplingFrequency\", "
+                                  f"got a {type(sidecar).__name__}")
+    where = "rate"
     if rate is None:
-        rate = sidecar.get("SamplingFrequency")
+        where, rate = "SamplingFrequency", sidecar.get("SamplingFrequency")
         if rate in (None, "n/a"):
             sf = {r.get("sampling_frequency") for r in channels} - {None, "n/a", ""}
-            rate = float(next(iter(sf))) if len(sf) == 1 else None
+            where, rate = "sampling_frequency (channels file)", (next(iter(sf)) if len(sf) == 1 else None)
+    if rate is None:
+        raise FormatError(js, "no SamplingFrequency (sidecar) or sampling_frequency (channels file); pass rate=")
+    raw = rate
     try:
         rate = float(rate)
     except (TypeError, ValueError):
-        rate = None
-    if rate is None or not rate > 0:
-        raise FormatError(js, "no SamplingFrequency (sidecar) or sampling_frequency (channels file); pass rate=")
+        rate = float("nan")
+    if not (math.isfinite(rate) and rate > 0):
+        if where == "rate":
+            raise ParameterError(f"rate: expected a sampling rate > 0 Hz, got {raw!r}")
+        raise FormatError(js, f"{where}: expected a sampling rate > 0 Hz, got {raw!r}")
     names = [r["name"] for r in channels]
     data = _read_samples(tsv, names)
 
