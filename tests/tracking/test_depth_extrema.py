@@ -28,7 +28,7 @@ def test_five_extrema_are_head_hands_feet(body, azimuth):
     z, _ = render_depth(V, body.decimated.faces, KINECT_V1_320x240, cam, cull_backfaces=True)
     ex = geodesic_extrema(z, KINECT_V1_320x240, cam)
     lab = ex.labelled()
-    assert set(lab) == set(LABELS)
+    assert set(lab) == set(LABELS) and not ex.cut_bottom
     eff = V[effector_vertices(body)]
     for k, n in enumerate(LABELS):
         # the extremum is a 2-cm grid node of the seen surface near the end-effector vertex
@@ -56,4 +56,4 @@ def test_skeltrack_head_and_hands_are_found():
         u = {n: ex.pixels[ex.labels.index(n), 0] for n in ("head", "lhand", "rhand")}
         assert u["rhand"] < u["head"] < u["lhand"], f.name  # the person faces the camera: left hand on the right
         # the bodies are cut off by the bottom of the image: no feet
-        assert "lfoot" not in lab and "rfoot" not in lab, f.name
+        assert ex.cut_bottom and "lfoot" not in lab and "rfoot" not in lab, f.name

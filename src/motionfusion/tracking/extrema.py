@@ -103,6 +103,7 @@ class Extrema:
     centre: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     n_nodes: int = 0
     grid: FrameGrid | None = None
+    cut_bottom: bool = False  # the person runs out of the bottom of the image
 
     def labelled(self) -> dict:
         """{label: (3,) point} of the labelled extrema."""
@@ -225,8 +226,9 @@ def geodesic_extrema(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, 
     gi, gj = idx // w, idx % w
     pix = np.stack([gj * s + 0.5 * s, gi * s + 0.5 * s], axis=1)
     border = (pix[:, 0] < b) | (pix[:, 0] > W - b) | (pix[:, 1] < b) | (pix[:, 1] > H - b)
+    bottom = valid.reshape(grid.height, grid.width)[-1]
     ex = Extrema(P[idx].copy(), pix, grid.dist_centre[idx].copy(), border, [""] * len(idx), grid.centre.copy(),
-                 int(valid.sum()), grid)
+                 int(valid.sum()), grid, bool(bottom.sum() > max(3, 0.05 * grid.width)))
     if label:
         up = np.array([0.0, 0.0, 1.0]) if as_pose(pose) is not None else np.array([0.0, -1.0, 0.0])
         cam = as_pose(pose).t if as_pose(pose) is not None else np.zeros(3)
@@ -272,8 +274,8 @@ def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOpt
     effectors (Hungarian assignment, pairs farther than ``gate`` metres rejected); the rest by the
     body frame: feet = the lowest extrema well below the centre, head = the extremum above the
     centre nearest the torso axis, hands = the rest; left/right by the side (left = up × front).
-    A foot must also be at least 0.6 m (a leg) from the centre along the body: the bottom of a
-    torso cut off by the image is not a foot.
+    A body that runs out of the bottom of the image (``ex.cut_bottom``: the person's grid covers
+    more than 5 % of the bottom row) has no feet in view: the bottom of a cut-off torso is not a foot.
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     f = np.asarray(front, float)
@@ -296,15 +298,15 @@ def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOpt
             for a, b in zip(r, c):
                 i, n = ok[a], names[b]
                 # the body frame still rules: a foot well below the centre, the head above it
-                plausible = (hz[i] < -0.3 and ex.geodesic[i] >= 0.6) if n.endswith("foot") else \
+                plausible = (hz[i] < -0.3 and not ex.cut_bottom) if n.endswith("foot") else \
                     (hz[i] > 0.1 if n == "head" else True)
                 if C[a, b] < gate and plausible:
                     labels[i] = n
     free = [i for i in ok if not labels[i]]
     used = set(labels)
     # feet: well below the centre, the lowest first
-    # a foot is a leg's length away along the body (≥ 0.6 m from the centre, squatting or sitting too)
-    feet = sorted([i for i in free if hz[i] < -0.45 and ex.geodesic[i] >= 0.6], key=lambda i: hz[i])[:2]
+    # no feet where the body runs out of the image at the bottom (an upper body: the legs are not in view)
+    feet = [] if ex.cut_bottom else sorted([i for i in free if hz[i] < -0.45], key=lambda i: hz[i])[:2]
     feet_lab = [n for n in ("lfoot", "rfoot") if n not in used]
     if len(feet) == 2 and len(feet_lab) == 2:
         a, b = feet if lat[feet[0]] > lat[feet[1]] else feet[::-1]
