@@ -272,6 +272,35 @@ def make_sensor(skeleton: Skeleton, name: str, bone: str, along: float = 0.5, x=
     return SensorSpec(name=name, bone=b, bone_name=skeleton.names[b], position=pos, rotation=q_bone_sensor)
 
 
+def _check_entries(path, entries) -> None:
+    """A layout file's "sensors" must be a list of {"bone": str, "name"?: str, "along"?: number, …}."""
+    from ..errors import FormatError
+
+    if not isinstance(entries, list):
+        raise FormatError(path, f'"sensors": expected a list of {{"name", "bone", …}} objects, '
+                                f"got {type(entries).__name__}")
+    for i, e in enumerate(entries):
+        if not isinstance(e, dict) or not isinstance(e.get("bone"), str):
+            raise FormatError(path, f'"sensors"[{i}]: expected an object with a "bone" name '
+                                    f'(e.g. {{"name": "wrist_l", "bone": "forearm_l", "along": 0.9}}), got {e!r}')
+        along = e.get("along", 0.5)
+        if isinstance(along, bool) or not isinstance(along, (int, float)) or not np.isfinite(along):
+            raise FormatError(path, f'"sensors"[{i}] ({e.get("name", e["bone"])}): "along" must be a number '
+                                    f"(fraction of the bone, 0 at its joint, 1 at its tip), got {along!r}")
+
+        def _vec3(v):
+            return (isinstance(v, list) and len(v) == 3
+                    and all(isinstance(c, (int, float)) and not isinstance(c, bool) and np.isfinite(c) for c in v))
+
+        x = e.get("x", "bone")
+        if x not in ("bone", "up") and not (_vec3(x) and any(x)):
+            raise FormatError(path, f'"sensors"[{i}] ({e.get("name", e["bone"])}): "x" (the sensor\'s X axis) must '
+                                    f'be "bone", "up" or a non-zero [x, y, z] in the bone frame, got {x!r}')
+        if e.get("offset") is not None and not _vec3(e["offset"]):
+            raise FormatError(path, f'"sensors"[{i}] ({e.get("name", e["bone"])}): "offset" must be [x, y, z] '
+                                    f"in metres (bone frame), got {e['offset']!r}")
+
+
 def layout(skeleton: Skeleton, spec) -> list[SensorSpec]:
     """Resolve a layout: a preset name, a path to a JSON file, or a list of dicts."""
     if isinstance(spec, str) and spec in PRESETS:
@@ -288,6 +317,7 @@ def layout(skeleton: Skeleton, spec) -> list[SensorSpec]:
             from ..errors import FormatError
 
             raise FormatError(path, f"expected JSON {{\"sensors\": [{{\"name\", \"bone\", …}}]}} ({e})") from None
+        _check_entries(path, entries)
     else:
         entries = list(spec)
     rest = _rest_frame(skeleton)
