@@ -30,7 +30,7 @@ def _clips(actors):
 
 @pytest.fixture(scope="module")
 def kb():
-    clips = _clips({"dg", "mm", "tr"})
+    clips = _clips({"dg", "mm"})
     return KnowledgeBase.from_motions([m for _, m in clips], layouts=("tautges2011", "dip6"), rate=RATE,
                                       clips=[{"file": r["file"], "label": r["hdm05_class"], "actor": r["actor"]}
                                              for r, _ in clips])
@@ -61,18 +61,20 @@ def test_held_out_actor_beats_the_mean_pose(kb, held_out):
 
 def test_a_database_clip_is_found_again(kb):
     """A clip of the knowledge base, exact sensors: the graph follows it (long paths), the pose is its own."""
-    i = 3
+    # a clip of the reference actor: its poses on the reference skeleton are the ones its features came from
+    i = next(j for j in range(1, len(kb.clips)) if kb.clips[j]["actor"] == kb.clips[0]["actor"])
     a, b = kb.starts[i], kb.stops[i]
     sk = kb.skeleton
     m = kb.poses[a:b]
     stream, _ = simulate_layout(m, "tautges2011", rate=RATE)
-    for synth in ("nn", "gn"):
+    # nn: the clip's own frames; gn on the best neighbour with the pose and smoothness priors: the
+    # optimum is the clip again (the acceleration control prior is left out: it follows the 10 Hz
+    # low-passed accelerations, not the raw poses' second differences)
+    for synth, kw in (("nn", {}), ("gn", {"sigma_ctrl": None, "n_synth": 1})):
         res = reconstruct(stream, kb, layout="tautges2011", feature="a",
-                          params=ReconstructionParams(synthesis=synth, k=16), reconstructor=None)
+                          params=ReconstructionParams(synthesis=synth, k=16, **kw))
         e = motion_errors(res.motion, m)
-        # nn: the clip's own frames (mm); gn: the control prior follows the 10 Hz low-passed
-        # accelerations, which differ from the raw poses' second differences by a few cm of pose
-        assert e["joint_position_error_cm"] < (1.0 if synth == "nn" else 4.0), (synth, e)
+        assert e["joint_position_error_cm"] < 1.0, (synth, e)
         assert np.median(res.path_length[5:]) >= 5
     nn = reconstruct(stream, kb, layout="tautges2011", feature="a", params=ReconstructionParams(synthesis="nn", k=16))
     assert np.mean((nn.neighbours >= a) & (nn.neighbours < b)) > 0.9

@@ -95,6 +95,8 @@ class ReconstructionParams:
         Path-cost forgetting factor.
     n_synth : int
         Neighbours that enter synthesis.
+    weight_power : float
+        Their weights are (cost + 0.1·min cost)^−power (1: inverse distance).
     synthesis : {"nn", "average", "gn"}
     gn_iterations : int
     window : tuple of int
@@ -119,6 +121,7 @@ class ReconstructionParams:
     max_len: int = 30
     decay: float = 0.9
     n_synth: int = 16
+    weight_power: float = 1.0
     synthesis: str = "gn"
     gn_iterations: int = 2
     window: tuple = DEFAULT_WINDOW
@@ -287,7 +290,7 @@ class Reconstructor:
             score = d
         sel = order[: self.p.n_synth]
         s = score[sel]
-        w = 1.0 / (s + 0.1 * s.min() + 1e-9)
+        w = (s + 0.1 * s.min() + 1e-9) ** -self.p.weight_power
         return idx[sel], w / w.sum(), int(L[order[0]])
 
     def _stage1(self, nb, w):
