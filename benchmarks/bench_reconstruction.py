@@ -14,8 +14,9 @@ Protocol
   v_a (Tautges), v_â, v_ĝ; 6 IMUs (``dip6``: forearms, lower legs, head, pelvis) with the
   root-relative orientation feature; each with the lazy neighbourhood graph and without
   (per-frame nearest neighbours); baselines: the mean pose, the single nearest neighbour.
-  Two ``*_exactq`` rows use the exact virtual orientations instead of the filter's — an upper
-  bound showing how much the orientation estimates cost, not the protocol.
+  The ``*_vqf`` rows use VQF's orientations (same noisy samples) and the ``*_exactq`` rows the
+  exact virtual ones instead of our filter's — references showing how much the orientation
+  estimates cost, not the protocol.
 * **Bandai walks, leave-styles-out (3 folds of 5 styles)** for the main 4- and 6-sensor variants.
 * **Kiel (real accelerometers).** Knowledge base: all Bandai walks (30 fps BVH). Input: the
   Kiel forearm and ankle accelerometers (Tautges's wrists and ankles; g → m/s² detected by the
@@ -64,12 +65,15 @@ VARIANTS = {  # name → (layout, feature, params)
     "6imu_orientation_graph": ("dip6", "orientation", dict(graph=True, synthesis="average")),
     "6imu_orientation_graph_gn": ("dip6", "orientation", dict(graph=True)),
     "6imu_orientation_nograph_gn": ("dip6", "orientation", dict(graph=False)),
-    # upper bounds: the exact virtual orientations instead of the filter's (not the protocol)
+    # references, not the protocol: VQF's orientations (Laidig & Seel 2023) and the exact virtual ones
+    "4acc_ghat_graph_vqf": ("tautges2011", "ghat", dict(graph=True)),
+    "6imu_orientation_graph_gn_vqf": ("dip6", "orientation", dict(graph=True)),
     "4acc_ghat_graph_exactq": ("tautges2011", "ghat", dict(graph=True)),
     "6imu_orientation_graph_gn_exactq": ("dip6", "orientation", dict(graph=True)),
 }
-#: variants that read the exact-orientation streams
-EXACT_Q = ("4acc_ghat_graph_exactq", "6imu_orientation_graph_gn_exactq")
+#: variants that read other orientation streams than our filter's: variant → stream suffix
+OTHER_Q = {"4acc_ghat_graph_exactq": "_exactq", "6imu_orientation_graph_gn_exactq": "_exactq",
+           "4acc_ghat_graph_vqf": "_vqf", "6imu_orientation_graph_gn_vqf": "_vqf"}
 QUICK = ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn")
 METRICS = ("joint_position_error_cm", "sip_error_deg", "angular_error_deg", "jitter_km_s3")
 
@@ -78,10 +82,10 @@ def _test_inputs(m, rate, max_frames, seed):
     """Noisy virtual sensors of a test clip, orientations from our filter; truth at the KB rate."""
     out = {}
     for lay in ("tautges2011", "dip6"):
-        for est in ("ours", None):
+        for est, suffix in (("ours", ""), (None, "_exactq"), ("vqf", "_vqf")):
             s, _ = simulate_layout(m, lay, rate=rate, noise=NoiseModel(), rng=np.random.default_rng(seed),
                                    estimate=est)
-            out[lay if est else lay + "_exactq"] = s[:max_frames]
+            out[lay + suffix] = s[:max_frames]
     truth = m.resample(rate)[:max_frames]
     return out, truth
 
@@ -121,7 +125,7 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label):
             per_var["mean_pose"].append(motion_errors(mp, truth))
             for v in variants:
                 lay, feat, _ = VARIANTS[v]
-                key = lay + "_exactq" if v in EXACT_Q else lay
+                key = lay + OTHER_Q.get(v, "")
                 res = reconstruct(streams[key], sub, layout=lay, feature=feat, reconstructor=recs[v])
                 per_var[v].append(motion_errors(res.motion, truth))
                 secs[v].append(res.seconds)
@@ -291,9 +295,9 @@ def main():
     h, kb_frames, t_kb = hdm05(a, variants)
     print(f"\nHDM05 leave-one-actor-out (5 folds; KB {kb_frames} frames at 60 Hz, built in {t_kb:.1f} s; "
           f"test: first take of each class of the held-out actor, first {a.max_frames} frames, noise on, filter orientations)")
-    print(f"{'variant':28s} {'JPE cm':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} {'lat ms':>7s}")
+    print(f"{'variant':33s} {'JPE cm':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} {'lat ms':>7s}")
     for v, r in h.items():
-        print(f"{v:28s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
+        print(f"{v:33s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
               f"{r['jitter_km_s3']:7.3f} {r.get('fps', float('nan')):7.1f} {r.get('latency_ms', float('nan')):7.2f}")
     out = {"hdm05_loao": h}
     kb_full = KnowledgeBase.from_motions([load_clip(r) for r in read_clip_list(SHARED / "mocap_hdm05_cut" /
@@ -308,12 +312,13 @@ def main():
     have_bandai = (SHARED / "mocap_bandai_namco_1").is_dir() and not a.no_bandai
     if have_bandai:
         files, motions = bandai_walks()
-        bv = [v for v in ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn", "4acc_ghat_graph_exactq",
+        bv = [v for v in ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn", "4acc_ghat_graph_vqf",
+                          "6imu_orientation_graph_gn_vqf", "4acc_ghat_graph_exactq",
                           "6imu_orientation_graph_gn_exactq") if v in variants]
         b, folds = bandai(a, bv, files, motions)
         print(f"\nBandai walks, leave-styles-out (3 folds: {folds}); test: take 001 of each held-out style")
         for v, r in b.items():
-            print(f"{v:28s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} "
+            print(f"{v:33s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} "
                   f"{r['angular_error_deg']:7.2f} {r['jitter_km_s3']:7.3f}")
         out["bandai_loso"] = b
     if have_bandai and (SHARED / "bids_motion_kiel_sample").is_dir():
