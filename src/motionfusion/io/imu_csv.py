@@ -55,7 +55,8 @@ time as s — and the unit checks below catch the usual mistakes.
 
 Unit checks (every dialect, after conversion): a log in m/s² holds gravity somewhere (no |a|
 reaching 3 m/s²: acc in g?), its median |a| is not far below gravity (< 4 m/s²: the
-gravity-free "linear acceleration" a phone app also exports?), |ω| stays below 50 rad/s (else
+gravity-free "linear acceleration" a phone app also exports?) nor far above it (> 30 m/s²: m/s²
+values under a "(g)" header?), |ω| stays below 50 rad/s (else
 °/s?), the median time step is below 1 s (else ms?).
 
 Errors are :class:`~motionfusion.errors.FormatError` with ``path:line: column …: …``.
@@ -94,6 +95,7 @@ NOMINAL_FIELD_UT = 50.0
 #: in °/s exceeds it at the first brisk turn; an IMU log is sampled faster than 1 Hz
 _MIN_ACC_MAX = 3.0      # m/s²
 _MIN_ACC_MEDIAN = 4.0   # m/s²: below, the log holds gravity-free acceleration
+_MAX_ACC_MEDIAN = 30.0  # m/s² (≈ 3 g): above, the values were in m/s² under a g (or mg) header
 _MAX_GYR = 50.0         # rad/s
 _MAX_STEP_S = 1.0       # s
 
@@ -159,6 +161,10 @@ def _check_units(path, acc, gyr, lineno):
                                     "gravity-free ('linear'/'user') acceleration? the specific force the "
                                     "accelerometer measures is needed (a phone app's 'acceleration including "
                                     "gravity' / total acceleration)")
+        if np.isfinite(an).any() and np.nanmedian(an) > _MAX_ACC_MEDIAN:
+            raise FormatError(path, f"columns acc_*: the median |a| is {np.nanmedian(an):.4g} m/s² "
+                                    f"({np.nanmedian(an) / G0:.3g} g) after unit conversion, no body motion keeps "
+                                    "that up: a header that says g (or mg) over values in m/s²?")
     if gyr is not None:
         g = np.abs(np.where(np.isnan(gyr), 0.0, gyr)).reshape(len(gyr), -1)
         big = np.flatnonzero(g.max(axis=1) > _MAX_GYR)
@@ -270,8 +276,8 @@ def read_imu_csv(path, name: str | None = None) -> tuple[ImuStream, np.ndarray]:
         nonpos = np.flatnonzero(d <= 0)
         if nonpos.size:
             i = int(nonpos[0]) + 1
-            raise FormatError(path, f"column {plan['time_name']}: time stamps must increase ({t[i]!r} after "
-                                    f"{t[i - 1]!r})", line=lineno[i])
+            raise FormatError(path, f"column {plan['time_name']}: time stamps must increase ({float(t[i]):.9g} after "
+                                    f"{float(t[i - 1]):.9g})", line=lineno[i])
         med = float(np.median(d))
         if med > _MAX_STEP_S:
             raise FormatError(path, f"column {plan['time_name']}: the median step is {med:.6g}, i.e. {1.0 / med:.3g} "
