@@ -84,6 +84,7 @@ class FusionOptions(NamedTuple):
     tau3: float = DEFAULT_TAU3  #: visible-part threshold (§6.2)
     orientation_weight: float = 0.002  #: λ_o of the orientation term [m² per unit-vector residual²]
     orientation_alpha: float = 0.5  #: share of λ_o that visible parts keep
+    fill_hidden: bool = True  #: channels outside χ_act from χ_S^DB (§6.5); False keeps the start pose's
     tracker: TrackerOptions = TrackerOptions()  #: the depth tracker's options (extrema, optimizer, floor)
 
 
@@ -437,7 +438,7 @@ class FusionTracker:
             w_s = o.orientation_weight * (o.orientation_alpha + (1.0 - o.orientation_alpha) * (1.0 - vb))
         else:
             act = np.intersect1d(act_all, self.all_active)
-        fill = chi_s is not None and not use_term
+        fill = chi_s is not None and not use_term and o.fill_hidden
         results = {}
         for name, ch0 in hyp.items():
             ch0 = np.array(ch0, dtype=float)
