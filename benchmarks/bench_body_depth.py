@@ -5,6 +5,10 @@ rendered by our numba z-buffer; the peer casts one ray per pixel through Intel E
 (``embreex``) on the same posed mesh and camera (its scene rebuilt per frame, as a moving body
 needs, and — as a lower bound on its cost — built once). Depth agreement is reported.
 
+Also the sensor models (``sensors.depth_noise``, structured light and ToF) on those ideal
+frames: CPU ms per frame on one core, ours against the full-frame NumPy implementation they
+replaced (kept as the twin in ``tests/sensors/test_depth_noise_twin.py``).
+
 Also collected (from ``benchmarks/bench_body.py`` in a subprocess of this run): skinning time,
 anny's forward pass on the same mesh and pose (where anny is installed) and the held-out PCA
 vertex error for R = 5, 13, 30.
@@ -42,6 +46,57 @@ def fps_of(fn, n_frames, rounds=3):
             fn(k)
         best = min(best, time.perf_counter() - t)
     return n_frames / best
+
+
+def noise_figures(body, ch, pose_cam, n_frames=8, rounds=3):
+    """CPU ms per frame (time.process_time, pinned to one core) of the sensor models on ideal
+    body frames (decimated mesh, kick clip), ours against the full-frame NumPy implementation
+    they replaced (the twin in tests/sensors/test_depth_noise_twin.py), same frames and seeds."""
+    sys.path.insert(0, str(ROOT / "tests" / "sensors"))
+    from test_depth_noise_twin import twin_structured_light, twin_tof
+
+    from motionfusion.sensors.depth_noise import simulate_structured_light, simulate_tof
+
+    F = body.mesh("decimated").faces
+    ks = np.linspace(0, ch.shape[0] - 1, n_frames).astype(int)
+    V = [body.pose(None, ch[k], mesh="decimated").vertices for k in ks]
+    aff = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(aff)})
+    out = {}
+    try:
+        for cam in ("kinect1", "kinect1-320"):
+            intr = camera_intrinsics(cam)
+            key = f"{intr.width}x{intr.height}"
+            Z = [render_depth(v, F, intr, pose_cam, cull_backfaces=True)[0] for v in V]
+            runs = {
+                "structured_light": (lambda z, r: simulate_structured_light(z, intr, r),
+                                     lambda z, r: twin_structured_light(z, intr, r)[0]),
+                "tof": (lambda z, r: simulate_tof(z, intr, r), lambda z, r: twin_tof(z, intr, r)[0]),
+            }
+            for name, (ours, ref) in runs.items():
+                for tag, fn in (("", ours), ("_numpy_reference", ref)):
+                    fn(Z[0], np.random.default_rng(0))
+                    best = np.inf
+                    for _ in range(rounds):
+                        t = time.process_time()
+                        for i, z in enumerate(Z):
+                            fn(z, np.random.default_rng(i))
+                        best = min(best, (time.process_time() - t) / len(Z))
+                    out[f"noise_ms_per_frame_{name}_{key}{tag}"] = round(best * 1e3, 2)
+                out[f"noise_speedup_{name}_{key}"] = round(
+                    out[f"noise_ms_per_frame_{name}_{key}_numpy_reference"]
+                    / out[f"noise_ms_per_frame_{name}_{key}"], 1)
+            out[f"noise_structured_light_bit_identical_{key}"] = all(
+                np.array_equal(ours_z, ref_z, equal_nan=True) for ours_z, ref_z in (
+                    (simulate_structured_light(z, intr, np.random.default_rng(i)),
+                     twin_structured_light(z, intr, np.random.default_rng(i))[0])
+                    for i, z in enumerate(Z)))
+    finally:
+        os.sched_setaffinity(0, aff)
+    out["noise_note"] = ("CPU time on one core, ideal frames of the kick clip; ToF default = Gaussian "
+                         "shot noise per sample pair (same statistics, different stream than the "
+                         "Poisson reference)")
+    return out
 
 
 def main():
@@ -112,6 +167,8 @@ def main():
     except ImportError as e:
         res["peer"] = f"embreex not importable ({e}); install the [peers] extra"
         res["peer_render_fps_320x240"] = None
+
+    res.update(noise_figures(body, ch, pose_cam))
 
     # skinning / anny / PCA figures from bench_body.py (same run, subprocess)
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_body.py")], capture_output=True, text=True)

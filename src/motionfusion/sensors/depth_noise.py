@@ -61,7 +61,9 @@ distance r is ``φ = 4π f_mod r / c``; it wraps, so distances are only known mo
 
 * **amplitude**: ``S = amplitude_1m · ρ · cos θ / r²`` photo-electrons (Lambertian target of
   reflectivity ρ, co-located source), offset ``B = ambient + S / modulation_contrast``;
-* **shot noise**: each sample is Poisson(A_k) electrons plus Gaussian read noise, so
+* **shot noise**: each sample is Poisson(A_k) electrons plus Gaussian read noise (above
+  ``gaussian_shot_above`` = 1000 e⁻ the Gaussian N(A_k, A_k) stands in for the Poisson law,
+  and the noise of the two differences that give the phase is drawn directly), so
   ``σ_φ ≈ √B / (√2 S)`` and ``σ_r = c σ_φ / (4π f_mod)``: the noise shrinks as the amplitude
   grows (:func:`tof_range_sigma`). The default amplitudes give σ_r ≈ 3.4 mm at 1.3 m and
   ≈5.4 mm at 2 m on a white target, the few-millimetre repeatability reported for the
@@ -76,6 +78,18 @@ distance r is ``φ = 4π f_mod r / c``; it wraps, so distances are only known mo
   reported as NaN (the SR4000's confidence map plays that role).
 * Not modelled: multi-path (thesis Fig. 2.10b), motion artefacts, saturation, systematic
   "wiggling" error, temperature drift.
+
+Implementation
+--------------
+Sensor simulators (e.g. BlenSor, Gazebo's depth-camera plugins) are whole applications, not
+functions on a depth image with these physics, so the per-pixel work is our own: numba kernels in :mod:`._depth_noise_kernels` (normals,
+discontinuities, shadow sweep, edge band; ToF phasors, demodulation). Structured light works
+in the bounding box of the finite pixels (a rendered body fills ~5 % of a frame) but keeps
+every random draw full frame and in the original order, so a seed gives bit-for-bit the image
+of the straightforward full-frame NumPy version (kept as a twin in the tests); what remains is
+mostly drawing the three normal fields. ToF's reference stream (Poisson per sample) is
+``gaussian_shot_above=math.inf``. At 640×480 on one core: structured light ≈ 15 ms per body
+frame (was ≈ 110 ms), ToF ≈ 11 ms (was ≈ 113 ms); see ``benchmarks/bench_body_depth.py``.
 """
 from __future__ import annotations
 
@@ -85,10 +99,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import ndimage
 
-from .depth_camera import (
-    SPEED_OF_LIGHT, CameraIntrinsics, depth_to_range, normals_from_depth, incidence_cosine,
-    range_to_depth,
-)
+from .depth_camera import SPEED_OF_LIGHT, CameraIntrinsics, incidence_cosine
 from ..errors import ParameterError
 from . import _depth_noise_kernels as _k
 
@@ -294,7 +305,6 @@ def simulate_structured_light(depth, intrinsics: CameraIntrinsics, rng: np.rando
     if random and rng is None:
         raise ParameterError("this StructuredLightModel has random effects: pass a "
                          "numpy.random.Generator (or use model.ideal())")
-    H, W = z.shape
     scale = intrinsics.fx / m.focal_px
     # Everything but the projector shadow and the random draws happens in the bounding box
     # of the finite pixels (every pixel outside is NaN in the output); the draws stay full
