@@ -287,6 +287,11 @@ def describe(path, asf=None, *, camera=None, size=None, depth_scale: float = 100
                          f"{pre}duration_s": round(u["samples"] / u["rate"], 3)})
             info.update(fields=" ".join(u["fields"]),
                         frame=u["frame"], units="q [wxyz], acc m/s^2, gyr rad/s, mag uT, pos m")
+        for name in ("database", "templates", "shape", "scan"):
+            for k, v in d.get(name, {}).items():
+                if v is None or v == "" or v == []:
+                    continue
+                info[f"{name}_{k}"] = " ".join(map(str, v)) if isinstance(v, list) else v
         if "depth" in d["groups"]:
             dd = _depth.describe_depth(path, camera=camera)
             info.update({k if k.startswith("depth") else f"depth_{k}": v for k, v in dd.items() if k != "kind"})

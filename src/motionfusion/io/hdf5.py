@@ -548,7 +548,8 @@ def describe_h5(path) -> dict:
     -------
     info : dict
         ``format_version``, ``groups`` and, where present, ``motion`` (frames, channels, rate,
-        bones) and ``imu`` (sensors, samples, rate, fields, frame).
+        bones), ``imu`` (sensors, samples, rate, fields, frame) and the headline facts of
+        ``database``, ``templates``, ``shape`` and ``scan`` groups (clips, classes, views, …).
 
     Raises
     ------
@@ -581,7 +582,61 @@ def describe_h5(path) -> dict:
             n = next(int(g[k].shape[0]) for k in FIELDS if k in g)
             out["imu"] = {"sensors": read_strings(g["names"]), "samples": n, "rate": float(g.attrs["rate"]),
                           "fields": [k for k in FIELDS if k in g], "frame": str(g.attrs.get("frame", ""))}
+        for name, summary in _SUMMARIES.items():
+            if name in f and isinstance(f[name], h5py.Group):
+                try:
+                    out[name] = summary(f[name])
+                except (KeyError, ValueError, TypeError, json.JSONDecodeError):
+                    out[name] = {}  # a layout this summary does not know: `info` still names the group
     return out
+
+
+def _attr_text(v) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def _attr_json(g, key, default):
+    return json.loads(_attr_text(g.attrs[key])) if key in g.attrs else default
+
+
+def _summary_database(g) -> dict:
+    labels = read_strings(g["labels"]) if "labels" in g else []
+    clips = g.get("clips")
+    n = next((int(clips[k].shape[0]) for k in clips), 0) if isinstance(clips, h5py.Group) else 0
+    return {"clips": n, "frames": len(labels), "classes": len(set(labels)),
+            "label_column": _attr_text(g.attrs.get("label_column", "")), "layout": _attr_text(g.attrs.get("layout", "")),
+            "sensors": _attr_json(g, "sensor_names", []), "features": _attr_json(g, "features", []),
+            "rate_hz": float(g.attrs["rate"]) if "rate" in g.attrs else None}
+
+
+def _summary_templates(g) -> dict:
+    keys = sorted(g, key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))  # "10" after "9"
+    classes = [_attr_text(g[k].attrs.get("label", k)) for k in keys if isinstance(g[k], h5py.Group)]
+    return {"classes": len(classes), "labels": classes, "label_column": _attr_text(g.attrs.get("label_column", "")),
+            "layout": _attr_text(g.attrs.get("layout", "")), "features": _attr_text(g.attrs.get("features", "")),
+            "rate_hz": float(g.attrs["rate"]) if "rate" in g.attrs else None}
+
+
+def _summary_shape(g) -> dict:
+    out = {"n_shape": int(g["phi"].shape[0]), "poses": int(g["poses"].shape[0]) if "poses" in g else 0,
+           "residual_mm": round(float(g.attrs["residual_mm"]), 3) if "residual_mm" in g.attrs else None,
+           "inputs": _attr_json(g, "inputs", [])}
+    if "rest_vertices" in g:
+        z = np.asarray(g["rest_vertices"][:, 2])
+        out["height_m"] = round(float(z.max() - z.min()), 3)
+    return out
+
+
+def _summary_scan(g) -> dict:
+    d = g["depth"]
+    return {"views": int(d.shape[0]), "resolution": f"{d.shape[2]}x{d.shape[1]}",
+            "camera": _attr_text(g.attrs.get("camera_name", g.attrs.get("camera", ""))),
+            "noise": _attr_text(g.attrs.get("noise", "")), "body": _attr_text(g.attrs.get("body", ""))}
+
+
+#: headline facts of the other groups (written by db build, templates learn, shape fit, scan)
+_SUMMARIES = {"database": _summary_database, "templates": _summary_templates, "shape": _summary_shape,
+              "scan": _summary_scan}
 
 
 _dumps = dumps_json  # older private names, kept for modules not yet moved to the public ones
