@@ -27,10 +27,26 @@ def _bone_map_opt(sp) -> None:
                          'forearm_l, hand_l, thigh_l, shank_l, foot_l, toes_l, … _r)')
 
 
+def _describe_sharded(path) -> dict:
+    """`info` of a sharded database folder (`db build --shard-clips`): what the folder holds."""
+    from ..retrieval.shards import ShardedDatabase
+
+    db = ShardedDatabase(path)
+    labels = [c.label for c in db.clips]
+    return {"file": str(path), "format": "folder", "kind": "sharded database", "shards": len(db.shards),
+            "clips": len(db.clips), "frames": int(db.n_frames), "classes": len(set(labels)),
+            "label_column": db.label_column, "layout": db.layout, "sensors": " ".join(db.sensor_names),
+            "features": " ".join(db.feature_names), "rate_hz": db.rate}
+
+
 def cmd_info(a) -> int:
     from ..io.formats import describe
+    from ..retrieval.shards import is_sharded
 
-    d = describe(a.file, asf=a.asf, camera=a.camera, size=a.size, depth_scale=a.depth_scale, c3d_up=a.c3d_up)
+    if is_sharded(a.file):
+        d = _describe_sharded(a.file)
+    else:
+        d = describe(a.file, asf=a.asf, camera=a.camera, size=a.size, depth_scale=a.depth_scale, c3d_up=a.c3d_up)
     if a.format == "table":
         print_table(kv_rows(d))
     else:

@@ -152,10 +152,14 @@ class ShardedDatabase:
             meta = json.loads(f.read_text())
         except json.JSONDecodeError as e:
             raise FormatError(f, f"bad JSON: {e.msg}", line=e.lineno) from None
-        if meta.get("format") != "motionfusion-sharded-database":
+        if not isinstance(meta, dict) or meta.get("format") != "motionfusion-sharded-database":
             raise FormatError(f, "not a motionfusion sharded database index")
+        shards = meta.get("shards")
+        if (not isinstance(shards, list) or not shards
+                or not all(isinstance(s, dict) and isinstance(s.get("file"), str) for s in shards)):
+            raise FormatError(f, '"shards": expected a non-empty list of {"file": "shard-00000.h5", …}')
         self.scheduler = scheduler
-        self.shard_paths = [self.path / s["file"] for s in meta["shards"]]
+        self.shard_paths = [self.path / s["file"] for s in shards]
         missing = [p for p in self.shard_paths if not p.is_file()]
         if missing:
             raise FormatError(self.path, f"shard {missing[0].name} is missing")
