@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import FormatError, ParameterError
 from ..features.motion_features import compute_features
 from ..features.segmentation import TAU_TRAMPOLINE, TOLERANCE_S
 from ..io.atomic import check_new
@@ -106,7 +106,17 @@ def classify_file(stream_path, templates_path, *, asf=None, segment: str = "none
         raise ParameterError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
     check_new([plot], force=force)
     tset = load_templates(templates_path)
-    truth = read_truth_csv(truth_csv) if truth_csv is not None else None
+    truth = None
+    if truth_csv is not None:
+        name = Path(stream_path).name
+        truth = read_truth_csv(truth_csv, sequence=name.split(".")[0] if "." in name else name)
+        have = {lab for _, _, lab in truth}
+        if truth and not have & set(tset.labels):
+            raise FormatError(truth_csv, f"none of its labels ({', '.join(sorted(have)[:6])}"
+                                         f"{', …' if len(have) > 6 else ''}) is a class of {templates_path} "
+                                         f"({', '.join(tset.labels[:6])}{', …' if len(tset.labels) > 6 else ''}): "
+                                         "the accuracy would be 0 by construction; label the truth with the "
+                                         "templates' classes")
     stream = read_stream(stream_path, tset, asf=asf, rate=rate)
     res = classify_stream(stream, tset, segment, mask=mask, tau=tau, flight_below=flight_below)
     if segment == "none":

@@ -90,8 +90,14 @@ def read_stream(path, tset: TemplateSet, asf=None, rate: float | None = None) ->
     return motion_stream(m, tset.layout, tset.rate, tset.smooth_hz)
 
 
-def read_truth_csv(path) -> list[tuple[float, float, str]]:
-    """Ground truth ``start_s,end_s,label`` rows."""
+def read_truth_csv(path, *, sequence: str | None = None) -> list[tuple[float, float, str]]:
+    """Ground truth ``start_s,end_s,label`` rows.
+
+    A CSV with a ``sequence`` column holding several sequences (as the CMU ``segments.csv``) is
+    cut to the rows of ``sequence`` (the stream file's name without extensions); without
+    ``sequence`` such a file is refused: the times of different takes cannot be compared with one
+    stream.
+    """
     path = Path(path)
     if not path.is_file():
         raise FormatError(path, "no such file")
@@ -100,8 +106,17 @@ def read_truth_csv(path) -> list[tuple[float, float, str]]:
         need = ("start_s", "end_s", "label")
         if rd.fieldnames is None or any(c not in rd.fieldnames for c in need):
             raise FormatError(path, f"expected columns start_s,end_s,label (got {rd.fieldnames})", 1)
+        rows = list(enumerate(rd, 2))
+        seqs = list(dict.fromkeys(r.get("sequence") or "" for _, r in rows)) if "sequence" in rd.fieldnames else []
+        if len(seqs) > 1:
+            if sequence is None or sequence not in seqs:
+                raise FormatError(path, f"holds the moves of {len(seqs)} sequences ({', '.join(seqs[:6])}"
+                                        f"{', …' if len(seqs) > 6 else ''}) in its 'sequence' column"
+                                        + (f", none named {sequence!r} like the stream" if sequence else "")
+                                        + "; keep the stream's rows only")
+            rows = [(i, r) for i, r in rows if r.get("sequence") == sequence]
         out = []
-        for i, r in enumerate(rd, 2):
+        for i, r in rows:
             try:
                 s, e = float(r["start_s"]), float(r["end_s"])
             except ValueError:
