@@ -15,7 +15,9 @@ Structured light:
   (``depth_camera.normals_from_depth`` + ``incidence_cosine``) and the 4-neighbour depth
   discontinuities (``depth_noise.depth_discontinuities``) in a box;
 * :func:`dilate_disk` — pixels within a Euclidean radius of a discontinuity (what
-  ``distance_transform_edt(~disc) <= r`` selected), in a box.
+  ``distance_transform_edt(~disc) <= r`` selected), in a box;
+* :func:`sl_compose` — noise, quantization, angle term, dropouts and range cut from the draws
+  (``arccos`` stays in NumPy: its SIMD version differs from libm's in the last bit).
 
 Time of flight:
 
@@ -26,7 +28,8 @@ Time of flight:
   draws; drawn per sample pair, see there), demodulation (eq. 2.25), range → depth and the
   validity test.
 
-Parameters come as the NamedTuples :class:`CamParams` and :class:`TofParams`.
+Parameters come as the NamedTuples :class:`CamParams`, :class:`SlParams` and
+:class:`TofParams`.
 """
 from __future__ import annotations
 
@@ -99,35 +102,6 @@ def shadow_mask(z, fx, baseline, side):
     return out
 
 
-@numba.njit(cache=True, inline="always")
-def _point(z, i, j, cam):
-    zz = z[i, j]
-    return ((j + 0.5 - cam.cx) / cam.fx) * zz, ((i + 0.5 - cam.cy) / cam.fy) * zz, 1.0 * zz
-
-
-@numba.njit(cache=True, inline="always")
-def _one_sided(z, i, j, di, dj, n, cam):
-    """Forward or backward difference of the cloud at (i, j) along (di, dj), as
-    ``normals_from_depth``'s ``diff``: backward if the forward one is missing (NaN, or the
-    border) or the backward depth change is smaller."""
-    nan = np.nan
-    fz = nan
-    bz = nan
-    if (i + di < n if di else j + dj < n):
-        fz = abs(z[i + di, j + dj] - z[i, j])
-    if (i - di >= 0 if di else j - dj >= 0):
-        bz = abs(z[i, j] - z[i - di, j - dj])
-    if math.isnan(fz) or bz < fz:
-        if (i - di >= 0 if di else j - dj >= 0):
-            a0, a1, a2 = _point(z, i, j, cam)
-            b0, b1, b2 = _point(z, i - di, j - dj, cam)
-            return a0 - b0, a1 - b1, a2 - b2
-        return nan, nan, nan
-    a0, a1, a2 = _point(z, i + di, j + dj, cam)
-    b0, b1, b2 = _point(z, i, j, cam)
-    return a0 - b0, a1 - b1, a2 - b2
-
-
 @numba.njit(cache=True)
 def sl_geometry(z, cam, r0, r1, c0, c1, rel_jump, want_cos, want_disc):
     """Incidence cosine (clipped to [0, 1], 1 where undefined) and discontinuities in the box
@@ -157,8 +131,58 @@ def sl_geometry(z, cam, r0, r1, c0, c1, rel_jump, want_cos, want_disc):
                         break
                 disc[i - r0, j - c0] = hit
             if want_cos:
-                u0, u1, u2 = _one_sided(z, i, j, 0, 1, W, cam)
-                v0, v1, v2 = _one_sided(z, i, j, 1, 0, H, cam)
+                # one-sided differences of the back-projected cloud P = z·(rx, ry, 1), as
+                # normals_from_depth's diff(): backward if the forward one is missing (NaN or
+                # the border) or the backward depth change is smaller; NaN if that is missing
+                # (written out: small tuple-returning helpers made this loop ~4× slower)
+                rx = (j + 0.5 - cam.cx) / cam.fx
+                p0 = rx * zz
+                p1 = ry * zz
+                p2 = 1.0 * zz
+                # along the row (axis 1)
+                fz = np.nan
+                bz = np.nan
+                if j + 1 < W:
+                    fz = abs(z[i, j + 1] - zz)
+                if j >= 1:
+                    bz = abs(zz - z[i, j - 1])
+                if math.isnan(fz) or bz < fz:
+                    if j >= 1:
+                        zo = z[i, j - 1]
+                        rxo = (j - 1 + 0.5 - cam.cx) / cam.fx
+                        u0 = p0 - rxo * zo
+                        u1 = p1 - ry * zo
+                        u2 = p2 - 1.0 * zo
+                    else:
+                        u0 = u1 = u2 = np.nan
+                else:
+                    zo = z[i, j + 1]
+                    rxo = (j + 1 + 0.5 - cam.cx) / cam.fx
+                    u0 = rxo * zo - p0
+                    u1 = ry * zo - p1
+                    u2 = 1.0 * zo - p2
+                # along the column (axis 0)
+                fz = np.nan
+                bz = np.nan
+                if i + 1 < H:
+                    fz = abs(z[i + 1, j] - zz)
+                if i >= 1:
+                    bz = abs(zz - z[i - 1, j])
+                if math.isnan(fz) or bz < fz:
+                    if i >= 1:
+                        zo = z[i - 1, j]
+                        ryo = (i - 1 + 0.5 - cam.cy) / cam.fy
+                        v0 = p0 - rx * zo
+                        v1 = p1 - ryo * zo
+                        v2 = p2 - 1.0 * zo
+                    else:
+                        v0 = v1 = v2 = np.nan
+                else:
+                    zo = z[i + 1, j]
+                    ryo = (i + 1 + 0.5 - cam.cy) / cam.fy
+                    v0 = rx * zo - p0
+                    v1 = ryo * zo - p1
+                    v2 = 1.0 * zo - p2
                 n0 = u1 * v2 - u2 * v1
                 n1 = u2 * v0 - u0 * v2
                 n2 = u0 * v1 - u1 * v0
@@ -166,12 +190,10 @@ def sl_geometry(z, cam, r0, r1, c0, c1, rel_jump, want_cos, want_disc):
                 n0 = n0 / nn
                 n1 = n1 / nn
                 n2 = n2 / nn
-                p0, p1, p2 = _point(z, i, j, cam)
                 if (n0 * p0 + n1 * p1) + n2 * p2 > 0:
                     n0 = -n0
                     n1 = -n1
                     n2 = -n2
-                rx = (j + 0.5 - cam.cx) / cam.fx
                 rn = math.sqrt((rx * rx + ry * ry) + 1.0)
                 c = abs((n0 * (rx / rn) + n1 * (ry / rn)) + n2 * (1.0 / rn))
                 if math.isfinite(c):
@@ -200,6 +222,75 @@ def dilate_disk(disc, radius):
                     if math.sqrt(float(di * di + dj * dj)) <= radius:
                         out[a, b] = True
     return out
+
+
+class SlParams(NamedTuple):
+    """Structured-light constants for :func:`sl_compose` (see ``StructuredLightModel``)."""
+
+    fb: float            # focal_px · baseline
+    sigma: float         # σ_d (native px); 0 = no disparity noise
+    white: float         # √(1 − cloud_fraction)
+    cloudy: float        # √cloud_fraction; 0 = no correlated part
+    subpixel: float      # disparity quantum; 0 = none
+    angle_noise: bool
+    theta_cap: float     # 80° in radians
+    edge_p: float        # edge dropout probability
+    grazing: bool
+    t0: float
+    t1: float
+    near: float
+    far: float
+
+
+@numba.njit(cache=True)
+def sl_compose(zb, w1, corr, w3, theta, band, u_edge, u_graz, shadow, p):
+    """Structured-light output in the box from the draws (``simulate_structured_light``'s
+    NumPy expressions, operation by operation): returns depth (NaN = none) and the edge,
+    grazing and range masks. Empty ``theta``/``band`` mean "not used"; ``shadow`` is the
+    box of the projector-shadow mask."""
+    h, w = zb.shape
+    out = np.empty((h, w))
+    edge = np.zeros((h, w), dtype=np.bool_)
+    graz = np.zeros((h, w), dtype=np.bool_)
+    rmask = np.zeros((h, w), dtype=np.bool_)
+    has_theta = theta.shape[0] > 0
+    has_band = band.shape[0] > 0
+    half_pi = np.pi / 2
+    for i in range(h):
+        for j in range(w):
+            z = zb[i, j]
+            valid = math.isfinite(z) and z > 0
+            d = p.fb / z if z > 0 else np.nan
+            if p.sigma > 0:
+                noise = p.white * w1[i, j]
+                if p.cloudy > 0:
+                    noise += p.cloudy * corr[i, j]
+                d = d + p.sigma * noise
+            if p.subpixel > 0:
+                d = np.rint(d / p.subpixel) * p.subpixel
+            o = p.fb / d if d > 0 else np.nan
+            if p.angle_noise and has_theta:
+                s_ang = 0.0
+                if valid:
+                    th = min(theta[i, j], p.theta_cap)
+                    g = half_pi - th
+                    s_ang = 1e-4 / math.sqrt(z) * (th * th) / (g * g)
+                o = o + s_ang * w3[i, j]
+            e = False
+            if has_band and band[i, j] and valid:
+                e = u_edge[i, j] < p.edge_p
+            gz = False
+            if p.grazing and has_theta and valid:
+                pr = min(max((theta[i, j] - p.t0) / (p.t1 - p.t0), 0.0), 1.0)
+                gz = u_graz[i, j] < pr
+            r = valid and (o < p.near or o > p.far or not math.isfinite(o))
+            edge[i, j] = e
+            graz[i, j] = gz
+            rmask[i, j] = r
+            if shadow[i, j] or e or gz or r or not valid:
+                o = np.nan
+            out[i, j] = o
+    return out, edge, graz, rmask
 
 
 # ----------------------------------------------------------------------- time of flight

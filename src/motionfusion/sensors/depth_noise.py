@@ -331,48 +331,51 @@ def simulate_structured_light(depth, intrinsics: CameraIntrinsics, rng: np.rando
             cosb = np.where(np.isfinite(cos), cos, 1.0)
         theta = np.arccos(cosb)
 
-    d = disparity_from_depth(zb, m.focal_px, m.baseline)
+    # the draws, in the full-frame version's order (only their box is used)
+    e2 = np.zeros((0, 0))
+    w1 = corr = w3 = u_edge = u_graz = band = e2
+    cf = min(max(m.cloud_fraction, 0.0), 1.0)
     if m.sigma_disparity > 0:
-        cf = min(max(m.cloud_fraction, 0.0), 1.0)
-        noise = np.sqrt(1.0 - cf) * rng.standard_normal(z.shape)[box]
+        w1 = _box_copy(rng.standard_normal(z.shape), box)
         if cf > 0:
-            noise += np.sqrt(cf) * _correlated_noise_box(z.shape, m.cloud_sigma_px * scale,
-                                                         rng, box)
-        d = d + m.sigma_disparity * noise
-    if m.subpixel > 0:
-        d = np.round(d / m.subpixel) * m.subpixel
-    outb = depth_from_disparity(d, m.focal_px, m.baseline)
-    if m.angle_noise and theta is not None:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            th = np.minimum(theta, math.radians(80.0))  # the fit covers ≲ 80°
-            s_ang = 1e-4 / np.sqrt(zb) * th ** 2 / (np.pi / 2 - th) ** 2
-        outb = outb + np.where(valid, s_ang, 0.0) * rng.standard_normal(z.shape)[box]
-
+            corr = _correlated_noise_box(z.shape, m.cloud_sigma_px * scale, rng, box)
+    angle = m.angle_noise and theta is not None
+    if angle:
+        w3 = _box_copy(rng.standard_normal(z.shape), box)
+    if want_disc and disc.any():
+        band = _k.dilate_disk(disc, float(m.edge_width_px * scale))
+        u_edge = _box_copy(rng.random(z.shape), box)
+    grazing_on = theta is not None and m.grazing_start_deg < 90.0
+    if grazing_on:
+        u_graz = _box_copy(rng.random(z.shape), box)
     if m.projector_side == 0:
         shadow = np.zeros(z.shape, dtype=bool)
     else:
         shadow = _k.shadow_mask(z, float(intrinsics.fx), float(m.baseline),
                                 1 if m.projector_side > 0 else -1)
-    edge = np.zeros(z.shape, dtype=bool)
-    if want_disc and disc.any():
-        band = _k.dilate_disk(disc, float(m.edge_width_px * scale)) & valid
-        edge[box] = band & (rng.random(z.shape)[box] < m.edge_dropout)
-    grazing = np.zeros(z.shape, dtype=bool)
-    if theta is not None and m.grazing_start_deg < 90.0:
-        t0 = math.radians(m.grazing_start_deg)
-        t1 = math.radians(max(m.grazing_stop_deg, m.grazing_start_deg + 1e-6))
-        p = np.clip((theta - t0) / (t1 - t0), 0.0, 1.0)
-        grazing[box] = valid & (rng.random(z.shape)[box] < p)
-    rng_mask = np.zeros(z.shape, dtype=bool)
-    with np.errstate(invalid="ignore"):
-        rng_mask[box] = valid & ((outb < intrinsics.near) | (outb > intrinsics.far)
-                                 | ~np.isfinite(outb))
-    drop = shadow[box] | edge[box] | grazing[box] | rng_mask[box] | ~valid
+    t0 = math.radians(m.grazing_start_deg)
+    t1 = math.radians(max(m.grazing_stop_deg, m.grazing_start_deg + 1e-6))
+    p = _k.SlParams(float(m.focal_px * m.baseline), float(m.sigma_disparity),
+                    math.sqrt(1.0 - cf), math.sqrt(cf), float(m.subpixel), bool(angle),
+                    math.radians(80.0), float(m.edge_dropout), bool(grazing_on), t0, t1,
+                    float(intrinsics.near), float(intrinsics.far))
+    outb, edgeb, grazb, rangeb = _k.sl_compose(
+        zb, w1, corr, w3, e2 if theta is None else theta, band, u_edge, u_graz, shadow[box], p)
     out = np.full(z.shape, np.nan)
-    out[box] = np.where(drop, np.nan, outb)
+    out[box] = outb
+    edge = np.zeros(z.shape, dtype=bool)
+    grazing = np.zeros(z.shape, dtype=bool)
+    rng_mask = np.zeros(z.shape, dtype=bool)
+    edge[box], grazing[box], rng_mask[box] = edgeb, grazb, rangeb
     if return_masks:
         return out, {"shadow": shadow, "edge": edge, "grazing": grazing, "range": rng_mask}
     return out
+
+
+def _box_copy(a, box):
+    """The box of a full-frame draw as its own array (the frame is freed at once: holding five
+    full-frame draws alive cost more in fresh-page faults than the copies)."""
+    return np.ascontiguousarray(a[box])
 
 
 def _gauss_l2(sigma_px: float, ndim: int) -> float:
@@ -394,7 +397,7 @@ def _correlated_noise_box(shape, sigma_px, rng, box):
     outer = tuple(slice(max(s.start - R, 0), min(s.stop + R, n)) for s, n in zip(box, shape))
     f = ndimage.gaussian_filter(w[outer], sigma_px, mode="reflect")
     inner = tuple(slice(s.start - o.start, s.stop - o.start) for s, o in zip(box, outer))
-    return f[inner] / _gauss_l2(sigma_px, len(shape))
+    return np.ascontiguousarray(f[inner] / _gauss_l2(sigma_px, len(shape)))
 
 
 # =========================================================================== time of flight
