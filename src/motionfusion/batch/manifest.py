@@ -77,7 +77,7 @@ class Manifest:
             except json.JSONDecodeError as e:
                 raise FormatError(self.path, f"not a batch manifest (bad JSON: {e.msg}); move it away to start over",
                                   line=e.lineno) from None
-            if d.get("format") != "motionfusion-batch":
+            if not isinstance(d, dict) or d.get("format") != "motionfusion-batch":
                 raise FormatError(self.path, "not a motionfusion batch manifest")
             self.tasks = dict(d.get("tasks", {}))
 
@@ -93,6 +93,13 @@ class Manifest:
             return False
         rec = e.get("outputs", {})
         return all(Path(o).exists() and rec.get(str(o)) == content_digest(o) for o in outputs)
+
+    def owns_outputs(self, key: str, outputs) -> bool:
+        """True when every existing output of ``key`` is the very file an earlier run recorded
+        (so replacing it loses nothing the user wrote), and at least one exists."""
+        rec = self.tasks.get(key, {}).get("outputs", {})
+        existing = [o for o in outputs if Path(o).exists()]
+        return bool(existing) and all(rec.get(str(o)) == content_digest(o) for o in existing)
 
     def record(self, key: str, fingerprint: str, inputs: dict, argv, outputs, seconds: float) -> None:
         """Record a finished task and rewrite the manifest atomically."""

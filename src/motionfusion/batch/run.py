@@ -164,10 +164,23 @@ def run_batch(tasks: list[Task], *, scheduler=None, manifest=None, progress=Fals
         argv_id = [a for a in t.argv if a != "--force"]
         fp = Manifest.fingerprint(argv_id, ins)
         prints[t.key] = (fp, ins)
-        if man.is_complete(t.key, fp, t.outputs):
+        forced = "--force" in t.argv
+        if not forced and man.is_complete(t.key, fp, t.outputs):
             res.skipped.append(t.key)
-        else:
-            todo.append(t)
+            continue
+        todo.append(t)
+    stale = [t for t in todo if "--force" not in t.argv and any(Path(o).exists() for o in t.outputs)]
+    if stale:
+        # one message before any work, not one "output exists" failure per file
+        t = stale[0]
+        o = next(o for o in t.outputs if Path(o).exists())
+        e = man.tasks.get(t.key)
+        why = (f"written by an earlier run with other options or inputs ({' '.join(e['argv'])})"
+               if e and e.get("fingerprint") != prints[t.key][0] and man.owns_outputs(t.key, t.outputs)
+               else "not written by this batch, or changed since")
+        raise ParameterError(f"{o}: output exists, {why}"
+                             + (f"; so do {len(stale) - 1} more" if len(stale) > 1 else "")
+                             + ". Pass --force to redo and replace them, or choose another --out")
     total = len(todo)
     t0 = time.perf_counter()
     if progress and res.skipped:
