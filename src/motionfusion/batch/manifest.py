@@ -6,9 +6,10 @@
      "tasks": {KEY: {"fingerprint": …, "inputs": {PATH: SHA256}, "argv": […],
                      "outputs": {PATH: SHA256}, "seconds": …}}}
 
-The fingerprint hashes the verb's options and every input's content, so a rerun redoes a file
-when an input or an option changed and skips it only when its outputs are still the ones
-recorded. The manifest is rewritten atomically after every finished file: a batch stopped at
+The fingerprint hashes the verb's options and every input's content, so a rerun skips a file
+only when nothing changed and its outputs are still the ones recorded; a file whose input or
+options changed is redone with ``--force`` (without it the batch stops before any work, naming
+the earlier run's options: its outputs are not replaced unasked). The manifest is rewritten atomically after every finished file: a batch stopped at
 any point keeps what it finished.
 
 Examples
