@@ -667,7 +667,8 @@ def write_depth_pngs(folder, seq: DepthSequence, *, depth_scale: float = 1000.0,
     """Write every frame as a 16-bit PNG (``depth_scale`` units per metre, 0 = none) into ``folder``.
 
     The folder is created if needed; existing PNGs of the same names are not overwritten without
-    ``force``. Returns the paths written.
+    ``force``, and a folder holding other depth frames (which would be read back with these) is
+    refused. Returns the paths written.
     """
     from ..progress import track
 
@@ -677,6 +678,15 @@ def write_depth_pngs(folder, seq: DepthSequence, *, depth_scale: float = 1000.0,
     if folder.exists() and not folder.is_dir():
         raise OutputExistsError(folder)
     paths = [folder / name.format(i=i) for i in range(len(seq))]
+    if folder.is_dir():
+        # a folder of frames is read back whole: frames left from another sequence would join it
+        new = {p.name for p in paths}
+        other = sorted((f for f in folder.iterdir() if f.is_file() and f.suffix.lower() in DEPTH_IMAGE_FORMATS
+                        and f.name not in new), key=_natural_key)
+        if other:
+            raise ParameterError(f"{folder}: holds {len(other)} other depth frame file(s) ({other[0].name}"
+                                 f"{', …' if len(other) > 1 else ''}) that would be read back with the "
+                                 f"{len(paths)} written; write into an empty or new folder")
     if not force:
         for p in paths:
             if p.exists():
