@@ -68,6 +68,10 @@ def cmd_convert(a) -> int:
                           bvh_up=a.bvh_up)
     for w in written:
         log(f"wrote {w}")
+    if str(a.output).lower().endswith(".amc") and not any(str(w).lower().endswith(".asf") for w in written):
+        # an AMC holds no skeleton: say which ASF reads it back (guess_asf may find another one)
+        asf = a.target_asf or a.asf or "the input's ASF"
+        log(f"{a.output} holds poses only: read it with its skeleton, --asf {asf}")
     print_table([{"input": a.input, "output": str(written[-1]), "frames": m.n_frames, "rate_hz": m.rate}], a.format)
     return 0
 
