@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import ParameterError, check_finite
 from .imu import ImuStream
 
 DEG = np.pi / 180.0
@@ -137,6 +138,10 @@ class NoiseModel:
         >>> NoiseModel().scaled(2.0).acc.density
         0.004
         """
+        check_finite("noise scale (--noise)", factor)
+        if factor < 0:
+            raise ParameterError(f"noise scale (--noise): expected a factor ≥ 0 (0 = no noise, 1 = Xsens-MTx-like), "
+                                 f"got {factor!r}")
         f = lambda c: ChannelNoise(c.density * factor, c.bias * factor, c.bias_walk * factor)  # noqa: E731
         return NoiseModel(f(self.acc), f(self.gyr), f(self.mag))
 

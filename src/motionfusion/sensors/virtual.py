@@ -94,7 +94,7 @@ def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     """Zero-phase Butterworth low-pass along time; every NaN-free run of every sensor (axis 1,
     when ``x`` is (N, S, c)) is filtered on its own, runs under 4 samples are left as they are."""
     if not 0 < cutoff < rate / 2:
-        raise ParameterError(f"smooth_hz must lie in (0, {rate / 2}) for a {rate} Hz stream, got {cutoff} "
+        raise ParameterError(f"smooth_hz must lie in (0, {rate / 2:.6g}) for a {rate:.6g} Hz stream, got {cutoff:g} "
                              "(--smooth-hz 0 turns the low-pass off)")
     b, a = signal.butter(4, cutoff / (rate / 2))
 
