@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._files import count_arg, seed_arg
 
 EXAMPLES = {'render': 'motionfusion render clip.amc --asf HDM_bd.asf --camera kinect1 --noise structured-light --imu thesis-ch6 -o seq.h5 --preview seq.png\n  motionfusion render clip.amc --camera-azimuth 90 --camera-distance 2.5 --body subject.obj -o side.h5',
     'body': 'motionfusion body show --shape 2,-1 -o body.png\n  motionfusion body build --force   (needs the [body] extra)'}
@@ -171,10 +172,10 @@ def register(sub, verb) -> None:
                     help="body mesh rendered (default full; the truth vertices are the decimated mesh's)")
     sp.add_argument("--noise", default="structured-light", choices=("none", "structured-light", "tof"))
     sp.add_argument("--imu", default=None, help="also simulate virtual IMUs with this layout (e.g. thesis-ch6)")
-    sp.add_argument("--max-frames", type=int, default=None, help="render only the first N frames of the motion, at its own rate (a 120 Hz clip's first "
+    sp.add_argument("--max-frames", type=count_arg, default=None, help="render only the first N frames of the motion, at its own rate (a 120 Hz clip's first "
                          "120 frames are 1 s: 30 depth frames at 30 Hz)")
     sp.add_argument("--no-floor", action="store_true", help="render the body alone (no floor plane)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_arg, default=0)
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--preview", default=None, help="PNG strip of colour-coded depth frames")
     sp.add_argument("--force", action="store_true")

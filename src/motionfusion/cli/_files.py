@@ -10,6 +10,32 @@ EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1
     'simulate-imu': 'motionfusion simulate-imu clip.amc --asf HDM_bd.asf --sensors thesis-ch3 -o clip_imu.h5 --plot clip_imu.png'}
 
 
+def seed_arg(text: str) -> int:
+    """argparse type of ``--seed``: a whole number ≥ 0 (NumPy's generators refuse negative seeds)."""
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {v}")
+    return v
+
+
+def count_arg(text: str) -> int:
+    """argparse type of counts such as ``--max-frames``: a whole number ≥ 1."""
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {v}")
+    return v
+
+
 def _apply_bone_map(motion, path) -> None:
     """``--bone-map MAP.json``: part → bone overrides, kept in the skeleton's meta where
     :mod:`motionfusion.bodyparts` (sensor presets, retargeting by part) finds them."""
@@ -199,6 +225,6 @@ def register(sub, verb) -> None:
                     help="zero-phase low-pass cut-off before differencing, Hz (default 10, as db build and templates "
                          "learn; 0: off)")
     sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise, scaled (1 = Xsens-MTx-like)")
-    sp.add_argument("--seed", type=int, default=0, help="random seed of the noise")
+    sp.add_argument("--seed", type=seed_arg, default=0, help="random seed of the noise")
     sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
 

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._files import seed_arg
 
 EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch3 -o hdm05.h5\n'
                   '  motionfusion db build library.csv --label-column class -o library_db/ --shard-clips 200 --scheduler local:2',
@@ -155,7 +156,7 @@ def register(sub, verb) -> None:
     sp.add_argument("--rate", type=float, default=50.0, help="retrieval frame rate in Hz (default 50, as the thesis)")
     sp.add_argument("--smooth-hz", type=float, default=10.0, help="low-pass of virtual sensors (0: off; default 10)")
     sp.add_argument("--noise", type=float, default=0.0, help="sensor noise scale (0: clean)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_arg, default=0)
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
     sp.add_argument("--shard-clips", type=int, default=None,
@@ -187,7 +188,7 @@ def register(sub, verb) -> None:
     sp.add_argument("--features", default="a,ahat,ghat")
     sp.add_argument("--exclude-self", action="store_true", help="remove each query's own clip from the document")
     sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise to the queries (scale)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_arg, default=0)
     sp.add_argument("--force", action="store_true", help="replace an earlier report in --out")
     sp.add_argument("--scheduler", default=None, help="search a sharded database's shards on local[:N] or "
                                                       "tcp://HOST:PORT (default: here)")

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ._common import UserError, kv_rows, log, print_table
+from ._files import seed_arg
 
 EXAMPLES = {
     "scan": "motionfusion scan --body BODY.obj -o scan.h5 --camera kinect1 --noise structured-light "
@@ -220,7 +221,7 @@ def register(sub, verb) -> None:
     sp.add_argument("--pose-jitter", type=float, default=15.0, help="how roughly the user matches the "
                     "calibration pose, degrees (arms ±J, legs ±2J/3, the turn ±J; default 15)")
     sp.add_argument("--views", type=int, default=2, help="number of views K (2: front/back, 4: every 90°)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_arg, default=0)
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--force", action="store_true")
 
@@ -274,7 +275,7 @@ def register(sub, verb) -> None:
                 epilog="example:\n  motionfusion body sample --seed 7 -o body7.obj",
                 formatter_class=argparse.RawDescriptionHelpFormatter)
             sp.set_defaults(func=cmd_body_sample)
-            sp.add_argument("--seed", type=int, required=True)
+            sp.add_argument("--seed", type=seed_arg, required=True)
             sp.add_argument("-o", "--output", required=True, help="OBJ or PLY")
             sp.add_argument("--force", action="store_true")
             sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
