@@ -5,7 +5,7 @@ import csv
 import pytest
 
 from motionfusion.datasets import bundled_clips
-from motionfusion.errors import FormatError
+from motionfusion.errors import FormatError, ParameterError
 from motionfusion.jobs.templates import classify_file
 from motionfusion.templates.jobs import read_truth_csv
 from motionfusion.cli import main
@@ -50,3 +50,12 @@ def test_truth_labels_that_are_no_template_class_are_refused(templates, tmp_path
     ok = _csv(tmp_path / "ok.csv", [dict(start_s=0, end_s=1, label="squat1Reps")], ("start_s", "end_s", "label"))
     _, acc = classify_file(clip["path"], templates, truth_csv=ok)
     assert acc == 1.0
+
+
+@pytest.mark.parametrize("kw, name", [({"tolerance_s": -1.0}, "--tolerance"), ({"tau": -1.0}, "--tau"),
+                                      ({"flight_below": float("nan")}, "--flight-below")])
+def test_negative_tolerance_and_thresholds_are_refused(templates, kw, name):
+    # --tolerance -1 gave a silent 0 % accuracy; --tau -1 a segmentation of nothing
+    clip = next(r for r in bundled_clips() if r["actor"] == "tr" and r["hdm05_class"] == "squat1Reps")
+    with pytest.raises(ParameterError, match=name):
+        classify_file(clip["path"], templates, segment="contact", **kw)

@@ -104,6 +104,12 @@ def classify_file(stream_path, templates_path, *, asf=None, segment: str = "none
     """
     if segment not in SEGMENT_MODES:
         raise ParameterError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
+    for name, v, lo in (("tolerance_s (--tolerance, s)", tolerance_s, 0.0), ("tau (--tau, m/s²)", tau, None),
+                        ("flight_below (--flight-below, m/s²)", flight_below, None)):
+        if v is None:
+            continue
+        if not np.isfinite(v) or (v < lo if lo is not None else v <= 0):
+            raise ParameterError(f"{name}: expected a finite number {'≥ 0' if lo is not None else '> 0'}, got {v!r}")
     check_new([plot], force=force)
     tset = load_templates(templates_path)
     truth = None
