@@ -61,8 +61,25 @@ def cmd_scan(a) -> int:
     return 0
 
 
+def _floats(opt: str, text: str, n: int | None = None, what: str = "numbers") -> list[float]:
+    """A comma-separated option of finite numbers (``--facing 0,180``), ``n`` of them if given."""
+    import math
+
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UserError(f"{opt}: expected comma-separated {what}, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise UserError(f"{opt}: values must be finite, got {text!r}")
+    if n is not None and len(vals) != n:
+        raise UserError(f"{opt}: expected {n} {what}, got {len(vals)} ({text!r})")
+    return vals
+
+
 def _views_from_inputs(a):
     """(views, inputs, scan or None) from SCAN.h5 or K depth / cloud files."""
+    import math
+
     import numpy as np
 
     from ..shape.clouds import level_camera_pose, person_cloud, person_from_points, read_points_file
@@ -78,16 +95,19 @@ def _views_from_inputs(a):
         if not is_scan:
             raise UserError(f"{a.inputs[0]}: not a scan (no /scan group); give two depth images or clouds instead")
         sc = read_scan(a.inputs[0])
-        facing = sc.facing if a.facing is None else [float(x) for x in a.facing.split(",")]
+        facing = sc.facing if a.facing is None else _floats("--facing", a.facing, sc.depth.shape[0],
+                                                            "angles in degrees, one per view")
         names = [f"{a.inputs[0]}#view{k}" for k in range(sc.depth.shape[0])]
         return views_from_depth(sc.depth, sc.intrinsics, sc.pose, facing, names=names), names, sc
     K = len(a.inputs)
     if K < 1:
         raise UserError("shape fit: give SCAN.h5 or the depth images / clouds of the views")
-    facing = [360.0 * k / K for k in range(K)] if a.facing is None else [float(x) for x in a.facing.split(",")]
+    facing = ([360.0 * k / K for k in range(K)] if a.facing is None
+              else _floats("--facing", a.facing, K, "angles in degrees, one per view"))
     facing = [f - 360.0 if f > 180 else f for f in facing]
-    if len(facing) != K:
-        raise UserError(f"--facing: {len(facing)} angles for {K} views")
+    if not (math.isfinite(a.unit) and a.unit > 0):
+        raise UserError(f"--unit: expected metres per cloud-file unit > 0 (0.001 for mm), got {a.unit!r}")
+    center_w = _floats("--camera-center", a.camera_center, 3, "coordinates x,y,z in metres")
     views = []
     rng = np.random.default_rng(0)
     for k, path in enumerate(a.inputs):
@@ -95,8 +115,7 @@ def _views_from_inputs(a):
         if ext in (".obj", ".ply"):
             P = read_points_file(path, unit=a.unit, frame=a.cloud_frame)
             P, fl = person_from_points(P, name=path, return_floor=True)
-            center = level_camera_pose().t if a.cloud_frame == "camera" else np.asarray(
-                [float(x) for x in a.camera_center.split(",")])
+            center = level_camera_pose().t if a.cloud_frame == "camera" else np.asarray(center_w)
             views.append(View(P, center, facing=facing[k], name=path, meta={"floor": fl}))
         else:
             from ..io.depth import read_depth
