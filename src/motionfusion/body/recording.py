@@ -324,7 +324,9 @@ def _setup(motion, body, phi, camera, noise, camera_pose, placement, imu, seed, 
         raise ParameterError(f"--rate: expected a frame rate > 0 Hz, got {rate!r}")
     rate = float(rate)
     phi = body._phi(phi)
-    m = motion if math.isclose(rate, motion.rate, rel_tol=1e-9) else motion.resample(rate)
+    # a BVH's "Frame Time: 0.0333333" is 30.00003 Hz: that is the camera's 30 Hz, not a reason to
+    # resample (which blurred every frame by slerp and dropped the last one)
+    m = motion if math.isclose(rate, motion.rate, rel_tol=1e-5) else motion.resample(rate)
     bm = retarget(m, body, phi)
     _, J = body.skeleton(phi).forward_kinematics(bm.channels)
     if camera_pose is None:
