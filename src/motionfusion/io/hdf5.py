@@ -205,7 +205,16 @@ def open_checked(path, group: str | None = None):
                                     f"({FORMAT_VERSION}); upgrade motionfusion")
         if group is not None and group not in f:
             raise FormatError(path, f"no '/{group}' group (has: {', '.join(f.keys()) or 'nothing'})")
-        yield f
+        try:
+            yield f
+        except KeyError as e:
+            # h5py's "object/attribute doesn't exist" while a reader walks the file: an incomplete
+            # or foreign group, the file's fault (a KeyError of ours, e.g. UnknownNameError, passes)
+            msg = str(e.args[0]) if e.args else ""
+            if isinstance(e, ParameterError) or not ("Unable to" in msg or "Can't open attribute" in msg):
+                raise
+            raise FormatError(path, f"incomplete container: a dataset or attribute the reader needs is missing "
+                                    f"({msg})") from None
     finally:
         f.close()
 
