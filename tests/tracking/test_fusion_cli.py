@@ -80,3 +80,15 @@ def test_a_recording_without_imus_is_a_user_error(recording, tmp_path):
     a = _parser().parse_args([str(plain), "--posedb", "db.h5", "-o", str(tmp_path / "t.h5"), "--imu"])
     with pytest.raises(UserError, match="no IMU data"):
         run_track_fused(a, read_depth(str(plain)), body, None, db)
+
+
+def test_the_track_verb_hands_over_to_the_fusion(recording, tmp_path, capsys):
+    from motionfusion.tracking.posedb import write_posedb
+
+    d, seq, body, db = recording
+    write_posedb(tmp_path / "db.h5", db)
+    out = tmp_path / "t.h5"
+    assert main(["track", str(seq), "--posedb", str(tmp_path / "db.h5"), "--imu", "--imu-still", "0.25",
+                 "--fusion", "select", "-o", str(out), "--format", "csv"]) == 0
+    assert read_track(out).mode == "fusion-hybrid"
+    assert "lookup_inertial" in capsys.readouterr().out

@@ -12,7 +12,8 @@ orientations only uses them as they are. Clocks: time_depth = time_IMU + offset,
 ``--imu-offset``, else the calibration file's, else 0. Frames: ``--imu-calibration`` (a
 :class:`~motionfusion.sensors.calibration.Calibration` JSON with the mounting corrections) or,
 by default, estimated from the first ``--imu-still`` seconds with the pose the depth tracker finds
-in the first frame (the person stands still facing the camera).
+in the first frame (the person stands still facing the camera). The subject's ε̄ (eq. 6.6) comes
+from the geodesic extrema of the frames of the same window.
 """
 from __future__ import annotations
 
@@ -31,6 +32,32 @@ def _read_stream(a):
     except (FormatError, KeyError) as e:
         src = a.sequence if a.imu == "" else a.imu
         raise UserError(f"{src}: no IMU data ({e}); render with --imu thesis-ch6 or pass --imu IMU_FILE") from None
+
+
+def _eps_reference(seq, body, phi, db, opts, still_s):
+    """ε̄ of eq. 6.6 from the frames of the first ``still_s`` seconds (at most 10), or None."""
+    import numpy as np
+
+    from ..errors import ParameterError
+    from ..tracking.extrema import frame_grid, geodesic_extrema
+    from ..tracking.inertial import extrema_reference
+    from ..tracking.tracker import Tracker
+
+    tr = Tracker(body, phi, db, seq.intrinsics, seq.pose, options=opts.tracker)
+    t = seq.times
+    n = int(min(10, max(1, np.sum(t <= t[0] + still_s))))
+    geo = []
+    for i in range(n):
+        z = seq.frame(i)
+        g = frame_grid(z, seq.intrinsics, tr.pose, tr.foreground(z), options=opts.tracker.extrema)
+        if g is not None:
+            geo.append(geodesic_extrema(z, seq.intrinsics, tr.pose, grid=g, label=False,
+                                        options=opts.tracker.extrema).geodesic[:5])
+    try:
+        return extrema_reference(geo) if geo else None
+    except ParameterError:
+        log("warning: no frame at the start shows five geodesic extrema; ε (eq. 6.6) is not used")
+        return None
 
 
 def run_track_fused(a, seq, body, phi, db) -> int:
@@ -84,7 +111,8 @@ def run_track_fused(a, seq, body, phi, db) -> int:
     missing = int(np.sum(~np.all(np.isfinite(q), axis=(1, 2))))
     if missing:
         log(f"warning: {missing} depth frames lie outside the IMU recording (tracked by depth only)")
-    res = track_fused(seq, body, phi, db, q, options=opts, calibration_pose=stand,
+    eps_ref = _eps_reference(seq, body, phi, db, opts, a.imu_still)
+    res = track_fused(seq, body, phi, db, q, options=opts, eps_ref=eps_ref, calibration_pose=stand,
                       q_calibration=q[0] if stand is not None else None, progress=True)
     res.meta["imu_calibration"] = cal.to_dict()
     res.meta["imu_source"] = a.imu or a.sequence

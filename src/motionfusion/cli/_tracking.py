@@ -87,6 +87,9 @@ def cmd_track(a) -> int:
             raise UserError(msg + "; rebuild it with `posedb build --shape`, or pass --allow-shape-mismatch")
         log("warning: " + msg)
     seq = _read_seq(a)
+    if a.imu is not None:  # depth + IMU fusion (thesis ch. 6): cli/_fusion.py
+        from ._fusion import run_track_fused
+        return run_track_fused(a, seq, body, phi, db)
     res = track(seq, body, phi, db, options=TrackerOptions(mode=a.mode), progress=True)
     write_track(a.output, res, body=body, force=a.force, sources=[a.sequence, a.posedb])
     log(f"wrote {a.output}")
@@ -288,6 +291,8 @@ def register(sub, verb) -> None:
     sp.add_argument("--preview", default=None, help="video of cloud + tracked mesh + skeleton (.gif, or .mp4 with imageio-ffmpeg)")
     sp.add_argument("--preview-frames", type=int, default=150, help="at most this many frames in the preview")
     sp.add_argument("--rrd", default=None, help="rerun recording (.rrd; needs the [viewer] extra: rerun-sdk)")
+    from ..tracking.fusion import add_fusion_args
+    add_fusion_args(sp)  # --imu [IMU_FILE], --imu-offset, --imu-calibration, --imu-still, --fusion
     sp.add_argument("--force", action="store_true")
 
     sp = verb("extrema", "Labelled geodesic extrema (head, hands, feet) of every depth frame.", cmd_extrema)
