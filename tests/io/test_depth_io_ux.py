@@ -37,3 +37,13 @@ def read_depth_intrinsics():
     from motionfusion.io.depth import read_intrinsics
 
     return read_intrinsics("kinect1-320")
+
+
+def test_folder_without_depth_images_says_what_it_holds(tmp_path):
+    (tmp_path / "a.txt").write_text("x")
+    (tmp_path / "b.bvh").write_text("x")
+    with pytest.raises(FormatError, match=r"holds \.bvh, \.txt files: name one file, not the folder"):
+        read_depth(tmp_path)
+    (tmp_path / "e").mkdir()
+    with pytest.raises(FormatError, match="it is empty"):
+        read_depth(tmp_path / "e")

@@ -350,7 +350,11 @@ def depth_files(path) -> list[Path]:
         files = [f for f in Path(s).iterdir() if f.is_file() and fmt_suffix(f) in DEPTH_IMAGE_FORMATS
                  and not f.name.startswith(".")]
         if not files:
-            raise FormatError(path, f"folder holds no depth images ({', '.join(DEPTH_IMAGE_FORMATS)})")
+            held = sorted({fmt_suffix(f) or "(no extension)" for f in Path(s).iterdir()
+                           if f.is_file() and not f.name.startswith(".")})
+            raise FormatError(path, f"folder holds no depth images ({', '.join(DEPTH_IMAGE_FORMATS)})"
+                                    + (f"; it holds {', '.join(held[:6])} files: name one file, not the folder"
+                                       if held else "; it is empty"))
     else:
         if not Path(s).is_file():
             raise FormatError(path, "no such file")
