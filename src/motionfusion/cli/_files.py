@@ -124,18 +124,26 @@ def cmd_simulate_imu(a) -> int:
 
     bids = is_bids_motion(a.motion)
     if fmt_suffix(a.motion) == ".c3d" or bids:  # markers: a C3D file or a BIDS motion recording with POS
+        from ..errors import FormatError
         from ..io.c3d import read_c3d
         from ..sensors.layouts import marker_groups
         from ..sensors.virtual import simulate_imu_from_markers
 
-        if not a.markers:
-            raise UserError(f"{a.motion}: a C3D file holds markers; name the marker groups of the sensors with "
-                            "--markers hdm05-ch3 (or a JSON file {sensor: [markers…]})")
         if bids:
             from ..io.bids import read_bids_markers
 
-            mk = read_bids_markers(a.motion)
-        else:
+            try:
+                mk = read_bids_markers(a.motion)  # an IMU recording (no POS channels) is refused here
+            except FormatError as e:
+                if "no POS channels" not in str(e):
+                    raise
+                raise UserError(f"{a.motion}: a BIDS recording of IMUs, not of markers or a motion: there is "
+                                "nothing to simulate (its sensors are real; see `motionfusion info`)") from None
+        if not a.markers:
+            what = "a BIDS motion recording of markers" if bids else "a C3D file holds markers"
+            raise UserError(f"{a.motion}: {what}; name the marker groups of the sensors with "
+                            "--markers hdm05-ch3 (or a JSON file {sensor: [markers…]})")
+        if not bids:
             mk = read_c3d(a.motion, up=a.c3d_up, progress=True)
         groups = marker_groups(a.markers)
         labels_of = {k: v["markers"] if isinstance(v, dict) else v for k, v in groups.items()}  # v: labels or placed
