@@ -18,3 +18,12 @@ def test_bids_imu_and_marker_recordings_are_named(tmp_path, capsys):
     assert main(["simulate-imu", str(_bids(tmp_path, "omc")), "-o", str(tmp_path / "b.h5")]) == 2
     err = capsys.readouterr().err
     assert "a BIDS motion recording of markers" in err and "--markers" in err
+
+
+def test_unit_warning_is_one_line_without_source(tmp_path, capsys):
+    p = _bids(tmp_path, "omc")
+    p.write_text("".join(f"{1000 + i}\t{500 + i}\t{900 + i}\n" for i in range(50)))   # mm declared as m
+    main(["simulate-imu", str(p), "--markers", "hdm05-ch3", "-o", str(tmp_path / "c.h5")])
+    err = capsys.readouterr().err
+    warn = [ln for ln in err.splitlines() if "warning:" in ln]
+    assert warn and "evidently in 'mm'" in warn[0] and "bids.py" not in err

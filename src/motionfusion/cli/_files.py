@@ -132,8 +132,14 @@ def cmd_simulate_imu(a) -> int:
         if bids:
             from ..io.bids import read_bids_markers
 
+            import warnings as _w
+
             try:
-                mk = read_bids_markers(a.motion)  # an IMU recording (no POS channels) is refused here
+                with _w.catch_warnings(record=True) as unit_notes:
+                    _w.simplefilter("always")
+                    mk = read_bids_markers(a.motion)  # an IMU recording (no POS channels) is refused here
+                for w in unit_notes:  # e.g. "declared in 'm' but evidently 'mm'": one line, no source line
+                    log(f"motionfusion simulate-imu: warning: {w.message}")
             except FormatError as e:
                 if "no POS channels" not in str(e):
                     raise
