@@ -1,4 +1,8 @@
 """simulate-imu on BIDS files: an IMU recording is named as such (it was told 'a C3D file holds markers')."""
+from pathlib import Path
+
+import pytest
+
 from motionfusion.cli import main
 
 
@@ -20,10 +24,14 @@ def test_bids_imu_and_marker_recordings_are_named(tmp_path, capsys):
     assert "a BIDS motion recording of markers" in err and "--markers" in err
 
 
+KIEL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bids_motion_kiel_sample"
+
+
+@pytest.mark.skipif(not KIEL.is_dir(), reason="../shared/data/bids_motion_kiel_sample is absent")
 def test_unit_warning_is_one_line_without_source(tmp_path, capsys):
-    p = _bids(tmp_path, "omc")
-    p.write_text("".join(f"{1000 + i}\t{500 + i}\t{900 + i}\n" for i in range(50)))   # mm declared as m
-    main(["simulate-imu", str(p), "--markers", "hdm05-ch3", "-o", str(tmp_path / "c.h5")])
+    # the Kiel markers are declared in m but are in mm: the reader warns, the CLI shows one line
+    p = next(KIEL.glob("*omc_motion.tsv"))
+    main(["simulate-imu", str(p), "--markers", "plug-in-gait", "-o", str(tmp_path / "c.h5")])
     err = capsys.readouterr().err
     warn = [ln for ln in err.splitlines() if "warning:" in ln]
-    assert warn and "evidently in 'mm'" in warn[0] and "bids.py" not in err
+    assert warn and "evidently in 'mm'" in warn[0] and "bids.py" not in err and "Traceback" not in err
