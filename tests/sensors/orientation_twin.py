@@ -168,8 +168,10 @@ def twin(acc, gyr, mag, dt, use_mag, prm, flags_in=None):
             gE = rot.rotate(q, a)
             if st["l1"] is None:
                 st["l1"], st["l2"] = gE.copy(), gE.copy()
+                st["lp_t"] = h
             else:
-                c = _lp(p["acc_tau"], h)
+                st["lp_t"] += h
+                c = max(_lp(p["acc_tau"], h), h / st["lp_t"])  # running mean for the first acc_tau s
                 st["l1"] = st["l1"] + c * (gE - st["l1"])
                 st["l2"] = st["l2"] + c * (st["l1"] - st["l2"])
             l2 = st["l2"]

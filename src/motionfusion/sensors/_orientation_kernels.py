@@ -126,7 +126,8 @@ MCURC_DIP = 59
 MCURC_OK = 60
 HEADING_CONV = 61  # 1 once the heading variance came within 2× its steady state
 SAT_HOLD_T = 62  # time left without inclination updates after a saturated acc sample
-N_STATE = 63
+ACC_LP_T = 63    # seconds of data in the gravity low-pass since its (re)start
+N_STATE = 64
 
 
 @numba.njit(cache=True)
@@ -488,8 +489,15 @@ def gravity_update(S, P, dx, W, C, prm, ax, ay, az, h):
         S[L1], S[L1 + 1], S[L1 + 2] = gx, gy, gz
         S[L2], S[L2 + 1], S[L2 + 2] = gx, gy, gz
         S[ACC_LP_INIT] = 1.0
+        S[ACC_LP_T] = h
     else:
-        al = C[2]
+        # for the first acc_tau seconds each stage is the running time-average of its input
+        # (gain Δt / elapsed time, as VQF's low-pass initialization): started at the first
+        # sample the stages would hold that one sample — motion acceleration included — for
+        # ~2 acc_tau however short the sampling interval it stands for, and the inclination
+        # would lock onto it; the mean of a_E converges as Δv / T at any rate
+        S[ACC_LP_T] += h
+        al = max(C[2], h / S[ACC_LP_T])
         S[L1] += al * (gx - S[L1])
         S[L1 + 1] += al * (gy - S[L1 + 1])
         S[L1 + 2] += al * (gz - S[L1 + 2])
