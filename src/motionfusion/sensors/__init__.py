@@ -38,6 +38,7 @@ _ATTRS = {
     "noise": ["NoiseModel"],
     "orientation": ["estimate_orientation", "orient_stream"],
     "calibration": ["Calibration"],
+    "imu_realism": ["realistic_imu", "orientation_error_deg"],
     "depth_camera": ["CameraIntrinsics", "CameraPose", "look_at", "preset", "preset_rate", "depth_to_points",
                      "points_to_pixels", "depth_to_mm", "depth_from_mm", "KINECT_V1_640x480", "KINECT_V1_320x240",
                      "SR4000"],

@@ -15,7 +15,7 @@ Names are loaded on first use (``lazy_loader``), so importing the package does n
 """
 import lazy_loader as _lazy
 
-_SUBMODULES = ["imu", "orientation", "retrieval", "templates", "depth", "tracking"]
+_SUBMODULES = ["imu", "orientation", "retrieval", "templates", "depth", "tracking", "fusion", "shape"]
 _ATTRS = {
     "imu": ["plot_imu", "plot_skeleton_frames"],
     "orientation": ["plot_orientation_errors", "plot_body_sanity"],
@@ -24,5 +24,7 @@ _ATTRS = {
                   "plot_timeline"],
     "depth": ["depth_to_rgb", "save_depth_png"],
     "tracking": ["plot_tracking_errors", "save_track_preview", "save_rerun"],
+    "fusion": ["sensor_segments", "save_fusion_preview", "save_fusion_rerun"],
+    "shape": ["error_figure", "fit_figure"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
