@@ -20,7 +20,9 @@ Clock: frames are rendered at ``rate`` (default: the camera preset's rate, Kinec
 :data:`~motionfusion.sensors.depth_camera.PRESET_RATES`), the motion resampled to it
 (:meth:`Motion.resample`: slerp). Depth frame n is at t = n / rate. Virtual IMUs are simulated on
 the motion at its **own** rate (an IMU samples faster than a depth camera); sample k is at
-t = k / imu.rate, both clocks start at 0.
+t = k / imu.rate, both clocks start at 0. They are what a real recording holds
+(:func:`~motionfusion.sensors.imu_realism.realistic_imu`): acc/gyr/mag with the sensor noise
+model, and orientations q (sensor → ENU) re-estimated from them by our filter, not the exact ones.
 
 Memory: :func:`render_to_file` renders frame by frame into pre-sized, frame-chunked HDF5
 datasets and never holds more than one frame (plus the pose channels and joints of all frames:
@@ -345,9 +347,12 @@ def _setup(motion, body, phi, camera, noise, camera_pose, placement, imu, seed, 
     fl = floor_mesh(np.nanmean(J[:, 0], axis=0)) if floor else None
     stream = None
     if imu:
-        from ..sensors.virtual import simulate_imu
+        # as a real recording: raw acc/gyr/mag with the sensor noise model, q re-estimated from them
+        # by our orientation filter (sensor → ENU; the world's +y is magnetic North)
+        from ..sensors.imu_realism import realistic_imu
 
-        stream = simulate_imu(bm if m is motion else retarget(motion, body, phi), imu)
+        stream = realistic_imu(bm if m is motion else retarget(motion, body, phi), imu,
+                               rng=np.random.default_rng([int(seed), 6]))
     meta = {"camera": str(camera), "noise": noise, "seed": int(seed), "source": motion.meta.get("source", motion.name),
             "mesh": mesh_used, "floor": bool(floor), "body": body_source or "model (φ)",
             "motion_rate": float(motion.rate)}

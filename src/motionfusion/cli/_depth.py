@@ -171,7 +171,8 @@ def register(sub, verb) -> None:
     sp.add_argument("--mesh", choices=("full", "decimated"), default="full",
                     help="body mesh rendered (default full; the truth vertices are the decimated mesh's)")
     sp.add_argument("--noise", default="structured-light", choices=("none", "structured-light", "tof"))
-    sp.add_argument("--imu", default=None, help="also simulate virtual IMUs with this layout (e.g. thesis-ch6)")
+    sp.add_argument("--imu", default=None, help="also simulate virtual IMUs with this layout (e.g. thesis-ch6), "
+                    "as a real recording: sensor noise on acc/gyr/mag, q estimated from them by our filter (ENU)")
     sp.add_argument("--max-frames", type=count_arg, default=None, help="render only the first N frames of the motion, at its own rate (a 120 Hz clip's first "
                          "120 frames are 1 s: 30 depth frames at 30 Hz)")
     sp.add_argument("--no-floor", action="store_true", help="render the body alone (no floor plane)")
