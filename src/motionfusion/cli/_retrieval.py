@@ -30,7 +30,7 @@ def cmd_db_build(a) -> int:
                                      scheduler=a.scheduler, progress=True, **kw)
     else:
         check_new([a.output], force=a.force)
-        out = build_database(rows, a.output, a.label_column, **kw)
+        out = build_database(rows, a.output, a.label_column, progress=True, **kw)
 
     with open_database(out) as db:
         counts = {}
@@ -51,12 +51,14 @@ def _query_features(db, path, asf):
     ext = fmt_suffix(path)
     has_imu = ext in (".csv", ".mat")  # IMU logs (CSV layouts, qmt .mat) through the one IMU loader
     if ext in (".h5", ".hdf5"):
-        import h5py
-
         from ..io.broad import is_broad
+        from ..io.hdf5 import open_hdf5
 
-        with h5py.File(path, "r") as f:
+        f = open_hdf5(path)  # FormatError for a missing or non-HDF5 file, naming it
+        try:
             has_imu = "imu" in f
+        finally:
+            f.close()
         has_imu = has_imu or is_broad(path)
     if has_imu:
         from ..io.formats import load_imu
@@ -65,7 +67,11 @@ def _query_features(db, path, asf):
         if db.sensor_names and s.names != db.sensor_names:
             from ..sensors.layouts import match_sensor_names
 
-            picked = match_sensor_names(s.names, db.sensor_names)
+            try:
+                picked = match_sensor_names(s.names, db.sensor_names)
+            except KeyError as e:  # UnknownNameError: say which file lacks the database's sensors
+                raise UserError(f"{path}: its sensors do not cover the database's ({db.layout}): "
+                                f"{e.args[0] if e.args else e}") from None
             log(f"query sensors {', '.join(picked)} stand for the database's {', '.join(db.sensor_names)}")
             s = s.select(picked)
         if s.q is None:  # a raw log (CSV, qmt .mat): the features need the sensors' orientations
@@ -127,7 +133,7 @@ def cmd_evaluate_retrieval(a) -> int:
         res, skipped, deltas = evaluate_queries(db, rows, a.label_column, features=feats,
                                                 exclude_self=a.exclude_self,
                                                 noise=NoiseModel().scaled(a.noise) if a.noise else None,
-                                                seed=a.seed)
+                                                seed=a.seed, progress=True)
         summary = write_report(a.out, res, skipped, db, deltas, rows, a.label_column, force=a.force)
     log(f"wrote {a.out}/summary.json, summary.md, queries.csv and figures")
     if skipped:
