@@ -106,9 +106,9 @@ def stream_features(s: ImuStream, features=FEATURES) -> dict[str, np.ndarray]:
     return {f: compute(s, f) for f in features}
 
 
-def build_database(rows: list[dict], out, label_column: str, sensors="thesis-ch3", rate: float = DEFAULT_RATE,
+def build_database(rows: list[dict], out, label_column: str, *, sensors="thesis-ch3", rate: float = DEFAULT_RATE,
                    smooth_hz: float | None = DEFAULT_SMOOTH_HZ, noise: NoiseModel | None = None, seed: int = 0,
-                   force: bool = False, progress: bool = True, sources=(), clip_offset: int = 0) -> Path:
+                   force: bool = False, progress=False, sources=(), clip_offset: int = 0) -> Path:
     """Simulate sensors for every clip, compute all features and write the database file.
 
     ``out`` is checked first (:func:`~motionfusion.io.atomic.check_new`: exists without

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 
 import numpy as np
-from tqdm import tqdm
 
 from ..features.inertial import FEATURES
 from ..io.formats import load_clip
 from ..motion import Motion
+from ..progress import track
 from ..sensors.noise import NoiseModel
 from .database import Database, clip_stream, stream_features
 from .evaluation import QueryResult, evaluate_query
@@ -44,8 +44,8 @@ def _self_clip(db: Database, row: dict) -> int | None:
     return None
 
 
-def evaluate_queries(db: Database, rows: list[dict], label_column: str, features=FEATURES, exclude_self=False,
-                     noise: NoiseModel | None = None, seed: int = 0, progress: bool = True, max_rank: int = 100,
+def evaluate_queries(db: Database, rows: list[dict], label_column: str, *, features=FEATURES, exclude_self=False,
+                     noise: NoiseModel | None = None, seed: int = 0, progress=False, max_rank: int = 100,
                      smooth_hz="db", estimate_orientation: str | None = None):
     """Run every query row against ``db``; returns ``(results, skipped_rows, deltas)``.
 
@@ -56,7 +56,7 @@ def evaluate_queries(db: Database, rows: list[dict], label_column: str, features
     results: list[QueryResult] = []
     skipped = []
     deltas = {}
-    for i, r in enumerate(tqdm(rows, desc="queries", unit="query", disable=not progress)):
+    for i, r in enumerate(track(rows, progress=progress, desc="queries", unit="query")):
         lab = str(r[label_column])
         if lab not in classes:
             skipped.append(r)
