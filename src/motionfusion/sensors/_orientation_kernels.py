@@ -473,7 +473,9 @@ def gravity_update(S, P, dx, W, C, prm, ax, ay, az, h):
     """Inclination from ā_E, the two-stage low-pass of a_E = q[a] (eq. 2.8–2.10).
 
     The motion part of a = q̄[m + g] is the derivative of a velocity and averages out in the
-    earth frame (the idea of VQF's inertial-frame low-pass), gravity does not. The update is
+    earth frame (the idea of VQF's inertial-frame low-pass), gravity does not. Each stage
+    starts as the running time-average of its input (gain max(1 − e^(−Δt/τ), Δt/T) after
+    T s of data), so the first sample weighs its Δt, not ~2 τ. The update is
     skipped while |‖ā_E‖ − g| > ``acc_reject``, and for 2 ``acc_tau`` after a saturated sample
     (|a_i| ≥ ``acc_range``): a clipped sample — fed in as it is — biases ā_E until the two
     stages have forgotten it, and leaving it out would bias it too (the clipped part of a

@@ -612,7 +612,10 @@ def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str =
       a_E = q[a] is low-passed by two first-order stages (``acc_tau`` each) to ā_E: the
       motion part m of a = q̄[m + g] is the derivative of a velocity and averages out in the
       earth frame (the idea of VQF's inertial-frame low-pass, Laidig & Seel 2023), the
-      gravity part does not. The rotation vector taking ā_E onto e_z,
+      gravity part does not. For the first ``acc_tau`` seconds (and after a gap) each stage
+      is the running time-average of its input, so a sample weighs its Δt at any rate (a
+      stage started at its first sample would hold that one sample, motion included, for
+      ~2 ``acc_tau``, and the inclination would lock onto it). The rotation vector taking ā_E onto e_z,
       (ā_y, −ā_x)·θ/(‖ā‖ sin θ), measures (δθ_x, δθ_y) with variance σ_a²/Δt
       (``acc_noise``). It is skipped while |‖ā_E‖ − g| > ``acc_reject`` (sustained
       acceleration far from g) and for 2 ``acc_tau`` after a saturated sample
