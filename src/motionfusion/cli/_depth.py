@@ -19,10 +19,12 @@ def cmd_render(a) -> int:
     from ..body.model import PART_NAMES
     from ..body.recording import CameraPlacement, read_body, render_to_file
     from ..shape.io import load_shape_arg
-    from ..io.atomic import check_new
+    from ..io.atomic import check_new, check_suffix
     from ..io.formats import load_motion
     from ..viz.depth import save_depth_strip
 
+    check_suffix(a.output, (".h5", ".hdf5"), "the depth recording (HDF5)")
+    check_suffix(a.preview, (".png",), "the preview (PNG)")
     check_new([a.output, a.preview], force=a.force)
     m = load_motion(a.motion, asf=a.asf, rate=a.motion_rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     if a.max_frames:
@@ -57,9 +59,10 @@ def cmd_body_show(a) -> int:
     from ..body import load
     from ..body.recording import body_views
     from ..shape.io import load_shape_arg
-    from ..io.atomic import check_new
+    from ..io.atomic import check_new, check_suffix
     from ..viz.depth import save_body_views
 
+    check_suffix(a.output, (".png",), "the body views (PNG)")
     check_new([a.output], force=a.force)
     body = load()
     phi = load_shape_arg(a.shape, body)
@@ -111,7 +114,7 @@ def is_depth_convert(src, dst) -> bool:
 def cmd_convert_depth(a) -> int:
     """``motionfusion convert`` for depth: DEPTH_INPUT → out.h5, or seq.h5 / DEPTH_INPUT → PNG folder."""
     from ..io._text import fmt_suffix
-    from ..io.atomic import check_new
+    from ..io.atomic import check_new, check_suffix
     from ..io.depth import read_depth, write_depth_h5, write_depth_pngs
 
     to_folder = _folder_like(a.output)

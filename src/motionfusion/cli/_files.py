@@ -105,7 +105,7 @@ def cmd_convert(a) -> int:
 def cmd_simulate_imu(a) -> int:
     import numpy as np
 
-    from ..io.atomic import atomic_path, check_new
+    from ..io.atomic import atomic_path, check_new, check_suffix
     from ..io.formats import load_motion
     from ..sensors.noise import NoiseModel
     from ..sensors.virtual import simulate_imu
@@ -114,6 +114,7 @@ def cmd_simulate_imu(a) -> int:
 
     out_fmt = imu_output_format(a.output)  # -o sim.png: refused before the work (exit 2)
     out = check_new([a.output, a.plot], force=a.force)[0]
+    check_suffix(a.plot, (".png",), "the figure (PNG)")
     from ..errors import check_positive
 
     smooth_hz = check_positive("--smooth-hz", a.smooth_hz, allow_zero=True) or None  # 0: raw differences

@@ -15,7 +15,7 @@ EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.c
 
 
 def cmd_db_build(a) -> int:
-    from ..io.atomic import check_new
+    from ..io.atomic import check_new, check_suffix
     from ..retrieval.database import build_database, read_clip_list
     from ..sensors.noise import NoiseModel
 
@@ -29,6 +29,7 @@ def cmd_db_build(a) -> int:
         out = build_sharded_database(rows, a.output, a.label_column, shard_clips=a.shard_clips or 64,
                                      scheduler=a.scheduler, progress=True, **kw)
     else:
+        check_suffix(a.output, (".h5", ".hdf5"), "the database (HDF5; --shard-clips writes a folder)")
         check_new([a.output], force=a.force)
         out = build_database(rows, a.output, a.label_column, progress=True, **kw)
 
@@ -91,8 +92,9 @@ def cmd_retrieve(a) -> int:
     from ..retrieval.search import match_rows, retrieve
     from ..retrieval.shards import open_database
 
-    from ..io.atomic import check_new
+    from ..io.atomic import check_new, check_suffix
 
+    check_suffix(a.plot, (".png",), "the figure (PNG)")
     check_new([a.plot], force=a.force)
     if a.top < 1:
         raise UserError(f"--top must be at least 1, got {a.top}")
@@ -119,7 +121,7 @@ def cmd_retrieve(a) -> int:
 
 
 def cmd_evaluate_retrieval(a) -> int:
-    from ..io.atomic import check_new
+    from ..io.atomic import check_new, check_suffix
     from ..jobs.retrieval import report_paths, write_report
     from ..retrieval.database import read_clip_list
     from ..retrieval.shards import open_database

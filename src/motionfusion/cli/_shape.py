@@ -18,6 +18,13 @@ EXAMPLES = {
 }
 
 
+def _check_suffixes(output=None, plot=None, output_exts=(".h5", ".hdf5"), what="the HDF5 file"):
+    from ..io.atomic import check_suffix
+
+    check_suffix(output, output_exts, what)
+    check_suffix(plot or None, (".png",), "the figure (PNG)")
+
+
 def _check_new(paths, force):
     from ..io.atomic import check_new
 
@@ -44,6 +51,7 @@ def cmd_scan(a) -> int:
     from ..body import load
     from ..shape.scan import scan_body, write_scan
 
+    _check_suffixes(a.output, what="the scan (HDF5)")
     _check_new([a.output], a.force)
     body = load()
     phi, V = _body_arg(a.body, body)
@@ -134,6 +142,7 @@ def cmd_shape_fit(a) -> int:
     from ..shape.fit import FitOptions, fit_shape
     from ..shape.io import write_shape
 
+    _check_suffixes(a.output, a.plot, what="the shape (HDF5)")
     _check_new([a.output, a.plot], a.force)
     body = load(n_shape=a.n_shape)
     views, inputs, sc = _views_from_inputs(a)
@@ -166,6 +175,7 @@ def cmd_evaluate_shape(a) -> int:
     from ..evaluation.shape import evaluate_shape
     from ..shape.io import read_shape
 
+    _check_suffixes(plot=a.plot)
     _check_new([a.plot], a.force)
     r = read_shape(a.shape)
     body = load(n_shape=r.n_shape)
@@ -208,6 +218,7 @@ def cmd_evaluate_shape(a) -> int:
 def cmd_body_sample(a) -> int:
     from ..body import load
 
+    _check_suffixes(a.output, output_exts=(".obj", ".ply"), what="the body mesh (OBJ or PLY)")
     _check_new([a.output], a.force)
     try:
         from ..body.sample import sample_body, write_mesh

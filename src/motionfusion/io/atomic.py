@@ -41,7 +41,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-__all__ = ["OutputExistsError", "Interrupted", "check_new", "atomic_path", "interrupt_guard"]
+__all__ = ["OutputExistsError", "Interrupted", "check_new", "check_suffix", "atomic_path", "interrupt_guard"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -129,6 +129,45 @@ def _signals_blocked():
 
 def _folder(path: Path) -> Path:
     return path.parent if str(path.parent) else Path(".")
+
+
+def check_suffix(path, suffixes, what: str) -> None:
+    """Refuse an output whose extension is not one of ``suffixes`` (before any work).
+
+    A verb that writes an HDF5 container (or a PNG) under any name leaves a ``clip.png`` that is
+    no image and that ``motionfusion info`` cannot identify.
+
+    Parameters
+    ----------
+    path : str or os.PathLike or None
+        The output (None: nothing to check).
+    suffixes : sequence of str
+        Allowed extensions, lower case with the dot (``(".h5", ".hdf5")``).
+    what : str
+        What is written there, for the message (``"the depth recording (HDF5)"``).
+
+    Raises
+    ------
+    ParameterError
+        If the extension is another one.
+
+    Examples
+    --------
+    >>> check_suffix("seq.h5", (".h5", ".hdf5"), "the recording (HDF5)")
+    >>> try:
+    ...     check_suffix("seq.png", (".h5", ".hdf5"), "the recording (HDF5)")
+    ... except ValueError as e:
+    ...     print(e)
+    seq.png: the recording (HDF5) is written as .h5 or .hdf5; name the output so (got '.png')
+    """
+    if path is None:
+        return
+    from ..errors import ParameterError
+
+    ext = Path(path).suffix.lower()
+    if ext not in suffixes:
+        raise ParameterError(f"{path}: {what} is written as {' or '.join(suffixes)}; name the output so "
+                             f"(got {ext or 'no extension'!r})")
 
 
 def check_new(paths, *, force: bool = False, make_parents: bool = False) -> list[Path]:

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import FormatError, ParameterError
 from ..features.motion_features import compute_features
 from ..features.segmentation import TAU_TRAMPOLINE, TOLERANCE_S
-from ..io.atomic import check_new
+from ..io.atomic import check_new, check_suffix
 from ..progress import track
 from ..retrieval.database import read_clip_list
 from ..templates.data import DEFAULT_LAYOUT, DEFAULT_RATE, DEFAULT_SMOOTH_HZ, layout_spec, load_clip_motion, \
@@ -35,6 +35,7 @@ __all__ = ["learn_templates_from_csv", "classify_file"]
 def _check_outputs(out, plot_dir, force, labels=()):
     """Refuse existing outputs (the template file and, with ``plot_dir``, the figures for the
     classes ``labels``) before any work is done, unless ``force``."""
+    check_suffix(out, (".h5", ".hdf5"), "the templates (HDF5)")
     check_new([out], force=force)
     if plot_dir is not None:
         check_new(_plot_paths(plot_dir, labels), force=force, make_parents=True)  # the folder is created
@@ -110,6 +111,7 @@ def classify_file(stream_path, templates_path, *, asf=None, segment: str = "none
             continue
         if not np.isfinite(v) or (v < lo if lo is not None else v <= 0):
             raise ParameterError(f"{name}: expected a finite number {'≥ 0' if lo is not None else '> 0'}, got {v!r}")
+    check_suffix(plot, (".png",), "the timeline (PNG)")
     check_new([plot], force=force)
     tset = load_templates(templates_path)
     truth = None
