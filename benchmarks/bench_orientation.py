@@ -24,7 +24,8 @@ run is ``vqf`` (its CV figure equals its plain figure). The defaults of the pack
 point chosen on all trials (``all_trials_choice``; ``defaults_match_protocol`` says whether they
 still agree). Every other parameter is physical, from a data sheet or VQF's published defaults.
 
-Also measured (no tuning on them): synthetic magnets on the real recordings (a 12 µT offset
+Also measured (no tuning on them): every 3rd and 6th sample of each trial (95 / 48 Hz, the
+reference downsampled alike: ``downsampled``), synthetic magnets on the real recordings (a 12 µT offset
 fixed to the sensor from 30 % into the movement, and a dipole at a fixed place 25 cm from the
 movement centre, its field rotated into the sensor with the optical reference) — a stand-in for
 BROAD's attached/stationary magnet trials that are not in ``shared/`` — and one absurd
@@ -228,6 +229,21 @@ def main():
                                                 np.ascontiguousarray(s.mag[:, 0]))["quat9D"]
     spike["vqf_library_unscreened"] = score(tr, raw)["total_rmse_deg"]
 
+    # ---------------- lower sampling rates (no tuning: the defaults tuned at 285.7 Hz)
+    # every k-th sample of IMU, optical reference and movement mask; users record at 30-200 Hz
+    print("  downsampled ...", file=sys.stderr)
+    down = {"ours": {}, "vqf": {}}
+    for key, p in (("ours", dict(BROAD_SENSOR_PARAMS)), ("vqf", {})):
+        for k in (3, 6):
+            e = {}
+            for tr in trials:
+                s = tr.stream
+                q = estimate_orientation(s.acc[::k, 0], s.gyr[::k, 0], s.mag[::k, 0], rate=s.rate / k,
+                                         method=key, **p)
+                e[tr.name] = orientation_rmse(q, tr.opt_quat[::k], tr.movement[::k])["total_rmse_deg"]
+            down[key][f"every_{k}"] = {"rate_hz": trials[0].stream.rate / k, "total_rmse_deg": e,
+                                       "mean_total_rmse_deg": float(np.mean(list(e.values())))}
+
     # ---------------- table
     ref_keys = [r for r in ("madgwick", "mahony") if r in refs]
     cols = list(runs) + ["ours_cv", "vqf_cv"] + [f"{r}_ref" for r in ref_keys]
@@ -266,6 +282,10 @@ def main():
     print(f"one 1e30 m/s² acc sample in {tr.name}: ours {spike['ours']:.3f}, VQF (screened input) "
           f"{spike['vqf']:.3f}, VQF library on the raw input {spike['vqf_library_unscreened']:.1f}")
 
+    print("every k-th sample (no retuning): mean total RMSE  "
+          + "; ".join(f"{m} x{k}: {down[m][f'every_{k}']['mean_total_rmse_deg']:.3f}"
+                      for m in down for k in (3, 6)))
+
     below_madgwick = ({n: res["ours"][n]["total_rmse_deg"] < refs["madgwick"][n]["total_rmse_deg"] for n in names}
                       if "madgwick" in refs else {})
     below_madgwick_cv = ({n: cv["ours"]["test"][n] < refs["madgwick"][n]["total_rmse_deg"] for n in names}
@@ -288,6 +308,7 @@ def main():
         "synthetic_magnet_total_rmse_deg": synth,
         "synthetic_magnet_mean_total_rmse_deg": synth_mean,
         "acc_spike_1e30_total_rmse_deg": spike,
+        "downsampled": down,
         "reference_tagp_total_rmse_deg": {r: {n: refs[r][n]["total_rmse_deg"] for n in names} for r in ref_keys},
         "reference_mean_total_rmse_deg": {r: means[f"{r}_ref"] for r in ref_keys},
         "ratios": {
