@@ -77,3 +77,25 @@ def test_local_cluster_outputs_equal_serial(tmp_path):
     for p in (tmp_path / "a").glob("*.h5"):
         assert content_digest(p) == content_digest(tmp_path / "b" / p.name)
     assert par.peak_worker_rss_mb > 0
+
+
+def test_hdf5_digest_is_by_content(tmp_path):
+    """Two writes of the same data digest equal (HDF5 may place variable-length strings at other
+    heap addresses); any changed value, name or attribute changes the digest."""
+    import h5py
+    import numpy as np
+
+    def write(p, value=1.0, label="a"):
+        with h5py.File(p, "w") as f:
+            f.attrs["rate"] = 120.0
+            g = f.create_group("imu")
+            g.create_dataset("acc", data=np.full((4, 3), value))
+            g.create_dataset("names", data=np.array([label, "b"], dtype=object), dtype=h5py.string_dtype())
+    write(tmp_path / "x.h5")
+    write(tmp_path / "y.h5")
+    assert content_digest(tmp_path / "x.h5") == content_digest(tmp_path / "y.h5")
+    write(tmp_path / "z.h5", value=1.0 + 1e-15)
+    write(tmp_path / "w.h5", label="c")
+    assert len({content_digest(tmp_path / n) for n in ("x.h5", "z.h5", "w.h5")}) == 3
+    (tmp_path / "t.txt").write_text("x")
+    assert content_digest(tmp_path / "t.txt") == __import__("hashlib").sha256(b"x").hexdigest()

@@ -56,14 +56,52 @@ def file_digest(path, *, chunk: int = 1 << 20) -> str:
 
 
 def content_digest(path) -> str:
-    """Digest of a file or of a folder's files (sorted relative paths and their bytes)."""
+    """Digest of what a file holds, or of a folder's files (sorted relative paths and digests).
+
+    An HDF5 file is digested by its content — every group's and dataset's name, attributes,
+    dtype, shape and values, in sorted order — not by its bytes: the HDF5 library places
+    variable-length strings in a global heap whose addresses can differ between two writes of
+    the same data. Any other file is digested by its bytes (:func:`file_digest`).
+    """
     p = Path(path)
     if p.is_dir():
         h = hashlib.sha256()
         for q in sorted(x for x in p.rglob("*") if x.is_file() and x.name != MANIFEST_NAME):
-            h.update(str(q.relative_to(p)).encode() + b"\0" + file_digest(q).encode())
+            h.update(str(q.relative_to(p)).encode() + b"\0" + content_digest(q).encode())
         return h.hexdigest()
-    return file_digest(p)
+    with open(p, "rb") as f:
+        is_h5 = f.read(8) == b"\x89HDF\r\n\x1a\n"
+    return _h5_digest(p) if is_h5 else file_digest(p)
+
+
+def _h5_digest(path) -> str:
+    import h5py
+    import numpy as np
+
+    h = hashlib.sha256()
+
+    def value_bytes(v) -> bytes:
+        a = np.asarray(v)
+        if a.dtype.kind == "O" or a.dtype.kind in "SU":
+            return json.dumps([x.decode() if isinstance(x, bytes) else str(x) for x in a.reshape(-1).tolist()]
+                              ).encode() + str(a.shape).encode()
+        return str(a.dtype).encode() + str(a.shape).encode() + np.ascontiguousarray(a).tobytes()
+
+    def attrs(obj):
+        for k in sorted(obj.attrs):
+            h.update(b"@" + k.encode() + b"=" + value_bytes(obj.attrs[k]))
+
+    with h5py.File(path, "r") as f:
+        attrs(f)
+        names = []
+        f.visit(names.append)
+        for n in sorted(names):
+            obj = f[n]
+            h.update(b"/" + n.encode())
+            attrs(obj)
+            if isinstance(obj, h5py.Dataset):
+                h.update(value_bytes(obj.asstr()[()] if h5py.check_string_dtype(obj.dtype) else obj[()]))
+    return h.hexdigest()
 
 
 class Manifest:

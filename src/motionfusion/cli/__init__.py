@@ -52,6 +52,14 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _say(a, msg: str) -> None:
+    """One message on stderr, named by the full verb (``db build``), on a line of its own."""
+    sub = [str(v) for k, v in sorted(vars(a).items()) if k.endswith("_verb") and isinstance(v, str) and v]
+    if sys.stderr.isatty():
+        sys.stderr.write("\r\033[K")  # a progress bar may still hold the line
+    print(f"motionfusion {' '.join([a.verb, *sub])}: {msg}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
     parser = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -73,15 +81,15 @@ def main(argv=None) -> int:
         with interrupt_guard():
             return int(a.func(a) or 0)
     except _user_errors() as e:
-        print(f"motionfusion {a.verb}: error: {e}", file=sys.stderr)
+        _say(a, f"error: {e}")
         return 2
     except ImportError as e:  # a missing optional extra (the message names its pip install) is the user's to fix
         if "pip install" not in str(e):
             raise
-        print(f"motionfusion {a.verb}: error: {e}", file=sys.stderr)
+        _say(a, f"error: {e}")
         return 2
     except KeyboardInterrupt as e:
-        print(f"motionfusion {a.verb}: interrupted; no output was replaced", file=sys.stderr)
+        _say(a, "interrupted; no output was replaced")
         return 128 + getattr(e, "signum", signal.SIGINT)
     except BrokenPipeError:
         return 0
