@@ -31,8 +31,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
-import numpy as np  # noqa: E402
-
 from motionfusion.batch.manifest import content_digest  # noqa: E402
 from motionfusion.batch.run import cli_tasks, run_batch  # noqa: E402
 from motionfusion.batch.scheduler import executor  # noqa: E402
@@ -90,7 +88,6 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="bench_scale_"))
     csv_path = clip_list(tmp, args.quick)
     rows = read_clip_list(csv_path, "label")
-    n_frames_src = 0
     res = {"clips": len(rows), "speedup_2_workers": {}, "identical_to_serial": {}, "seconds": {},
            "peak_worker_rss_mb": {}}
     kw = dict(sensors="thesis-ch3", noise=NoiseModel(), seed=1, sources=[str(csv_path)])
@@ -154,6 +151,7 @@ def main():
     for name, sch in schedulers.items():
         log(f"evaluate-retrieval, {name} …")
         with ShardedDatabase(tmp / "db_serial", scheduler=sch) as db:
+            evaluate_queries(db, queries[:1], "label", features=("ghat",))  # start the cluster, compile (untimed)
             t0 = time.perf_counter()
             rs, _, _ = evaluate_queries(db, queries, "label", features=("ghat",), progress=False)
             res["seconds"].setdefault("evaluate_retrieval", {})[name] = round(time.perf_counter() - t0, 2)

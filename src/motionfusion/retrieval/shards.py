@@ -187,6 +187,9 @@ class ShardedDatabase:
     def close(self):
         for d in self.shards:
             d.close()
+        if getattr(self, "_ex_cm", None) is not None:  # the scheduler's cluster, started on first search
+            self._ex_cm.__exit__(None, None, None)
+            self._ex_cm = self._ex = None
 
     @property
     def labels(self) -> np.ndarray:
@@ -222,11 +225,13 @@ class ShardedDatabase:
 
         jobs = [(str(p), np.asarray(X, dtype=np.float64), feature, steps) for p in self.shard_paths]
         out = [None] * len(jobs)
-        with executor(self.scheduler) as ex:
-            for i, res, err in ex.map_unordered(_shard_delta, jobs):
-                if err is not None:
-                    raise err
-                out[i] = res
+        if getattr(self, "_ex", None) is None:  # one cluster for all searches of this database
+            self._ex_cm = executor(self.scheduler)
+            self._ex = self._ex_cm.__enter__()
+        for i, res, err in self._ex.map_unordered(_shard_delta, jobs):
+            if err is not None:
+                raise err
+            out[i] = res
         deltas = [d for d, _ in out]
         starts = [s + (off if off else 0) for (_, s), off in zip(out, self.frame_offsets)]
         for s, d in zip(starts, deltas):
