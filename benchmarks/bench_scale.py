@@ -33,7 +33,6 @@ sys.path.insert(0, str(REPO / "src"))
 
 from motionfusion.batch.manifest import content_digest  # noqa: E402
 from motionfusion.batch.run import cli_tasks, run_batch  # noqa: E402
-from motionfusion.batch.scheduler import executor  # noqa: E402
 from motionfusion.retrieval.database import read_clip_list  # noqa: E402
 from motionfusion.retrieval.experiments import evaluate_queries  # noqa: E402
 from motionfusion.retrieval.shards import ShardedDatabase, build_sharded_database  # noqa: E402
@@ -92,15 +91,24 @@ def main():
            "peak_worker_rss_mb": {}}
     kw = dict(sensors="thesis-ch3", noise=NoiseModel(), seed=1, sources=[str(csv_path)])
     shard_clips = 8 if args.quick else 24
-    schedulers = {"serial": None, "1_worker": "local:1", "2_workers": "local:2"}
+    # one LocalCluster per worker count, started and warmed once (numba kernels compiled or loaded
+    # from the disk cache in every worker) and shared by the three jobs; start-up is reported apart
+    from distributed import Client, LocalCluster
+
+    clusters, schedulers = [], {"serial": None}
+    for name, n in (("1_worker", 1), ("2_workers", 2)):
+        t0 = time.perf_counter()
+        cl = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40)
+        client = Client(cl)
+        client.run(_warm, rows[0]["path"])
+        res.setdefault("cluster_start_and_warm_s", {})[name] = round(time.perf_counter() - t0, 2)
+        clusters.append((cl, client))
+        schedulers[name] = client
 
     # ------------------------------------------------------------------ db build
     digests = {}
     for name, sch in schedulers.items():
         log(f"db build, {name} …")
-        if sch:
-            with executor(sch) as ex:  # compile the kernels into numba's disk cache before timing
-                list(ex.map_unordered(_warm, [rows[0]["path"]] * int(sch.split(":")[1])))
         t0 = time.perf_counter()
         out = build_sharded_database(rows, tmp / f"db_{name}", "label", shard_clips=shard_clips, scheduler=sch, **kw)
         res["seconds"].setdefault("db_build", {})[name] = round(time.perf_counter() - t0, 2)
@@ -124,9 +132,6 @@ def main():
     for name, sch in schedulers.items():
         log(f"render, {name} …")
         tasks = cli_tasks("render", files, tmp / f"render_{name}", ext=".h5", verb_args=verb_args, asf=asf)
-        if sch:
-            with executor(sch) as ex:
-                list(ex.map_unordered(_warm, [files[0]] * int(sch.split(":")[1])))
         t0 = time.perf_counter()
         r = run_batch(tasks, scheduler=sch, progress=False)
         res["seconds"].setdefault("render", {})[name] = round(time.perf_counter() - t0, 2)
@@ -181,6 +186,9 @@ def main():
     print(f"clips {len(rows)}, database {n_db_frames} frames ({dur_s / 3600:.2f} h of motion at 50 Hz), "
           f"rendered {render_frames} frames; peak worker RSS {res['peak_worker_rss_mb']}")
     print("plan for 100 h:", res["plan_100_hours"])
+    for cl, client in clusters:
+        client.close()
+        cl.close()
     print(json.dumps(res))
 
 

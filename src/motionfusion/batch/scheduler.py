@@ -106,9 +106,13 @@ def executor(spec: str | SchedulerSpec | None):
 
     Parameters
     ----------
-    spec : str, SchedulerSpec or None
-        See the module docstring.
+    spec : str, SchedulerSpec, distributed.Client or None
+        See the module docstring; a running ``Client`` is used as it is (and left open), so
+        several jobs can share one cluster.
     """
+    if hasattr(spec, "submit") and hasattr(spec, "scheduler_info"):  # a running distributed.Client: reuse it
+        yield _Dask(spec)
+        return
     spec = spec if isinstance(spec, SchedulerSpec) else parse_scheduler(spec)
     if spec.kind == "process":
         yield _InProcess()

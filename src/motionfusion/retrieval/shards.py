@@ -239,13 +239,21 @@ class ShardedDatabase:
         return np.concatenate(deltas), np.concatenate(starts)
 
 
+_OPEN: dict = {}  # shard databases a worker process keeps open between searches
+
+
 def _shard_delta(job):
     """Worker: Δ and start indices of one shard (shard-local frames)."""
+    import os
+
     from .search import distance_function
 
     path, X, feature, steps = job
-    with Database(path) as db:
-        return distance_function(db, X, feature, steps)
+    key = (path, os.stat(path).st_mtime_ns)
+    db = _OPEN.get(key)
+    if db is None:
+        db = _OPEN[key] = Database(path)
+    return distance_function(db, X, feature, steps)
 
 
 def open_database(path, *, scheduler=None):
