@@ -13,6 +13,9 @@ def test_absurd_sigma_is_refused_and_the_limit_is_still_a_human():
         parse_shape("99", body)
     with pytest.raises(ParameterError, match="standard deviations"):
         parse_shape(f"0,-{MAX_SHAPE_SIGMA + 0.5}", body)
-    for s in (MAX_SHAPE_SIGMA, -MAX_SHAPE_SIGMA):   # the extremes accepted are people (1.0–2.5 m tall)
-        V = body.shape(parse_shape(f"{s}", body))
-        assert 1.0 < np.ptp(V[:, 2]) < 2.5
+    # the extremes accepted are still adults: adult stature has a mean of about 1.70 m and an SD of
+    # about 0.10 m, so ±5 SD spans 1.2–2.2 m; the model's first component is stature, so its ±5σ
+    # bodies must fall in that span (widened by 10 cm), on either side of the mean body
+    h = {s: float(np.ptp(body.shape(parse_shape(f"{s}", body))[:, 2])) for s in (-MAX_SHAPE_SIGMA, 0, MAX_SHAPE_SIGMA)}
+    assert 1.6 < h[0] < 1.8
+    assert 1.1 < h[-MAX_SHAPE_SIGMA] < h[0] < h[MAX_SHAPE_SIGMA] < 2.3

@@ -70,13 +70,10 @@ def test_qmt_mat_is_a_query_and_a_stream():
     assert f["a"].shape[0] == out.n_samples
 
 
-def test_missing_optional_extra_is_exit_2(capsys):
-    pytest.importorskip("motionfusion.body.build")
-    try:
-        import anny  # noqa: F401
-        pytest.skip("the [body] extra is installed")
-    except ImportError:
-        pass
+def test_missing_optional_extra_is_exit_2(capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "anny", None)  # as without the [body] extra, installed or not
     from motionfusion.cli import main
 
     code = main(["body", "build"])

@@ -10,6 +10,8 @@ import pytest
 from motionfusion.cli import main
 from motionfusion.datasets import bundled
 
+from conftest import SHARED, needs_shared
+
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
@@ -58,14 +60,11 @@ def test_user_errors_exit_2(files, capsys):
     assert "exists" in capsys.readouterr().err
 
 
+@needs_shared
 def test_real_bids_recording_against_its_markers(files, capsys, tmp_path):
     """The Kiel sample end to end: BIDS accelerometers (g, duplicated groups) → reconstruction →
     errors against the BIDS markers through a joint map (a smoke test of the real-data path)."""
-    from conftest import HAVE_SHARED, SHARED
-
     kiel = SHARED / "bids_motion_kiel_sample" / "sub-pp003_task-obstacleHigh_tracksys-"
-    if not (HAVE_SHARED and kiel.parent.is_dir()):
-        pytest.skip("../shared/data/bids_motion_kiel_sample not present")
     d, amc, asf = files
     assert main(["reconstruct", str(kiel) + "imu_motion.tsv", "--db", str(d / "kb.h5"), "--features", "a",
                  "-o", str(tmp_path / "kiel.h5")]) == 0

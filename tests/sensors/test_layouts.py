@@ -30,13 +30,11 @@ def _skeleton(family, hdm05_bd):
     if family == "asf":
         return hdm05_bd[0]
     if family == "bandai":
-        if not BANDAI.is_file():
-            pytest.skip("../shared/data (Bandai Namco BVH) not present")
         return read_bvh(BANDAI).skeleton
     return read_bvh(DATA / {"mixamo": "mixamo_style.bvh", "cmu": "cmu_pymo_style.bvh"}[family]).skeleton
 
 
-@pytest.mark.parametrize("family", list(EXPECT))
+@pytest.mark.parametrize("family", [pytest.param(f, marks=needs_shared) if f == "bandai" else f for f in EXPECT])
 @pytest.mark.parametrize("preset", list(PRESETS))
 def test_presets_resolve_on_every_family(family, preset, hdm05_bd):
     sk = _skeleton(family, hdm05_bd)

@@ -101,8 +101,7 @@ def test_virtual_imus_30hz_close_to_120hz():
     from motionfusion.sensors.virtual import simulate_imu
 
     files = sorted(glob.glob(str(bundled("hdm05", "amc") / "*.amc.gz")))[:8]
-    if len(files) < 8:
-        pytest.skip("bundled HDM05 clips missing")
+    assert len(files) == 8, "the HDM05 excerpt ships with the package"
     z = np.array([0.0, 0.0, 1.0])
     err = {}
     for rate in (120, 30):
