@@ -32,7 +32,7 @@ Per depth frame (Figure 6.3 of the thesis):
    Weight w_b = λ_o (α + (1 − α)(1 − V_b)): hidden parts lean on their IMU fully, visible ones
    by the share α. With the term the whole body (every channel the depth tracker optimizes) is
    optimized: hidden limbs follow their sensors instead of being copied from the database.
-   :func:`optimize_pose_imu` is :func:`.optimize.optimize_pose`'s loop with these rows added.
+   :func:`optimize_pose_imu` is :func:`.optimize.optimize_pose` with these rows as ``extra_rows``.
 
 Variants (:class:`FusionOptions`): ``lookup`` = ``"depth"`` (dDB), ``"inertial"`` (iDB),
 ``"hybrid"`` (hDB, the thesis); ``orientation`` adds the term. The CLI's ``--fusion`` maps
@@ -55,12 +55,10 @@ from ..errors import ParameterError
 from ..progress import track as progress_track
 from ..sensors.depth_camera import CameraPose
 from ..sensors.layouts import layout as resolve_layout
-from . import _tracking_kernels as K
 from .extrema import LABELS, estimate_heading, frame_grid, geodesic_extrema
 from .inertial import (DEFAULT_TAU1, DEFAULT_TAU2, InertialIndex, extrema_reliability, heading_angle,
                        inertial_features, orientation_discrepancy, relative_orientations, select_lookup, sensor_order)
-from .optimize import FrameData, OptimOptions, OptimResult, _correspond, energy, optimize_pose, \
-    part_visibility, visible_samples
+from .optimize import FrameData, OptimOptions, OptimResult, optimize_pose, part_visibility, visible_samples
 from .posedb import PoseDatabase
 from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult, _wrap_delta
 from .visibility import DEFAULT_TAU3, part_active_channels
@@ -184,64 +182,21 @@ def optimize_pose_imu(rig, ch0, fd: FrameData, *, sensors: SensorRig, q_target, 
     """:func:`.optimize.optimize_pose` with the IMU orientation term added to the normal equations.
 
     Same correspondences, robust weights, damping, step limit and joint limits; the rows of
-    :func:`orientation_term` are stacked under the depth rows. Returns the energy of eq. 6.3 (the
-    depth part only, so that results with and without the term compare).
+    :func:`orientation_term` are stacked under the depth rows (``extra_rows``). Returns the energy
+    of eq. 6.3 (the depth part only, so that results with and without the term compare).
     """
     ch = np.array(ch0, dtype=float)
     if not np.all(np.isfinite(ch)):
         raise ParameterError("optimize_pose_imu: the start pose has NaN channels")
-    o = options
     if vis is None:
         cam = CameraPose(rot.from_matrix(fd.cam_R), fd.cam_t)
-        vis = visible_samples(rig, ch, fd.intrinsics, cam, o.visibility_scale)[0]
+        vis = visible_samples(rig, ch, fd.intrinsics, cam, options.visibility_scale)[0]
     active = np.asarray(active if active is not None else np.arange(rig.n_channels), np.int64)
-    cols = rig.dof_columns(active)
-    col_ch = rig.dof_channel[cols]
-    lo_a = None if lo is None else np.asarray(lo, float)[col_ch]
-    hi_a = None if hi is None else np.asarray(hi, float)[col_ch]
-    pw = np.sqrt(o.point_weight)
-    nv = max(int(vis.sum()), 1)
-    wsum2 = max(float(fd.data_w.sum()), 1e-9)
-    it = 0
-    for it in range(1, o.iterations + 1):
-        V, N, tf = rig.skin_samples(ch)
-        j1, d1, j2, d2 = _correspond(rig, V, N, fd, vis, o.gate, o.radius)
-        k1 = np.flatnonzero(j1 >= 0)
-        k2 = np.flatnonzero(j2 >= 0)
-        rows_v = np.concatenate([k1, j2[k2]])
-        Q, P, A, O, R, t = tf
-        ro, Jo = orientation_term(sensors, Q, A, rig.dof_bone, rig.dof_kind, rig.desc, cols, q_target, weights)
-        if len(rows_v) >= 10:
-            tgt = np.concatenate([fd.grid[j1[k1]], fd.data[k2]])
-            dist = np.concatenate([d1[k1], d2[k2]])
-            wgt = np.concatenate([np.full(len(k1), 1.0 / nv), fd.data_w[k2] / wsum2])
-            wgt = wgt / (1.0 + (dist / o.robust) ** 2)
-            J = K.pose_jacobian_subset(rig.V, rig.idx, rig.wts, R, t, A, O, rig.dof_kind, rig.dof_bone, rig.desc, cols)
-            e = np.ascontiguousarray(V[rows_v] - tgt)
-            Js, rs = K.stack_residuals(J, N, e, rows_v.astype(np.int64), wgt, pw)
-            Js, rs = np.concatenate([Js, Jo]), np.concatenate([rs, ro])
-        else:
-            Js, rs = Jo, ro
-        JtJ = Js.T @ Js
-        Jtr = Js.T @ rs
-        H = JtJ + np.diag(o.damping * np.diag(JtJ) + o.prior * 1e-2)
-        try:
-            delta = -np.linalg.solve(H, Jtr)
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(delta)):
-            break
-        step = np.max(np.abs(delta))
-        if step > 0.5:
-            delta *= 0.5 / step
-        x = ch[col_ch] + delta
-        if lo_a is not None:
-            x = np.clip(x, lo_a, hi_a)
-        ch[col_ch] = x
-        if step < 1e-4:
-            break
-    E, m2d, d2m = energy(rig, ch, fd, vis, o.gate, o.radius)
-    return OptimResult(ch, E, it, m2d, d2m)
+
+    def imu_rows(Q, A, cols):
+        return orientation_term(sensors, Q, A, rig.dof_bone, rig.dof_kind, rig.desc, cols, q_target, weights)
+
+    return optimize_pose(rig, ch, fd, vis=vis, active=active, lo=lo, hi=hi, options=options, extra_rows=imu_rows)
 
 
 # ------------------------------------------------------------------------------------ tracker

@@ -265,7 +265,7 @@ def energy(rig: BodyRig, ch, fd: FrameData, vis, gate: float = 0.2, radius: int 
 
 
 def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo=None, hi=None,
-                  options: OptimOptions = OptimOptions()) -> OptimResult:
+                  options: OptimOptions = OptimOptions(), extra_rows=None) -> OptimResult:
     """Local optimization of the pose χ from ``ch0`` (see the module notes).
 
     Parameters
@@ -279,6 +279,12 @@ def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo
     vis : (S,) bool visibility of the samples (computed at ``ch0`` if None).
     active : channel indices χ_act (default: :data:`DEFAULT_ACTIVE_BONES`).
     lo, hi : (C,) joint limits.
+    extra_rows : callable, optional
+        ``extra_rows(Q, A, cols) -> (r (M,), J (M, n))``: further residual rows (e.g. the IMU
+        orientation term of :mod:`.fusion`) stacked under the depth rows in every iteration,
+        from the bone orientations ``Q`` and joint axes ``A`` of the current pose and the active
+        DOF columns; with them a frame whose depth gives too few correspondences still moves.
+        The returned energy is the depth part only, so results with and without compare.
 
     Returns
     -------
@@ -310,16 +316,23 @@ def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo
         k1 = np.flatnonzero(j1 >= 0)
         k2 = np.flatnonzero(j2 >= 0)
         rows_v = np.concatenate([k1, j2[k2]])
-        if len(rows_v) < 10:
-            break
-        tgt = np.concatenate([fd.grid[j1[k1]], fd.data[k2]])
-        dist = np.concatenate([d1[k1], d2[k2]])
-        wgt = np.concatenate([np.full(len(k1), 1.0 / nv), fd.data_w[k2] / wsum2])
-        wgt = wgt / (1.0 + (dist / o.robust) ** 2)
         Q, P, A, O, R, t = tf
-        J = K.pose_jacobian_subset(rig.V, rig.idx, rig.wts, R, t, A, O, rig.dof_kind, rig.dof_bone, rig.desc, cols)
-        e = np.ascontiguousarray(V[rows_v] - tgt)  # (M, 3)
-        Js, rs = K.stack_residuals(J, N, e, rows_v.astype(np.int64), wgt, pw)
+        extra = extra_rows(Q, A, cols) if extra_rows is not None else None
+        if len(rows_v) >= 10:
+            tgt = np.concatenate([fd.grid[j1[k1]], fd.data[k2]])
+            dist = np.concatenate([d1[k1], d2[k2]])
+            wgt = np.concatenate([np.full(len(k1), 1.0 / nv), fd.data_w[k2] / wsum2])
+            wgt = wgt / (1.0 + (dist / o.robust) ** 2)
+            J = K.pose_jacobian_subset(rig.V, rig.idx, rig.wts, R, t, A, O, rig.dof_kind, rig.dof_bone, rig.desc,
+                                       cols)
+            e = np.ascontiguousarray(V[rows_v] - tgt)  # (M, 3)
+            Js, rs = K.stack_residuals(J, N, e, rows_v.astype(np.int64), wgt, pw)
+            if extra is not None:
+                Js, rs = np.concatenate([Js, extra[1]]), np.concatenate([rs, extra[0]])
+        elif extra is not None:
+            rs, Js = extra
+        else:
+            break
         JtJ = Js.T @ Js
         Jtr = Js.T @ rs
         Hd = np.diag(JtJ).copy()
