@@ -77,6 +77,7 @@ by whether they are part names.
 """
 from __future__ import annotations
 
+import functools
 import json
 import re
 from pathlib import Path
@@ -144,6 +145,7 @@ def _tokens(name: str) -> list[str]:
     return [t for t in out if t not in _DROP]
 
 
+@functools.lru_cache(maxsize=4096)  # a pure function of the name; layouts ask for every bone each time
 def normalize_name(name: str) -> tuple[str | None, str]:
     """``(side, key)`` of a bone name: side ``"l"``/``"r"``/``None``, key the joined words.
 
@@ -308,7 +310,15 @@ def skeleton_parts(skeleton, *, bone_map=None) -> dict[str, str]:
         bone_map = skeleton.meta.get("bone_map")
     if isinstance(bone_map, (str, Path)):
         bone_map = load_bone_map(bone_map)
-    return map_parts(skeleton.names, skeleton.parents, override=bone_map)
+    if bone_map and not (isinstance(bone_map, dict) and all(isinstance(x, str) for kv in bone_map.items() for x in kv)):
+        return map_parts(skeleton.names, skeleton.parents, override=bone_map)  # its checks name the problem
+    over = tuple(sorted(bone_map.items())) if bone_map else None
+    return dict(_skeleton_parts(tuple(skeleton.names), tuple(int(x) for x in skeleton.parents), over))
+
+
+@functools.lru_cache(maxsize=256)  # one mapping per skeleton, not one per sensor and call
+def _skeleton_parts(names: tuple, parents: tuple, override: tuple | None) -> dict[str, str]:
+    return map_parts(names, parents, override=dict(override) if override else None)
 
 
 def bone_for(skeleton, part: str, *, bone_map=None) -> int:
