@@ -23,7 +23,7 @@ _ATTRS = {
     "templates": ["plot_feature_matrix", "plot_template", "plot_templates_overview", "plot_confusions",
                   "plot_timeline"],
     "depth": ["depth_to_rgb", "save_depth_png"],
-    "tracking": ["plot_tracking_errors", "save_track_preview", "save_rerun"],
+    "tracking": ["plot_tracking_errors", "save_track_preview", "save_rerun", "write_video"],
     "fusion": ["sensor_segments", "save_fusion_preview", "save_fusion_rerun"],
     "shape": ["error_figure", "fit_figure"],
 }

@@ -44,10 +44,9 @@ def save_fusion_preview(path, seq, track, body, q_imu, *, force: bool = False, m
     """GIF/MP4 preview of a fused track (``track.meta["fusion"]``) with the IMUs ``q_imu`` (N, 6, 4)."""
     from PIL import Image, ImageDraw
 
-    from ..io.atomic import atomic_path
     from ..sensors.depth_camera import points_to_pixels
     from ..tracking.tracker import default_camera_pose
-    from .tracking import _check_new, preview_frame
+    from .tracking import _check_new, preview_frame, write_video
 
     path = Path(path)
     _check_new(path, force)
@@ -83,20 +82,7 @@ def save_fusion_preview(path, seq, track, body, q_imu, *, force: bool = False, m
         txt += f"  D={dl:.2f}" if dl is not None else ""
         d.text((W + 4, seq.intrinsics.height - 14), txt, fill=(255, 220, 0) if lk == "inertial" else (120, 200, 255))
         frames.append(np.asarray(img))
-    rate = float(track.rate) * len(idx) / max(N, 1)
-    with atomic_path(path, force=force) as tmp:
-        if ext == ".mp4":
-            try:
-                import imageio.v2 as iio
-            except ImportError as err:
-                raise ParameterError(f"--preview .mp4 needs imageio and imageio-ffmpeg ({err}); use .gif") from None
-            with iio.get_writer(tmp, format="FFMPEG", fps=rate, codec="libx264", quality=7) as w:
-                for f in frames:
-                    w.append_data(f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2])
-        else:
-            ims = [Image.fromarray(f).convert("P", palette=Image.ADAPTIVE) for f in frames]
-            ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=int(1000 / rate), loop=0)
-    return path
+    return write_video(path, frames, float(track.rate) * len(idx) / max(N, 1), force=force)
 
 
 def save_fusion_rerun(path, seq, track, body, q_imu, *, force: bool = False) -> Path:

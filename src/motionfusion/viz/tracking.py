@@ -123,9 +123,6 @@ def preview_frame(depth, track, i: int, body, intrinsics, pose, vertices=None) -
 
 def save_track_preview(path, seq, track, body, *, force: bool = False, max_frames: int = 150) -> Path:
     """Side-by-side video of the tracked sequence: ``.gif`` (Pillow) or ``.mp4`` (imageio-ffmpeg)."""
-    from PIL import Image
-
-    from ..io.atomic import atomic_path
     from ..tracking.tracker import default_camera_pose
 
     path = Path(path)
@@ -141,19 +138,41 @@ def save_track_preview(path, seq, track, body, *, force: bool = False, max_frame
     for i in idx:
         V = body.pose(track.phi, ch[i]).vertices if not track.failed[i] else None
         frames.append(preview_frame(seq.frame(int(i)), track, int(i), body, seq.intrinsics, pose, V))
-    fps = float(track.rate) * len(idx) / max(N, 1)
+    return write_video(path, frames, float(track.rate) * len(idx) / max(N, 1), force=force)
+
+
+def write_video(path, frames, rate: float, *, force: bool = False) -> Path:
+    """Write RGB frames (H, W, 3) uint8 as a GIF, or an MP4 (needs imageio-ffmpeg), at ``rate`` Hz.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.gif`` or ``.mp4``; written atomically, not over an existing file without ``force``.
+    frames : list of (H, W, 3) uint8 arrays
+    rate : float
+        Frames per second of the video.
+
+    Returns
+    -------
+    Path
+    """
+    from PIL import Image
+
+    from ..io.atomic import atomic_path
+
+    path = Path(path)
     with atomic_path(path, force=force) as tmp:
-        if ext == ".mp4":
+        if path.suffix.lower() == ".mp4":
             try:
                 import imageio.v2 as iio
             except ImportError as e:
                 raise ParameterError(f"--preview .mp4 needs imageio and imageio-ffmpeg ({e}); use .gif") from None
-            with iio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7) as w:
+            with iio.get_writer(tmp, format="FFMPEG", fps=rate, codec="libx264", quality=7) as w:
                 for f in frames:
                     w.append_data(f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2])
         else:
             ims = [Image.fromarray(f).convert("P", palette=Image.ADAPTIVE) for f in frames]
-            ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=int(1000 / fps), loop=0)
+            ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=int(1000 / rate), loop=0)
     return path
 
 
