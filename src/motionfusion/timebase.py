@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import ParameterError, check_positive
 
-__all__ = ["sample_times", "resample_grid", "interpolation_weights", "lerp"]
+__all__ = ["sample_times", "resample_grid", "interpolation_weights", "lerp", "correlation_lag"]
 
 
 def sample_times(n: int, rate: float, t=None) -> np.ndarray:
@@ -191,3 +191,85 @@ def lerp(a, i0, w, valid=None) -> np.ndarray:
     if valid is not None and not np.all(valid):
         out[~np.asarray(valid)] = np.nan
     return out
+
+
+def correlation_lag(t_a, a, t_b, b, *, max_lag: float, rate: float | None = None, smooth_s: float = 0.0,
+                    min_overlap: float = 0.25) -> tuple[float, float]:
+    """Clock offset between two recordings of one signal, by cross-correlation.
+
+    Both signals are put on one grid of ``rate`` Hz over ``a``'s span; for every lag ``s`` in
+    ``±max_lag`` (grid steps) the Pearson correlation of ``a(t)`` and ``b(t − s)`` is taken over
+    their overlap, and the best lag is refined to a fraction of a step by a parabola through its
+    neighbours. The result relates the clocks as ``time_a = time_b + s`` (CONVENTIONS.md: the
+    offset added to the second system's time stamps). NaN samples are left out.
+
+    Parameters
+    ----------
+    t_a, a : (N,) arrays
+        Times (s, increasing) and samples of the first recording.
+    t_b, b : (M,) arrays
+        Times and samples of the second.
+    max_lag : float
+        Search range in seconds.
+    rate : float, optional
+        Grid rate in Hz (default: the faster of the two recordings).
+    smooth_s : float
+        Width (s) of a moving average applied to both signals on the grid before correlating.
+    min_overlap : float
+        Least overlap, as a fraction of the grid, for a lag to count.
+
+    Returns
+    -------
+    offset : float
+        Seconds ``s`` with ``time_a = time_b + s``.
+    correlation : float
+        The Pearson correlation at the best whole-step lag.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 4, 0.01)
+    >>> x = np.sin(2 * np.pi * 1.3 * t) + 0.3 * np.sin(2 * np.pi * 3.1 * t)
+    >>> s, c = correlation_lag(t + 0.25, x, t, x, max_lag=0.5)     # a's clock reads 0.25 s later
+    >>> round(s, 3), c > 0.99
+    (0.25, True)
+    """
+    t_a, a, t_b, b = (np.asarray(x, dtype=float).reshape(-1) for x in (t_a, a, t_b, b))
+    oka, okb = np.isfinite(t_a) & np.isfinite(a), np.isfinite(t_b) & np.isfinite(b)
+    t_a, a, t_b, b = t_a[oka], a[oka], t_b[okb], b[okb]
+    if t_a.size < 4 or t_b.size < 4:
+        raise ParameterError("correlation_lag: each signal needs at least 4 finite samples")
+    if rate is None:
+        rate = 1.0 / min(float(np.median(np.diff(t_a))), float(np.median(np.diff(t_b))))
+    rate = check_positive("rate", rate)
+    g = np.arange(t_a[0], t_a[-1] + 0.5 / rate, 1.0 / rate)
+    n = max(1, int(round(smooth_s * rate)))
+    ker = np.ones(n) / n
+
+    def smooth(x):
+        return np.convolve(x, ker, mode="same") if n > 1 else x
+
+    xa = smooth(np.interp(g, t_a, a))
+    nlag = int(round(check_positive("max_lag", max_lag) * rate))
+    lags = np.arange(-nlag, nlag + 1)
+    score = np.full(lags.size, -np.inf)
+    need = max(8, min_overlap * g.size)
+    for k, L in enumerate(lags):
+        ts = g - L / rate
+        m = (ts >= t_b[0]) & (ts <= t_b[-1])
+        if m.sum() < need:
+            continue
+        xb = smooth(np.interp(ts, t_b, b))
+        u, v = xa[m] - xa[m].mean(), xb[m] - xb[m].mean()
+        den = np.sqrt(float(u @ u) * float(v @ v))
+        if den > 0:
+            score[k] = float(u @ v) / den
+    if not np.isfinite(score).any():
+        raise ParameterError("correlation_lag: the recordings do not overlap within ±max_lag")
+    k = int(np.argmax(score))
+    frac = 0.0
+    if 0 < k < lags.size - 1 and np.isfinite(score[k - 1]) and np.isfinite(score[k + 1]):
+        den = score[k - 1] - 2 * score[k] + score[k + 1]
+        if den < 0:
+            frac = 0.5 * (score[k - 1] - score[k + 1]) / den
+    return float((lags[k] + frac) / rate), float(score[k])

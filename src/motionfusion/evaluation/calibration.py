@@ -32,6 +32,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..errors import ParameterError
+from ..timebase import correlation_lag
 
 __all__ = ["speed", "temporal_offset", "rigid_fit", "calibrate_trajectories"]
 
@@ -47,44 +48,19 @@ def speed(traj, rate: float) -> np.ndarray:
     return np.linalg.norm(v, axis=1)
 
 
-def _resample(x, rate, new_rate):
-    t = np.arange(len(x)) / rate
-    tn = np.arange(0.0, t[-1] + 1e-12, 1.0 / new_rate)
-    ok = np.isfinite(x)
-    if ok.sum() < 2:
-        raise ParameterError("trajectory has fewer than 2 finite samples")
-    return np.interp(tn, t[ok], x[ok])
 
 
 def temporal_offset(traj_a, rate_a: float, traj_b, rate_b: float, *, max_lag_s: float = 5.0,
                     rate: float | None = None) -> float:
     """Clock offset (s) with ``time_a = time_b + offset``: the lag maximizing the cross-correlation
-    of the two trajectories' speeds (thesis §5.3.2). A positive offset means b's clock runs behind:
-    an event at b-time τ happens at a-time τ + offset."""
+    of the two trajectories' speeds (thesis §5.3.2; :func:`motionfusion.timebase.correlation_lag`).
+    A positive offset means b's clock runs behind: an event at b-time τ happens at a-time τ + offset."""
     r = float(rate or max(rate_a, rate_b))
-    sa = _resample(speed(traj_a, rate_a), rate_a, r)
-    sb = _resample(speed(traj_b, rate_b), rate_b, r)
-    sa = (sa - sa.mean()) / (sa.std() or 1.0)
-    sb = (sb - sb.mean()) / (sb.std() or 1.0)
-    L = int(round(max_lag_s * r))
-    lags = np.arange(-L, L + 1)
-    cc = np.full(len(lags), -np.inf)
-    for k, lag in enumerate(lags):
-        # a[i] vs b[i - lag]: b shifted by lag samples later
-        i0, i1 = max(0, lag), min(len(sa), len(sb) + lag)
-        if i1 - i0 < max(10, 0.2 * min(len(sa), len(sb))):
-            continue
-        x, y = sa[i0:i1], sb[i0 - lag:i1 - lag]
-        cc[k] = float(np.dot(x, y) / len(x))
-    k = int(np.argmax(cc))
-    if not np.isfinite(cc[k]):
-        raise ParameterError("temporal_offset: the trajectories do not overlap for any lag")
-    frac = 0.0
-    if 0 < k < len(cc) - 1 and np.isfinite(cc[k - 1]) and np.isfinite(cc[k + 1]):
-        den = cc[k - 1] - 2 * cc[k] + cc[k + 1]
-        if den < 0:
-            frac = 0.5 * (cc[k - 1] - cc[k + 1]) / den
-    return float((lags[k] + frac) / r)
+    sa, sb = speed(traj_a, rate_a), speed(traj_b, rate_b)
+    if np.isfinite(sa).sum() < 2 or np.isfinite(sb).sum() < 2:
+        raise ParameterError("trajectory has fewer than 2 finite samples")
+    return correlation_lag(np.arange(len(sa)) / float(rate_a), sa, np.arange(len(sb)) / float(rate_b), sb,
+                           max_lag=max_lag_s, rate=r, min_overlap=0.2)[0]
 
 
 def rigid_fit(points_a, points_b, weights=None):

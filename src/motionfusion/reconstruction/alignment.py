@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from .. import rotations as rot
 from ..errors import ParameterError
+from ..timebase import correlation_lag
 from ..sensors.imu import ImuStream
 
 __all__ = ["align_sensor_frames", "time_offset"]
@@ -40,6 +41,8 @@ __all__ = ["align_sensor_frames", "time_offset"]
 
 def time_offset(t_a, a, t_b, b, *, max_lag: float = 1.0) -> tuple[float, float]:
     """Seconds to add to clock *a* so that signal ``a`` best matches ``b``, and the correlation.
+
+    :func:`motionfusion.timebase.correlation_lag` on the second signal's sampling grid.
 
     Parameters
     ----------
@@ -52,23 +55,11 @@ def time_offset(t_a, a, t_b, b, *, max_lag: float = 1.0) -> tuple[float, float]:
     -------
     (lag_s, correlation)
     """
-    t_a, a, t_b, b = (np.asarray(x, float) for x in (t_a, a, t_b, b))
+    t_b = np.asarray(t_b, float)
     step = float(np.median(np.diff(t_b)))
     if not step > 0:
         raise ParameterError("time_offset: the second signal's times must increase")
-    best, best_lag = -np.inf, 0.0
-    for lag in np.arange(-max_lag, max_lag + step / 2, step):
-        x = np.interp(t_b, t_a + lag, a, left=np.nan, right=np.nan)
-        ok = np.isfinite(x) & np.isfinite(b)
-        if ok.sum() < max(8, 0.5 * len(t_b)):
-            continue
-        u, v = x[ok] - x[ok].mean(), b[ok] - b[ok].mean()
-        c = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v) + 1e-12))
-        if c > best:
-            best, best_lag = c, float(lag)
-    if not np.isfinite(best):
-        raise ParameterError("time_offset: the signals do not overlap within ±max_lag")
-    return best_lag, best
+    return correlation_lag(t_b, b, t_a, a, max_lag=max_lag, rate=1.0 / step, min_overlap=0.5)
 
 
 def align_sensor_frames(stream: ImuStream, kb_acc: np.ndarray, *, n_twist: int = 72) -> tuple[ImuStream, np.ndarray]:

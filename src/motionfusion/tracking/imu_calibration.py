@@ -45,6 +45,7 @@ import numpy as np
 
 from .. import rotations as rot
 from ..errors import ParameterError
+from ..timebase import correlation_lag
 from ..sensors.calibration import Calibration
 from .inertial import ROLES, pose_sensor_orientations, sensor_order
 
@@ -279,36 +280,6 @@ def estimate_clock_offset(q_imu, t_imu, q_ref, t_ref, *, max_lag: float = 1.0, g
     """
     ti, wi = angular_speed(q_imu, t_imu)
     tr, wr = angular_speed(q_ref, t_ref)
-    ok_i, ok_r = np.isfinite(wi), np.isfinite(wr)
-    if ok_i.sum() < 4 or ok_r.sum() < 4:
+    if np.isfinite(wi).sum() < 4 or np.isfinite(wr).sum() < 4:
         raise ParameterError("estimate_clock_offset: too few finite orientations")
-    ti, wi, tr, wr = ti[ok_i], wi[ok_i], tr[ok_r], wr[ok_r]
-    dt = 1.0 / grid_rate
-    g = np.arange(tr[0], tr[-1], dt)
-    ref = np.interp(g, tr, wr)
-    nlag = int(round(max_lag * grid_rate))
-    n_s = max(1, int(round(smooth_s * grid_rate)))
-    ker = np.ones(n_s) / n_s
-    ref = np.convolve(ref - ref.mean(), ker, mode="same")
-    lags = np.arange(-nlag, nlag + 1)
-    score = np.full(lags.size, -np.inf)
-    for i, L in enumerate(lags):
-        # offset = L·dt: the IMU sample at IMU time g − offset is seen at reference time g
-        ts = g - L * dt
-        m = (ts >= ti[0]) & (ts <= ti[-1])
-        if m.sum() < max(8, 0.25 * g.size):
-            continue
-        x = np.convolve(np.interp(ts, ti, wi) - np.mean(np.interp(ts[m], ti, wi)), ker, mode="same")
-        a, b = x[m] - x[m].mean(), ref[m] - ref[m].mean()
-        den = np.sqrt(np.sum(a * a) * np.sum(b * b))
-        if den > 0:
-            score[i] = float(np.sum(a * b) / den)
-    if not np.isfinite(score).any():
-        raise ParameterError("estimate_clock_offset: the recordings do not overlap within ±max_lag")
-    i = int(np.argmax(score))
-    frac = 0.0
-    if 0 < i < lags.size - 1 and np.isfinite(score[i - 1]) and np.isfinite(score[i + 1]):
-        den = score[i - 1] - 2 * score[i] + score[i + 1]
-        if den < 0:
-            frac = 0.5 * (score[i - 1] - score[i + 1]) / den
-    return float((lags[i] + frac) * dt)
+    return correlation_lag(tr, wr, ti, wi, max_lag=max_lag, rate=grid_rate, smooth_s=smooth_s)[0]
