@@ -238,14 +238,14 @@ def cost_matrix(X, Y):
 
     Parameters
     ----------
-    X : np.ndarray [shape=(K, d) or (K,)]
+    X : ndarray, shape (K, d) or (K,)
         Query features, time first. float32 or float64 (others are converted).
-    Y : np.ndarray [shape=(L, d) or (L,)]
+    Y : ndarray, shape (L, d) or (L,)
         Database features, time first, same ``d``.
 
     Returns
     -------
-    C : np.ndarray [shape=(K, L), dtype=float64]
+    C : ndarray of float64, shape (K, L)
         Local cost matrix. A pair involving a NaN feature gives NaN (the DTW functions treat
         it as +∞).
 
@@ -260,6 +260,13 @@ def cost_matrix(X, Y):
     See Also
     --------
     scipy.spatial.distance.cdist : ``cdist(X, Y)`` gives the same matrix up to rounding.
+
+    Examples
+    --------
+    >>> X = np.array([[0.0, 0.0], [3.0, 4.0]])
+    >>> Y = np.array([[0.0, 0.0], [0.0, 4.0], [np.nan, 0.0]])
+    >>> cost_matrix(X, Y).round(3).tolist()
+    [[0.0, 4.0, nan], [5.0, 3.0, nan]]
     """
     X, Y, _ = _inputs(X, Y, None)
     out = np.empty((X.shape[0], Y.shape[0]), dtype=np.float64)
@@ -292,20 +299,20 @@ def subsequence_dtw(
 
     Parameters
     ----------
-    X : np.ndarray [shape=(K, d) or (K,)], optional
+    X : ndarray, shape (K, d) or (K,), optional
         Query features, time first.
-    Y : np.ndarray [shape=(L, d) or (L,)], optional
+    Y : ndarray, shape (L, d) or (L,), optional
         Database features, time first. float32 (C-contiguous) is read as is, without a
         float64 copy; the arithmetic is float64 either way.
-    C : np.ndarray [shape=(K, L)], optional
+    C : ndarray, shape (K, L), optional
         Precomputed local cost matrix instead of ``X`` and ``Y``.
-    step_sizes_sigma : {"thesis", "classic"} or np.ndarray [shape=(n, 2)]
+    step_sizes_sigma : {"thesis", "classic"} or ndarray, shape (n, 2)
         Allowed steps ``(Δk, Δℓ)`` (query, database). ``"thesis"`` (default):
         ``(3,1), (1,3), (2,1), (1,2), (1,1)`` (Helten 2013, §3.2.1; Müller 2007);
         ``"classic"``: ``(1,1), (0,1), (1,0)`` (librosa's default). The order decides ties.
-    weights_add : np.ndarray [shape=(n,)], optional
+    weights_add : ndarray, shape (n,), optional
         Additive weight per step (default 0), as librosa's ``weights_add``.
-    weights_mul : np.ndarray [shape=(n,)], optional
+    weights_mul : ndarray, shape (n,), optional
         Multiplicative weight of the local cost per step (default 1), as librosa's
         ``weights_mul``.
     normalize : bool
@@ -314,9 +321,9 @@ def subsequence_dtw(
 
     Returns
     -------
-    delta : np.ndarray [shape=(L,), dtype=float64]
+    delta : ndarray of float64, shape (L,)
         Distance function Δ; ``+∞`` where no admissible path ends.
-    start : np.ndarray [shape=(L,), dtype=int64]
+    start : ndarray of int64, shape (L,)
         ``a_ℓ``, the first database frame of the optimal subsequence ending at ``ℓ``
         (0-based, inclusive); ``−1`` where ``delta`` is ``+∞``.
 
@@ -369,7 +376,7 @@ class SubsequenceDTW:
 
     Parameters
     ----------
-    X : np.ndarray [shape=(K, d) or (K,)] or int
+    X : ndarray, shape (K, d) or (K,) or int
         Query features; or the query length ``K`` when only cost-matrix columns will be fed
         through :meth:`update_cost`.
     step_sizes_sigma, weights_add, weights_mul, normalize
@@ -503,11 +510,11 @@ def dtw(
 
     Parameters
     ----------
-    X : np.ndarray [shape=(K, d) or (K,)], optional
+    X : ndarray, shape (K, d) or (K,), optional
         First sequence, time first.
-    Y : np.ndarray [shape=(L, d) or (L,)], optional
+    Y : ndarray, shape (L, d) or (L,), optional
         Second sequence, time first.
-    C : np.ndarray [shape=(K, L)], optional
+    C : ndarray, shape (K, L), optional
         Precomputed local cost matrix instead of ``X`` and ``Y``.
     step_sizes_sigma, weights_add, weights_mul
         As in :func:`subsequence_dtw` (default: the thesis steps). With the thesis steps a
@@ -521,14 +528,14 @@ def dtw(
     cost : float
         Total (unnormalized) accumulated cost ``D(K−1, L−1)``; ``+∞`` if no path exists
         (including paths blocked by NaN costs, which count as +∞).
-    path : np.ndarray [shape=(P, 2), dtype=int64]
+    path : ndarray of int64, shape (P, 2)
         Only with ``backtrack=True``: index pairs ``(k, ℓ)`` from ``(0, 0)`` to
         ``(K−1, L−1)`` in forward order (librosa's ``wp`` is the same path reversed).
 
     Raises
     ------
-    ValueError
-        With ``backtrack=True`` when no admissible path exists.
+    ParameterError
+        With ``backtrack=True`` when no admissible path exists (a ``ValueError``).
 
     Notes
     -----
@@ -538,6 +545,19 @@ def dtw(
     References
     ----------
     Müller (2007), Chapter 4; librosa ``sequence.dtw``.
+
+    Examples
+    --------
+    A sequence and the same sequence played at half speed align at zero cost; the path starts
+    at ``(0, 0)`` and ends at ``(K−1, L−1)``:
+
+    >>> X = np.sin(np.linspace(0, 3, 40))
+    >>> Y = np.sin(np.linspace(0, 3, 79))[::2]        # 40 frames of the same curve
+    >>> round(dtw(X, Y, step_sizes_sigma="classic"), 6)
+    0.0
+    >>> cost, path = dtw(X, np.repeat(X, 2), step_sizes_sigma="classic", backtrack=True)
+    >>> cost, path[0].tolist(), path[-1].tolist(), len(path)
+    (0.0, [0, 0], [39, 79], 80)
     """
     X, Y, C = _inputs(X, Y, C)
     sn, sm, wmul, wadd = _steps_and_weights(step_sizes_sigma, weights_add, weights_mul)
@@ -568,7 +588,23 @@ def dtw(
 
 @dataclass(frozen=True)
 class Match:
-    """One retrieved subsequence ``Y[start:end + 1]`` (0-based, inclusive) and its cost Δ(end)."""
+    """One retrieved subsequence ``Y[start:end + 1]`` (0-based, inclusive) and its cost Δ(end).
+
+    Parameters
+    ----------
+    start : int
+        First database frame of the match (0-based, inclusive).
+    end : int
+        Last database frame (inclusive): the ``ℓ`` where Δ was minimal.
+    cost : float
+        Δ(end), the query-length-normalized DTW cost.
+
+    Examples
+    --------
+    >>> m = Match(start=10, end=19, cost=0.5)
+    >>> m.length
+    10
+    """
 
     start: int
     end: int
@@ -595,9 +631,9 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
 
     Parameters
     ----------
-    delta : np.ndarray [shape=(L,)]
+    delta : ndarray, shape (L,)
         Distance function from :func:`subsequence_dtw`. NaN counts as ∞.
-    start : np.ndarray [shape=(L,)]
+    start : ndarray, shape (L,)
         Start indices ``a_ℓ`` from :func:`subsequence_dtw`.
     query_length : int
         ``K``, the query length (in database frames).
@@ -607,7 +643,7 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
         Keep only matches with ``cost <= max_cost`` (default: no limit).
     exclusion : int, optional
         ``h``, frames excluded on each side of a match's end (default ``query_length // 2``).
-    segment : np.ndarray [shape=(L,)], optional
+    segment : ndarray, shape (L,), optional
         Segment (clip) index of every frame: an exclusion zone does not reach into another
         segment. Matches themselves never cross segments when Δ was computed per segment
         (:meth:`SubsequenceDTW.reset` at every segment start).
@@ -622,6 +658,20 @@ def find_matches(delta, start, query_length, *, max_matches=None, max_cost=None,
     Implemented as one stable sort of the admissible end indices followed by a greedy walk
     that skips excluded indices — the same matches as the repeated argmin of the thesis, in
     ``O(L log L)`` instead of ``O(L · #matches)``.
+
+    Examples
+    --------
+    A query hidden twice in a random walk is found at both places, best first:
+
+    >>> rng = np.random.default_rng(1)
+    >>> Y = np.cumsum(rng.standard_normal((600, 2)), axis=0)
+    >>> X = Y[100:140].copy()
+    >>> Y[400:440] = X                            # a second copy
+    >>> ms = find_matches(*subsequence_dtw(X, Y), len(X), max_matches=2)
+    >>> [(m.start, m.end, round(m.cost, 3)) for m in ms]
+    [(100, 139, 0.0), (400, 439, 0.0)]
+    >>> len(find_matches(*subsequence_dtw(X, Y), len(X), max_cost=1e-9))   # only the exact copies
+    2
     """
     delta = np.asarray(delta, dtype=np.float64).reshape(-1)
     start = np.asarray(start, dtype=np.int64).reshape(-1)
