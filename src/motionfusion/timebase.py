@@ -5,7 +5,8 @@ stamps ``t`` (``CONVENTIONS.md``). Resampling of all of them goes through the tw
 here, so they agree on where new samples sit and on what happens at gaps:
 
 * the new samples sit at ``t₀ + k / rate`` from the first source time ``t₀`` up to the last
-  (no extrapolation);
+  (no extrapolation beyond ``GRID_END_TOLERANCE`` of a new sample period, see
+  :func:`resample_grid`);
 * each new sample is interpolated between the two source samples around it (weights ``w``);
 * where the source has time stamps with a gap longer than ``max_gap`` seconds, new samples
   inside the gap are marked invalid (the caller writes NaN there) instead of being drawn across
@@ -32,7 +33,11 @@ import numpy as np
 
 from .errors import ParameterError, check_positive
 
-__all__ = ["sample_times", "resample_grid", "interpolation_weights", "lerp", "correlation_lag"]
+__all__ = ["GRID_END_TOLERANCE", "sample_times", "resample_grid", "interpolation_weights", "lerp", "correlation_lag"]
+
+#: How far (as a fraction of the new sample period) the last grid point may lie beyond the last
+#: source time and still be drawn; see :func:`resample_grid`.
+GRID_END_TOLERANCE = 0.01
 
 
 def sample_times(n: int, rate: float, t=None) -> np.ndarray:
@@ -76,6 +81,14 @@ def sample_times(n: int, rate: float, t=None) -> np.ndarray:
 def resample_grid(times, rate: float) -> np.ndarray:
     """New sample times ``t₀ + k / rate`` covering ``[times[0], times[-1]]``.
 
+    A grid point up to ``GRID_END_TOLERANCE`` (1 %) of a new sample period beyond ``times[-1]``
+    still belongs to the grid (interpolation then takes the last source sample). Rates read
+    from rounded frame times are a hair off: a BVH ``Frame Time: 0.0333333`` is 30.00003 Hz, so
+    N frames span (N − 1) × 10⁻⁶ periods less than (N − 1) / 30 s, and a strict end would drop
+    the last frame when resampling to 30 Hz. 1 % covers a relative rate error ε for clips of up
+    to 0.01 / ε samples (10⁴ for this one) and stays far below the smallest real shortfall of
+    common rate pairs (1/12 of a period for 120 → 50 Hz), which is not extrapolated.
+
     Parameters
     ----------
     times : array_like, shape (N,)
@@ -86,7 +99,8 @@ def resample_grid(times, rate: float) -> np.ndarray:
     Returns
     -------
     grid : ndarray, shape (M,)
-        ``times[0] + arange(M) / rate``, the last one not beyond ``times[-1]``; empty for N = 0.
+        ``times[0] + arange(M) / rate``, the last one not beyond ``times[-1]`` by more than
+        ``GRID_END_TOLERANCE / rate``; empty for N = 0.
 
     Raises
     ------
@@ -98,13 +112,15 @@ def resample_grid(times, rate: float) -> np.ndarray:
     >>> from motionfusion.timebase import resample_grid
     >>> resample_grid([0.0, 0.1, 0.25], rate=10.0).tolist()
     [0.0, 0.1, 0.2]
+    >>> resample_grid([0.0, 0.0333333, 0.0666666], rate=30.0).size   # BVH 'Frame Time: 0.0333333'
+    3
     """
     rate = check_positive("rate", rate)
     times = np.asarray(times, dtype=float)
     if times.size == 0:
         return times.copy()
     span = times[-1] - times[0]
-    m = int(np.floor(span * rate + 1e-9)) + 1
+    m = int(np.floor(span * rate + GRID_END_TOLERANCE)) + 1
     return times[0] + np.arange(m) / rate
 
 
