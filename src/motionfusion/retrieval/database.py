@@ -41,7 +41,25 @@ DEFAULT_RATE = 50.0  # Hz: the thesis's Xsens sensors ran at 50 Hz (§3.3)
 
 @dataclass
 class Clip:
-    """One source clip: where it came from and where it sits in the document."""
+    """One source clip: where it came from and where it sits in the document.
+
+    Parameters
+    ----------
+    file : str
+        The clip's ``file`` entry of the clip list (as written there, relative to the CSV).
+    label : str
+        Its class label (the database's ``label_column``).
+    start, stop : int
+        Its frames ``start:stop`` of the document D (stop exclusive), at the database's rate.
+    extra : dict of str to str
+        The clip list's other columns, plus ``rate_source`` (the source rate in Hz).
+
+    Examples
+    --------
+    >>> c = Clip("amc/x.amc", "GF", start=100, stop=160, extra={})
+    >>> c.stop - c.start
+    60
+    """
 
     file: str
     label: str
@@ -51,7 +69,35 @@ class Clip:
 
 
 def read_clip_list(csv_path, label_column: str) -> list[dict]:
-    """Rows of a clip CSV: ``file`` (relative to the CSV), optional ``asf``, and ``label_column``."""
+    """Rows of a clip CSV: ``file`` (relative to the CSV), optional ``asf``, and ``label_column``.
+
+    Parameters
+    ----------
+    csv_path : path
+        The clip list. Columns ``file`` and ``label_column`` are required; ``asf`` (the ASF of an
+        AMC clip) is optional; any other column is kept.
+    label_column : str
+        The column holding the class labels.
+
+    Returns
+    -------
+    rows : list of dict
+        One dict per row with the CSV's columns plus ``path`` (and ``asf_path`` where ``asf`` is
+        given): the files resolved against the CSV's folder.
+
+    Raises
+    ------
+    FormatError
+        No such file, no rows, a missing column, or a listed file that does not exist
+        (``path:line``). Clips with another actor's ASF give a ``UserWarning``.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> rows = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")
+    >>> len(rows), rows[0]["thesis_class"], rows[0]["path"].endswith(rows[0]["file"])
+    (55, 'GF', True)
+    """
     csv_path = Path(csv_path)
     if not csv_path.is_file():
         raise FormatError(csv_path, "no such file")
@@ -103,6 +149,34 @@ def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: 
 
 
 def stream_features(s: ImuStream, features=FEATURES) -> dict[str, np.ndarray]:
+    """The retrieval features of an IMU stream (:func:`motionfusion.features.inertial.compute`).
+
+    Parameters
+    ----------
+    s : ImuStream
+        N samples of S sensors (virtual or real).
+    features : sequence of str
+        Names of the representations (default all: ``"a"``, ``"ahat"``, ``"ghat"``).
+
+    Returns
+    -------
+    features : dict of str to ndarray
+        ``{"a": (N, 3S) a/C_a (C_a = 20 m/s²), "ahat": (N, 2S), "ghat": (N, 2S)}``; pitch and
+        roll in [−1, 1], NaN where the stream has NaN.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.formats import load_motion
+    >>> row = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[5]
+    >>> s = clip_stream(load_motion(row["path"], asf=row["asf_path"]), "thesis-ch3")   # 5 IMUs at 50 Hz
+    >>> F = stream_features(s)
+    >>> {k: v.shape for k, v in F.items()}
+    {'a': (53, 15), 'ahat': (53, 10), 'ghat': (53, 10)}
+    >>> g = np.linalg.norm(F["a"].reshape(53, 5, 3), axis=2).mean() * 20   # mean |a| ≈ gravity
+    >>> bool(8 < g < 12)
+    True
+    """
     return {f: compute(s, f) for f in features}
 
 
@@ -111,11 +185,68 @@ def build_database(rows: list[dict], out, label_column: str, *, sensors="thesis-
                    force: bool = False, progress=False, sources=(), clip_offset: int = 0) -> Path:
     """Simulate sensors for every clip, compute all features and write the database file.
 
+    Parameters
+    ----------
+    rows : list of dict
+        Clip-list rows (:func:`read_clip_list`): ``path``, optional ``asf_path``, ``file`` and the
+        label column; other columns are stored as clip extras.
+    out : path
+        The database file to write (HDF5, layout in the module docstring).
+    label_column : str
+        The row key holding each clip's label.
+    sensors : str or list, keyword-only
+        Sensor layout: a preset name of :mod:`motionfusion.sensors.layouts` (default
+        ``"thesis-ch3"``, the thesis's five IMUs) or a list of sensor specs.
+    rate : float, keyword-only
+        Rate of the virtual sensors and the features in Hz (default 50).
+    smooth_hz : float or None, keyword-only
+        Low-pass cut-off of the virtual sensors in Hz (None: no smoothing).
+    noise : NoiseModel, optional, keyword-only
+        IMU noise added to the virtual sensors (default none).
+    seed : int, keyword-only
+        Seed of the noise (see below).
+    force : bool, keyword-only
+        Replace an existing ``out``.
+    progress : bool or callable, keyword-only
+        Progress over the clips' frames (:func:`motionfusion.progress.track`).
+    sources : sequence of str, keyword-only
+        Source files recorded in the container (default the clips' files).
+    clip_offset : int, keyword-only
+        Index of ``rows[0]`` in a larger clip list (for the noise seed).
+
+    Returns
+    -------
+    path : Path
+        ``out``.
+
+    Raises
+    ------
+    OutputExistsError
+        ``out`` exists and ``force`` is false (checked before any work).
+    ParameterError
+        No rows.
+
+    Notes
+    -----
     ``out`` is checked first (:func:`~motionfusion.io.atomic.check_new`: exists without
     ``force``, folder missing or read-only), before any clip is simulated. With a noise model,
     clip ``i`` draws its noise from ``default_rng([seed, clip_offset + i])``: a clip gets the same
     noise whatever else is in the database (a shard of a sharded database, :mod:`.shards`,
     passes its first clip's index in the whole list as ``clip_offset``).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.datasets import bundled
+    >>> rows = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[4:6]
+    >>> [(r["thesis_class"], r["n_frames"]) for r in rows]           # two clips at 120 Hz
+    [('GF', '321'), ('EK', '128')]
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = build_database(rows, os.path.join(tmp.name, "db.h5"), "thesis_class")
+    >>> with Database(path) as db:                                   # 50 Hz: 134 + 53 frames
+    ...     [(c.label, c.start, c.stop) for c in db.clips], db.n_frames
+    ([('GF', 0, 134), ('EK', 134, 187)], 187)
+    >>> tmp.cleanup()
     """
     from ..io.atomic import check_new
 
@@ -188,7 +319,53 @@ def _sensor_names(rows, sensors):
 
 
 class Database:
-    """Lazy reader of a database file (use as a context manager or call :meth:`close`)."""
+    """Lazy reader of a database file (use as a context manager or call :meth:`close`).
+
+    Parameters
+    ----------
+    path : path
+        A file written by :func:`build_database`.
+
+    Attributes
+    ----------
+    path : Path
+    rate : float
+        Rate of the features in Hz.
+    layout : str
+        The sensor layout it was built with (a preset name, or ``"custom"``).
+    smooth_hz : float or None
+        Low-pass of the virtual sensors in Hz.
+    label_column : str
+    feature_names : list of str
+        The stored representations (``"a"``, ``"ahat"``, ``"ghat"``).
+    sensor_names : list of str
+        The layout's sensors (empty for a custom layout).
+    clips : list of Clip
+        The clips in document order.
+    n_frames : int
+        L, frames of the document.
+    labels : ndarray of str, shape (L,)
+        Every frame's clip label (read on first use).
+    clip_of : ndarray of int32, shape (L,)
+        Every frame's clip index (read on first use).
+
+    Raises
+    ------
+    FormatError
+        Not a database file (or a newer format).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.datasets import bundled
+    >>> rows = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[4:6]
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = build_database(rows, os.path.join(tmp.name, "db.h5"), "thesis_class")
+    >>> with Database(path) as db:
+    ...     print(db.rate, db.class_names(), db.features("ghat", 0, 10).shape, db.clip_of[134])
+    50.0 ['EK', 'GF'] (10, 10) 1
+    >>> tmp.cleanup()
+    """
 
     def __init__(self, path):
         import h5py
@@ -233,6 +410,7 @@ class Database:
 
     @property
     def clip_of(self) -> np.ndarray:
+        """Per-frame clip indices (read on first use)."""
         if not hasattr(self, "_clip_of"):
             self._clip_of = self._g["clip_of"][()]
         return self._clip_of
@@ -249,4 +427,5 @@ class Database:
             yield self.features(name, s, min(s + chunk, self.n_frames))
 
     def class_names(self) -> list[str]:
+        """The distinct clip labels, sorted."""
         return sorted({c.label for c in self.clips})
