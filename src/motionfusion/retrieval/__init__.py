@@ -12,7 +12,7 @@ import lazy_loader as _lazy
 
 _SUBMODULES = ["database", "dtw", "search", "evaluation", "experiments"]
 _ATTRS = {
-    "database": ["Clip", "Database", "build_database", "read_clip_list", "stream_features"],
+    "database": ["Clip", "Database", "build_database", "read_clip_list", "stream_features", "bundled_database"],
     "dtw": ["STEPS_THESIS", "STEPS_CLASSIC", "Match", "cost_matrix", "subsequence_dtw", "SubsequenceDTW", "dtw",
             "find_matches"],
     "search": ["RankedMatch", "NoMatchError", "distance_function", "rank_matches", "retrieve", "match_rows"],

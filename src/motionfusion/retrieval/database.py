@@ -310,6 +310,48 @@ def build_database(rows: list[dict], out, label_column: str, *, sensors="thesis-
     return out
 
 
+#: clips of the bundled excerpt in :func:`bundled_database`: GF (actors mm, tr), EK (bd, bk)
+BUNDLED_EXAMPLE_CLIPS = (3, 4, 5, 6)
+
+
+def bundled_database(out, *, clips=BUNDLED_EXAMPLE_CLIPS, label_column: str = "thesis_class", force: bool = False,
+                     **kwargs) -> Path:
+    """A small database of clips of the bundled HDM05 excerpt, for examples and quick checks.
+
+    Parameters
+    ----------
+    out : path
+        The database file to write.
+    clips : sequence of int, keyword-only
+        Row indices into the bundled ``clips.csv`` (default: two ``GF`` and two ``EK`` clips,
+        about 7 s at 50 Hz).
+    label_column : str, keyword-only
+        ``"thesis_class"`` (default) or ``"hdm05_class"``.
+    force : bool, keyword-only
+        Replace an existing ``out``.
+    **kwargs
+        Passed to :func:`build_database` (``sensors``, ``rate``, ``noise``, …).
+
+    Returns
+    -------
+    path : Path
+        ``out``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> with Database(bundled_database(os.path.join(tmp.name, "db.h5"))) as db:
+    ...     [(c.label, c.start, c.stop) for c in db.clips]
+    [('GF', 0, 101), ('GF', 101, 235), ('EK', 235, 288), ('EK', 288, 366)]
+    >>> tmp.cleanup()
+    """
+    from ..datasets import bundled
+
+    rows = read_clip_list(bundled("hdm05", "clips.csv"), label_column)
+    return build_database([rows[i] for i in clips], out, label_column, force=force, **kwargs)
+
+
 def _sensor_names(rows, sensors):
     from ..sensors.layouts import PRESETS
 
@@ -357,13 +399,10 @@ class Database:
     Examples
     --------
     >>> import os, tempfile
-    >>> from motionfusion.datasets import bundled
-    >>> rows = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[4:6]
     >>> tmp = tempfile.TemporaryDirectory()
-    >>> path = build_database(rows, os.path.join(tmp.name, "db.h5"), "thesis_class")
-    >>> with Database(path) as db:
-    ...     print(db.rate, db.class_names(), db.features("ghat", 0, 10).shape, db.clip_of[134])
-    50.0 ['EK', 'GF'] (10, 10) 1
+    >>> with Database(bundled_database(os.path.join(tmp.name, "db.h5"))) as db:   # 4 clips, 366 frames
+    ...     print(db.rate, db.class_names(), db.features("ghat", 0, 10).shape, db.clip_of[[100, 101]])
+    50.0 ['EK', 'GF'] (10, 10) [0 1]
     >>> tmp.cleanup()
     """
 

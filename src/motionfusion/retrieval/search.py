@@ -34,11 +34,40 @@ MAX_COMPRESSION = 3
 
 
 class NoMatchError(ParameterError):
-    """The search found nothing; the message says why (too long a query, too low a max cost)."""
+    """The search found nothing; the message says why (too long a query, too low a max cost).
+
+    A :class:`~motionfusion.errors.ParameterError`, so the CLI reports it with exit status 2.
+
+    Examples
+    --------
+    >>> issubclass(NoMatchError, ValueError)
+    True
+    """
 
 
 @dataclass
 class RankedMatch:
+    """One ranked match of a search (:func:`rank_matches`), inside one clip.
+
+    Parameters
+    ----------
+    rank : int
+        1 for the best (lowest-cost) match.
+    start, end : int
+        Database frames of the match, both inclusive.
+    cost : float
+        Δ(end), the query-length-normalized DTW cost.
+    label : str
+        The label of the clip holding the match.
+    clip : int
+        Index of that clip in ``Database.clips``.
+
+    Examples
+    --------
+    >>> RankedMatch(1, start=134, end=170, cost=0.0, label="EK", clip=1).label
+    'EK'
+    """
+
     rank: int
     start: int  # database frame, inclusive
     end: int  # database frame, inclusive
@@ -51,9 +80,48 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
                       progress=False):
     """Δ and a_ℓ of query features ``X (K, d)`` over the database, clip by clip.
 
-    Returns ``(delta (L,), start (L,))`` over the whole document; paths never cross a clip
-    boundary (the search is reset at every clip start), so ``start[ℓ]`` lies in the clip of
-    ``ℓ`` wherever ``delta[ℓ]`` is finite.
+    Paths never cross a clip boundary (the search is reset at every clip start), so
+    ``start[ℓ]`` lies in the clip of ``ℓ`` wherever ``delta[ℓ]`` is finite. Clips shorter than
+    the shortest possible match are skipped (Δ = +∞ there).
+
+    Parameters
+    ----------
+    db : Database or ShardedDatabase
+        The database (a sharded one computes Δ shard by shard on its scheduler).
+    X : ndarray, shape (K, d)
+        Query features of representation ``feature``, K ≥ 2.
+    feature : str
+        The database representation to search (``"a"``, ``"ahat"``, ``"ghat"``).
+    steps : str or ndarray, shape (n, 2)
+        DTW step sizes (:func:`~motionfusion.retrieval.dtw.subsequence_dtw`; default the thesis's).
+    chunk : int
+        Database frames read from disk at a time.
+    progress : bool or callable, keyword-only
+        Progress over the database frames.
+
+    Returns
+    -------
+    delta : ndarray, shape (L,)
+        Δ (eq. 3.10) at every document frame; +∞ where no path ends.
+    start : ndarray of int64, shape (L,)
+        a_ℓ, the first frame of the best subsequence ending at ℓ; −1 where ``delta`` is +∞.
+
+    Raises
+    ------
+    ParameterError
+        ``X`` not ``(K ≥ 2, d)``, or ``d`` differs from the database feature's.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.retrieval.database import bundled_database
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> delta, start = distance_function(db, X, "ghat")
+    >>> delta.shape == (db.n_frames,), int(np.argmin(delta)), int(start[np.argmin(delta)])
+    (True, 279, 240)
+    >>> db.close(); tmp.cleanup()
     """
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] < 2:
@@ -98,7 +166,45 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
 
 
 def rank_matches(db: Database, delta, start, K: int, top: int | None = 10, max_cost=None) -> list[RankedMatch]:
-    """Ranked, disjoint matches with their clip and its label (``delta`` from :func:`distance_function`)."""
+    """Ranked, disjoint matches with their clip and its label (``delta`` from :func:`distance_function`).
+
+    Parameters
+    ----------
+    db : Database or ShardedDatabase
+    delta : ndarray, shape (L,)
+        Δ over the document (:func:`distance_function`).
+    start : ndarray of int, shape (L,)
+        The start indices a_ℓ that came with it.
+    K : int
+        Query length in frames (sets the exclusion width ⌊K/2⌋).
+    top : int or None
+        Keep at most this many matches (None: all).
+    max_cost : float, optional
+        Keep only matches with Δ ≤ ``max_cost``.
+
+    Returns
+    -------
+    matches : list of RankedMatch
+        By increasing cost; each inside one clip, disjoint.
+
+    Raises
+    ------
+    ParameterError
+        ``top`` < 1.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.retrieval.database import bundled_database
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> delta, start = distance_function(db, X, "ghat")
+    >>> best = rank_matches(db, delta, start, len(X), top=2)[0]
+    >>> best.rank, best.start, best.end, best.label, round(best.cost, 6)
+    (1, 240, 279, 'EK', 0.0)
+    >>> db.close(); tmp.cleanup()
+    """
     if top is not None and int(top) < 1:
         raise ParameterError(f"top must be at least 1, got {top}")
     clip_of = db.clip_of
@@ -131,12 +237,56 @@ def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=
              progress=False):
     """Ranked matches of a query: ``(matches, delta)``.
 
+    :func:`distance_function` followed by :func:`rank_matches`.
+
+    Parameters
+    ----------
+    db : Database or ShardedDatabase
+    X : ndarray, shape (K, d)
+        Query features of representation ``feature``.
+    feature : str
+        ``"a"``, ``"ahat"`` or ``"ghat"``.
+    top : int
+        At most this many matches (default 10).
+    max_cost : float, optional
+        Keep only matches with Δ ≤ ``max_cost`` (≥ 0).
+    steps : str or ndarray, shape (n, 2)
+        DTW step sizes (default the thesis's).
+    progress : bool or callable, keyword-only
+        Progress over the database frames.
+
+    Returns
+    -------
+    matches : list of RankedMatch
+        Ranked, disjoint, at least one.
+    delta : ndarray, shape (L,)
+        Δ over the document.
+
     Raises
     ------
     NoMatchError
         Nothing matched (the message says why).
     ParameterError
         ``max_cost`` negative or NaN, ``top`` < 1, or the query's features do not fit the database.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.retrieval.database import bundled_database
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> matches, delta = retrieve(db, X, "ghat", top=3)
+    >>> [(m.rank, m.label) for m in matches][0], round(matches[0].cost, 6)
+    ((1, 'EK'), 0.0)
+    >>> [m.start for m in retrieve(db, X, "ghat", max_cost=0.0)[0]]   # only the exact copy costs 0
+    [240]
+    >>> try:
+    ...     retrieve(db, X[:2].repeat(400, axis=0), "ghat")    # 16 s: longer than any clip allows
+    ... except NoMatchError as e:
+    ...     print(str(e)[:40])
+    no match: query of 16.00 s is longer tha
+    >>> db.close(); tmp.cleanup()
     """
     if max_cost is not None and not float(max_cost) >= 0:
         raise ParameterError(f"--max-cost must be a number >= 0, got {max_cost}")
@@ -148,7 +298,33 @@ def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=
 
 
 def match_rows(db: Database, matches: list[RankedMatch]) -> list[dict]:
-    """Table rows (clip, label, start/end time in the clip and in the document, cost)."""
+    """Table rows (clip, label, start/end time in the clip and in the document, cost).
+
+    Parameters
+    ----------
+    db : Database or ShardedDatabase
+    matches : list of RankedMatch
+        From :func:`retrieve` or :func:`rank_matches`.
+
+    Returns
+    -------
+    rows : list of dict
+        Per match: ``rank``, ``clip`` (the clip's file), ``label``, ``start_s``/``end_s`` (seconds
+        from the clip's start), ``doc_start_s``/``doc_end_s`` (seconds in the document), ``cost``
+        (rounded to 5 decimals).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.retrieval.database import bundled_database
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> row = match_rows(db, retrieve(db, X, "ghat", top=1)[0])[0]
+    >>> row["label"], row["start_s"], row["end_s"], row["doc_start_s"]   # 240 − 235 frames = 0.1 s
+    ('EK', 0.1, 0.88, 4.8)
+    >>> db.close(); tmp.cleanup()
+    """
     rows = []
     for m in matches:
         c = db.clips[m.clip]
