@@ -7,7 +7,7 @@ import io
 import json
 import sys
 
-__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "FORMATS"]
+__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "count_arg", "FORMATS"]
 
 FORMATS = ("table", "csv", "json")
 
@@ -49,6 +49,18 @@ def kv_rows(d: dict) -> list[dict]:
 
 def log(msg: str) -> None:
     print(msg, file=sys.stderr)
+
+
+def count_arg(text: str) -> int:
+    """argparse type of every count option (``--max-frames``, ``--preview-frames``, ``--max-poses``):
+    a whole number ≥ 1; anything else is argparse's exit 2 naming the option."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {v}")
+    return v
 
 
 

@@ -5,8 +5,8 @@ import argparse
 import json
 from pathlib import Path
 
-from ._common import UserError, kv_rows, log, motion_opts, print_table
-from ._files import count_arg, seed_arg
+from ._common import UserError, count_arg, kv_rows, log, motion_opts, print_table
+from ._files import seed_arg
 
 EXAMPLES = {'render': 'motionfusion render clip.amc --asf HDM_bd.asf --camera kinect1 --noise structured-light --imu thesis-ch6 -o seq.h5 --preview seq.png\n  motionfusion render clip.amc --camera-azimuth 90 --camera-distance 2.5 --body subject.obj -o side.h5',
     'body': 'motionfusion body show --shape 2,-1 -o body.png\n  motionfusion body build --force   (needs the [body] extra)'}

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._common import UserError, count_arg, kv_rows, log, motion_opts, print_table  # noqa: F401 (count_arg: re-exported)
 
 EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1Reps/HDM_bd_squat1Reps_001_120.amc\n  motionfusion info ../shared/data/depth_kinect_skeltrack/ --size 640x480',
     'convert': 'motionfusion convert clip.amc clip.bvh --asf HDM_bd.asf\n  motionfusion convert clip.bvh clip.amc --target-asf HDM_bd.asf\n  motionfusion convert depth_pngs/ seq.h5 --camera kinect1 --rate 30\n  motionfusion convert seq.h5 depth_pngs_out/',
@@ -20,19 +20,6 @@ def seed_arg(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {v}")
-    return v
-
-
-def count_arg(text: str) -> int:
-    """argparse type of counts such as ``--max-frames``: a whole number ≥ 1."""
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {v}")
     return v
 
 

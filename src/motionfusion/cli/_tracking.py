@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ._common import UserError, kv_rows, log, print_table
+from ._common import UserError, count_arg, kv_rows, log, print_table
 
 EXAMPLES = {
     "posedb": "motionfusion posedb build ../shared/data/mocap_hdm05_cut/labels.csv --exclude-actor tr --shape SHAPE.h5 -o posedb.h5",
@@ -33,7 +33,7 @@ def _read_seq(a, path=None):
     from ..io.depth import read_depth
 
     seq = read_depth(path or a.sequence, camera=a.camera, size=a.size, rate=a.rate)
-    if getattr(a, "max_frames", None):
+    if getattr(a, "max_frames", None) is not None:
         seq = seq[: a.max_frames]
     return seq
 
@@ -271,7 +271,7 @@ def register(sub, verb) -> None:
     sp.add_argument("clips", help="CSV list of mocap clips (HDM05 labels.csv style)")
     sp.add_argument("--shape", default=None, help="SHAPE.h5 (shape fit), σ values or .npy φ; default: the mean body")
     sp.add_argument("--rate", type=float, default=30.0, help="sample poses at this rate (Hz, default 30)")
-    sp.add_argument("--max-poses", type=int, default=50_000)
+    sp.add_argument("--max-poses", type=count_arg, default=50_000, help="keep at most this many poses (default 50000)")
     sp.add_argument("--exclude-actor", default=None, help="comma-separated actors to leave out (evaluation)")
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--force", action="store_true")
@@ -285,11 +285,11 @@ def register(sub, verb) -> None:
     _depth_opts(sp)
     sp.add_argument("--mode", choices=("fusion", "db", "opt"), default="fusion",
                     help="fusion (default), database pose only, or optimization from the previous frame only")
-    sp.add_argument("--max-frames", type=int, default=None)
+    sp.add_argument("--max-frames", type=count_arg, default=None, help="only the first N frames")
     sp.add_argument("--allow-shape-mismatch", action="store_true")
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--preview", default=None, help="video of cloud + tracked mesh + skeleton (.gif, or .mp4 with imageio-ffmpeg)")
-    sp.add_argument("--preview-frames", type=int, default=150, help="at most this many frames in the preview")
+    sp.add_argument("--preview-frames", type=count_arg, default=150, help="at most this many frames in the preview")
     sp.add_argument("--rrd", default=None, help="rerun recording (.rrd; needs the [viewer] extra: rerun-sdk)")
     from ..tracking.fusion import add_fusion_args
     add_fusion_args(sp)  # --imu [IMU_FILE], --imu-offset, --imu-calibration, --imu-still, --fusion
@@ -298,7 +298,7 @@ def register(sub, verb) -> None:
     sp = verb("extrema", "Labelled geodesic extrema (head, hands, feet) of every depth frame.", cmd_extrema)
     sp.add_argument("depth", help="depth frames: .u16 (see --size), PNG folder, .npy or .h5")
     _depth_opts(sp)
-    sp.add_argument("--max-frames", type=int, default=None)
+    sp.add_argument("--max-frames", type=count_arg, default=None, help="only the first N frames")
 
     sp = verb("evaluate-tracking", "Joint error (mm, 20 semantic joints) and surface error (97 % quantile) of a track.",
               cmd_evaluate_tracking)
