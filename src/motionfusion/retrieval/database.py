@@ -314,14 +314,18 @@ def build_database(rows: list[dict], out, label_column: str, *, sensors="thesis-
 BUNDLED_EXAMPLE_CLIPS = (3, 4, 5, 6)
 
 
-def bundled_database(out, *, clips=BUNDLED_EXAMPLE_CLIPS, label_column: str = "thesis_class", force: bool = False,
-                     **kwargs) -> Path:
+_EXAMPLE_DB: dict = {}  # bundled_database() without a path: one temporary file per process and settings
+
+
+def bundled_database(out=None, *, clips=BUNDLED_EXAMPLE_CLIPS, label_column: str = "thesis_class",
+                     force: bool = False, **kwargs) -> Path:
     """A small database of clips of the bundled HDM05 excerpt, for examples and quick checks.
 
     Parameters
     ----------
-    out : path
-        The database file to write.
+    out : path, optional
+        The database file to write. Default: a temporary file, built on the first call and
+        reused by later calls with the same settings in this process (removed at exit).
     clips : sequence of int, keyword-only
         Row indices into the bundled ``clips.csv`` (default: two ``GF`` and two ``EK`` clips,
         about 7 s at 50 Hz).
@@ -339,17 +343,27 @@ def bundled_database(out, *, clips=BUNDLED_EXAMPLE_CLIPS, label_column: str = "t
 
     Examples
     --------
-    >>> import os, tempfile
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> with Database(bundled_database(os.path.join(tmp.name, "db.h5"))) as db:
+    >>> with Database(bundled_database()) as db:
     ...     [(c.label, c.start, c.stop) for c in db.clips]
     [('GF', 0, 101), ('GF', 101, 235), ('EK', 235, 288), ('EK', 288, 366)]
-    >>> tmp.cleanup()
     """
     from ..datasets import bundled
 
     rows = read_clip_list(bundled("hdm05", "clips.csv"), label_column)
-    return build_database([rows[i] for i in clips], out, label_column, force=force, **kwargs)
+    if out is not None:
+        return build_database([rows[i] for i in clips], out, label_column, force=force, **kwargs)
+    key = repr((tuple(clips), label_column, sorted(kwargs.items())))
+    path = _EXAMPLE_DB.get(key)
+    if path is None or not path.is_file():
+        import atexit
+        import shutil
+        import tempfile
+
+        folder = tempfile.mkdtemp(prefix="motionfusion-example-")
+        atexit.register(shutil.rmtree, folder, True)
+        path = _EXAMPLE_DB[key] = build_database([rows[i] for i in clips], Path(folder) / "db.h5", label_column,
+                                                 **kwargs)
+    return path
 
 
 def _sensor_names(rows, sensors):
@@ -398,12 +412,9 @@ class Database:
 
     Examples
     --------
-    >>> import os, tempfile
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> with Database(bundled_database(os.path.join(tmp.name, "db.h5"))) as db:   # 4 clips, 366 frames
+    >>> with Database(bundled_database()) as db:   # 4 clips, 366 frames
     ...     print(db.rate, db.class_names(), db.features("ghat", 0, 10).shape, db.clip_of[[100, 101]])
     50.0 ['EK', 'GF'] (10, 10) [0 1]
-    >>> tmp.cleanup()
     """
 
     def __init__(self, path):

@@ -113,15 +113,13 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
 
     Examples
     --------
-    >>> import os, tempfile
     >>> from motionfusion.retrieval.database import bundled_database
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
-    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> db = Database(bundled_database())          # clips GF, GF, EK (frames 235–287), EK
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip as the query
     >>> delta, start = distance_function(db, X, "ghat")
     >>> delta.shape == (db.n_frames,), int(np.argmin(delta)), int(start[np.argmin(delta)])
     (True, 279, 240)
-    >>> db.close(); tmp.cleanup()
+    >>> db.close()
     """
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] < 2:
@@ -194,16 +192,14 @@ def rank_matches(db: Database, delta, start, K: int, top: int | None = 10, max_c
 
     Examples
     --------
-    >>> import os, tempfile
     >>> from motionfusion.retrieval.database import bundled_database
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
-    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> db = Database(bundled_database())          # clips GF, GF, EK (frames 235–287), EK
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip as the query
     >>> delta, start = distance_function(db, X, "ghat")
     >>> best = rank_matches(db, delta, start, len(X), top=2)[0]
     >>> best.rank, best.start, best.end, best.label, round(best.cost, 6)
     (1, 240, 279, 'EK', 0.0)
-    >>> db.close(); tmp.cleanup()
+    >>> db.close()
     """
     if top is not None and int(top) < 1:
         raise ParameterError(f"top must be at least 1, got {top}")
@@ -271,11 +267,9 @@ def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=
 
     Examples
     --------
-    >>> import os, tempfile
     >>> from motionfusion.retrieval.database import bundled_database
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
-    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> db = Database(bundled_database())          # clips GF, GF, EK (frames 235–287), EK
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip as the query
     >>> matches, delta = retrieve(db, X, "ghat", top=3)
     >>> [(m.rank, m.label) for m in matches][0], round(matches[0].cost, 6)
     ((1, 'EK'), 0.0)
@@ -286,7 +280,7 @@ def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=
     ... except NoMatchError as e:
     ...     print(str(e)[:40])
     no match: query of 16.00 s is longer tha
-    >>> db.close(); tmp.cleanup()
+    >>> db.close()
     """
     if max_cost is not None and not float(max_cost) >= 0:
         raise ParameterError(f"--max-cost must be a number >= 0, got {max_cost}")
@@ -315,15 +309,13 @@ def match_rows(db: Database, matches: list[RankedMatch]) -> list[dict]:
 
     Examples
     --------
-    >>> import os, tempfile
     >>> from motionfusion.retrieval.database import bundled_database
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> db = Database(bundled_database(os.path.join(tmp.name, "db.h5")))   # GF, GF, EK, EK clips
-    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip (frames 235–287)
+    >>> db = Database(bundled_database())          # clips GF, GF, EK (frames 235–287), EK
+    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip as the query
     >>> row = match_rows(db, retrieve(db, X, "ghat", top=1)[0])[0]
     >>> row["label"], row["start_s"], row["end_s"], row["doc_start_s"]   # 240 − 235 frames = 0.1 s
     ('EK', 0.1, 0.88, 4.8)
-    >>> db.close(); tmp.cleanup()
+    >>> db.close()
     """
     rows = []
     for m in matches:
