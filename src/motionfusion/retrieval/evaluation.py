@@ -29,6 +29,34 @@ from .search import rank_matches
 
 @dataclass
 class QueryResult:
+    """The measures of one query and one feature (:func:`evaluate_query`).
+
+    Parameters
+    ----------
+    query : str
+        The query's name (its clip file).
+    label : str
+        The query's class.
+    feature : str
+        The representation searched (``"a"``, ``"ahat"``, ``"ghat"``).
+    mu_t, mu_f, mu_f5 : float
+        μ_T, μ_F, μ_F^5% of Δ (module docstring; NaN without true clips / false-alarm region).
+    alpha, beta : float
+        α = μ_T/μ_F and β = μ_T/μ_F^5% (lower separates better).
+    max_f : float
+        Maximum F-measure over ranks 1…``max_rank``, in [0, 1].
+    top_labels : list of str
+        Classes of the ten best matches.
+    rank_true : list of bool
+        Per rank (≤ ``max_rank``): the match's class is the query's.
+
+    Examples
+    --------
+    >>> r = QueryResult("q.amc", "EK", "ghat", 0.2, 0.5, 0.4, 0.4, 0.5, 1.0)
+    >>> r.alpha == r.mu_t / r.mu_f, r.top_labels
+    (True, [])
+    """
+
     query: str
     label: str
     feature: str
@@ -43,11 +71,39 @@ class QueryResult:
 
 
 def true_clips(db: Database, label: str) -> list[int]:
+    """Indices of the database clips labelled ``label``."""
     return [i for i, c in enumerate(db.clips) if c.label == label]
 
 
 def quality_measures(delta: np.ndarray, clips, K: int) -> tuple[float, float, float]:
-    """μ_T, μ_F, μ_F^5% of a distance function for true clips ``[(start, stop), …]`` (stop exclusive)."""
+    """μ_T, μ_F, μ_F^5% of a distance function for true clips ``[(start, stop), …]`` (stop exclusive).
+
+    Parameters
+    ----------
+    delta : ndarray, shape (L,)
+        Δ over the document; +∞ / NaN entries are left out.
+    clips : list of (int, int)
+        Frame ranges of the true clips (stop exclusive).
+    K : int
+        Query length in frames: the neighbourhoods reach ``h = ⌊K/2⌋`` frames beyond each clip.
+
+    Returns
+    -------
+    mu_t : float
+        Mean over the true clips of min Δ in their neighbourhood (NaN without true clips).
+    mu_f : float
+        Mean Δ in the false-alarm region (NaN if that is empty).
+    mu_f5 : float
+        Mean of the false-alarm values up to their 5 % quantile.
+
+    Examples
+    --------
+    One true clip at frames 3–4 (minimum 1 there), the rest of Δ is 5 except one 2:
+
+    >>> delta = np.full(15, 5.0); delta[3] = 1.0; delta[10] = 2.0
+    >>> quality_measures(delta, [(3, 5)], K=2)            # neighbourhood 2…5 (h = 1)
+    (1.0, 4.7, 2.0)
+    """
     L = delta.shape[0]
     h = K // 2
     in_true = np.zeros(L, bool)
@@ -69,7 +125,36 @@ def quality_measures(delta: np.ndarray, clips, K: int) -> tuple[float, float, fl
 
 
 def max_f_measure(matches, db: Database, label: str, T: list[int], max_rank: int = 100) -> float:
-    """Maximum F-measure over ranks 1…max_rank (each true clip counted at most once)."""
+    """Maximum F-measure over ranks 1…max_rank (each true clip counted at most once).
+
+    Parameters
+    ----------
+    matches : list of RankedMatch
+        Ranked matches (:func:`~motionfusion.retrieval.search.rank_matches`).
+    db : Database or ShardedDatabase
+    label : str
+        The query's class.
+    T : list of int
+        Indices of the true clips (after removing the query's own clip where excluded).
+    max_rank : int
+        Ranks considered (``K_F``, default 100).
+
+    Returns
+    -------
+    max_f : float
+        ``max_k 2 P_k R_k / (P_k + R_k)`` in [0, 1]; NaN when ``T`` is empty.
+
+    Examples
+    --------
+    >>> from motionfusion.retrieval.database import Database, bundled_database
+    >>> from motionfusion.retrieval.search import RankedMatch
+    >>> db = Database(bundled_database())                      # clips GF, GF, EK, EK
+    >>> ms = [RankedMatch(1, 240, 270, 0.1, "EK", 2), RankedMatch(2, 10, 40, 0.2, "GF", 0),
+    ...       RankedMatch(3, 300, 330, 0.3, "EK", 3)]
+    >>> round(max_f_measure(ms, db, "EK", true_clips(db, "EK")), 3)   # P = 2/3, R = 1 at rank 3
+    0.8
+    >>> db.close()
+    """
     if not T:
         return np.nan
     clip_ranges = [(db.clips[i].start, db.clips[i].stop) for i in T]
@@ -92,7 +177,48 @@ def max_f_measure(matches, db: Database, label: str, T: list[int], max_rank: int
 def evaluate_query(db: Database, X: np.ndarray, label: str, feature: str, name: str = "",
                    self_clip: int | None = None, exclude_self: bool = False, max_rank: int = 100,
                    delta_start=None) -> tuple[QueryResult, np.ndarray]:
-    """All measures for one query. ``self_clip`` is the query's own clip in the database (if any)."""
+    """All measures for one query. ``self_clip`` is the query's own clip in the database (if any).
+
+    Parameters
+    ----------
+    db : Database or ShardedDatabase
+    X : ndarray, shape (K, d)
+        Query features of representation ``feature``.
+    label : str
+        The query's class.
+    feature : str
+        The representation to search.
+    name : str
+        Name of the query in the result.
+    self_clip : int, optional
+        Index of the query's own clip in ``db`` (None: not in the database).
+    exclude_self : bool
+        Mask the own clip's neighbourhood out of Δ and drop it from the true clips.
+    max_rank : int
+        Ranks for the matches and the maximum F-measure (default 100).
+    delta_start : (ndarray, ndarray), optional
+        A precomputed ``distance_function(db, X, feature)``.
+
+    Returns
+    -------
+    result : QueryResult
+        The measures.
+    delta : ndarray, shape (L,)
+        Δ (a copy; with ``exclude_self`` the masked one).
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.retrieval.database import Database, bundled_database, read_clip_list
+    >>> from motionfusion.retrieval.experiments import load_query_motion, query_features
+    >>> db = Database(bundled_database())                      # clips GF, GF, EK, EK
+    >>> row = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[7]   # EK, another actor
+    >>> X = query_features(db, load_query_motion(row))["ghat"]
+    >>> res, delta = evaluate_query(db, X, "EK", "ghat", "EK dg")
+    >>> res.max_f, res.top_labels[:2], bool(res.alpha < 1)        # both EK clips found first
+    (1.0, ['EK', 'EK'], True)
+    >>> db.close()
+    """
     from .search import distance_function
 
     K = len(X)
@@ -114,7 +240,26 @@ def evaluate_query(db: Database, X: np.ndarray, label: str, feature: str, name: 
 
 
 def summarize(results: list[QueryResult]) -> dict:
-    """Averages per feature, overall and per class (the thesis's Tables 3.2/3.3)."""
+    """Averages per feature, overall and per class (the thesis's Tables 3.2/3.3).
+
+    Parameters
+    ----------
+    results : list of QueryResult
+
+    Returns
+    -------
+    summary : dict
+        ``{feature: {"mu_t", "mu_f", "mu_f5", "alpha", "beta", "max_f": NaN-ignoring means,
+        "queries": count, "per_class": {label: {"alpha", "beta", "max_f", "queries"}}}}``.
+
+    Examples
+    --------
+    >>> rs = [QueryResult("q1", "EK", "ghat", 0.2, 0.5, 0.4, 0.4, 0.5, 1.0),
+    ...       QueryResult("q2", "GF", "ghat", 0.3, 0.5, 0.4, 0.6, 0.75, 0.5)]
+    >>> s = summarize(rs)["ghat"]
+    >>> round(s["alpha"], 3), s["queries"], s["per_class"]["GF"]["max_f"]
+    (0.5, 2, 0.5)
+    """
     out: dict = {}
     for feat in sorted({r.feature for r in results}):
         rs = [r for r in results if r.feature == feat]
@@ -130,7 +275,28 @@ def summarize(results: list[QueryResult]) -> dict:
 
 
 def confusion(results: list[QueryResult], classes: list[str], feature: str) -> np.ndarray:
-    """Counts of top-ten match classes per query class (rows: query class, columns: match class)."""
+    """Counts of top-ten match classes per query class (rows: query class, columns: match class).
+
+    Parameters
+    ----------
+    results : list of QueryResult
+    classes : list of str
+        Row and column order; other classes are left out.
+    feature : str
+        Only results of this representation count.
+
+    Returns
+    -------
+    counts : ndarray of int, shape (C, C)
+        ``counts[i, j]``: matches of class ``classes[j]`` among the top ten of queries of class
+        ``classes[i]``.
+
+    Examples
+    --------
+    >>> r = QueryResult("q", "EK", "ghat", 0.2, 0.5, 0.4, 0.4, 0.5, 1.0, top_labels=["EK", "EK", "GF"])
+    >>> confusion([r], ["EK", "GF"], "ghat").tolist()
+    [[2, 1], [0, 0]]
+    """
     idx = {c: i for i, c in enumerate(classes)}
     M = np.zeros((len(classes), len(classes)), int)
     for r in results:
