@@ -277,10 +277,13 @@ class Motion:
         skeleton : Skeleton
             The target.
         by : {"auto", "name", "parts"}
-            ``"name"``: joint rotations are copied by bone name and projected onto the target's
-            DOFs, the root translation is copied — exact for skeletons that share their rest
-            frames (an ASF skeleton and a BVH written from it), *not* a T-pose/A-pose
-            retargeting. ``"parts"``: bones are paired by body part
+            ``"name"``: each bone's local transform is copied by bone name and projected onto
+            the target's DOFs: the joint rotation, and the joint translation (parent frame) where
+            the target bone has translation DOFs — the root and any bone with BVH position
+            channels (which replace the OFFSET: Bandai's walking ``Hips`` under a static
+            ``joint_Root``); other target bones keep their own offsets. Exact for skeletons that
+            share their rest frames (an ASF skeleton and a BVH written from it, a rig onto
+            itself or a copy), *not* a T-pose/A-pose retargeting. ``"parts"``: bones are paired by body part
             (:mod:`motionfusion.bodyparts`; the ASF ``root`` is the BVH's hips) and each target
             bone takes its partner's world rotation relative to the partner's rest pose, after
             turning its own rest direction onto the partner's (shortest arc) and its rest
@@ -330,9 +333,10 @@ class Motion:
         for b, bn in enumerate(skeleton.names):
             if bn in self.skeleton.names:
                 s = self.skeleton.index(bn)
+                # the whole local transform; channels_from_local reads r only for bones with
+                # prismatic DOFs (BVH position channels), the others keep the target's offset
                 qt[:, b] = q[:, s]
-                if b == 0:
-                    rt[:, b] = r[:, s]
+                rt[:, b] = r[:, s]
             elif list(skeleton.bone_dofs(b)):
                 raise UnknownNameError(f"retarget: bone {bn!r} of the target has DOFs but is not in the source motion")
         ch = skeleton.channels_from_local(qt, rt)
