@@ -9,13 +9,14 @@ its non-interactive Agg backend.
 * :mod:`.retrieval` — distance functions, confusion, true-match distributions (ch. 3);
 * :mod:`.templates` — feature matrices, templates, timelines (ch. 4);
 * :mod:`.depth` — colour-coded depth frames;
-* :mod:`.tracking` — depth-tracker error figures (Fig. 5.11 style), preview videos, rerun recordings.
+* :mod:`.tracking` — depth-tracker error figures (Fig. 5.11 style), preview videos, rerun recordings;
+* :mod:`.motion` — stick-figure videos of a motion (a reconstruction against its truth).
 
 Names are loaded on first use (``lazy_loader``), so importing the package does not import matplotlib.
 """
 import lazy_loader as _lazy
 
-_SUBMODULES = ["imu", "orientation", "retrieval", "templates", "depth", "tracking", "fusion", "shape"]
+_SUBMODULES = ["imu", "orientation", "retrieval", "templates", "depth", "tracking", "fusion", "shape", "motion"]
 _ATTRS = {
     "imu": ["plot_imu", "plot_skeleton_frames"],
     "orientation": ["plot_orientation_errors", "plot_body_sanity"],
@@ -26,5 +27,6 @@ _ATTRS = {
     "tracking": ["plot_tracking_errors", "save_track_preview", "save_rerun", "write_video"],
     "fusion": ["sensor_segments", "save_fusion_preview", "save_fusion_rerun"],
     "shape": ["error_figure", "fit_figure"],
+    "motion": ["save_motion_video", "check_video_path"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)
