@@ -46,11 +46,25 @@ def shard_slices(n: int, size: int) -> list[tuple[int, int]]:
 
     Parameters
     ----------
-    n, size : int
+    n : int
+        Number of clips.
+    size : int
+        Clips per shard (≥ 1); the last shard may hold fewer.
 
     Returns
     -------
-    list of (int, int)
+    slices : list of (int, int)
+        ``(start, stop)`` clip indices of every shard (stop exclusive), in order.
+
+    Raises
+    ------
+    ParameterError
+        ``size`` < 1.
+
+    Examples
+    --------
+    >>> shard_slices(5, 2), shard_slices(2, 64)
+    ([(0, 2), (2, 4), (4, 5)], [(0, 2)])
     """
     if size < 1:
         raise ParameterError(f"shard size must be at least one clip, got {size}")
@@ -80,20 +94,42 @@ def build_sharded_database(rows: list[dict], out_dir, label_column: str, *, shar
     out_dir : path
         A new folder (or an existing sharded database with ``force``).
     label_column : str
-    shard_clips : int
-        Clips per shard.
-    scheduler : str, optional
+        The row key holding each clip's label.
+    shard_clips : int, keyword-only
+        Clips per shard (default 64).
+    scheduler : str, optional, keyword-only
         ``None`` (this process), ``local[:N]`` or ``tcp://HOST:PORT`` (:mod:`motionfusion.batch`).
-    force : bool
+    force : bool, keyword-only
         Replace an existing database folder's shards.
-    progress : bool or callable
+    progress : bool or callable, keyword-only
+        Progress over the shards.
     **kwargs
         Passed to :func:`~.database.build_database` (``sensors``, ``rate``, ``smooth_hz``,
         ``noise``, ``seed``, ``sources``).
 
     Returns
     -------
-    Path of the folder.
+    path : Path
+        The folder (``shards.json`` is written last, once every shard is complete).
+
+    Raises
+    ------
+    OutputExistsError
+        The folder holds a sharded database and ``force`` is false.
+    ParameterError
+        The folder exists and is something else, no rows, or a shard failed.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.retrieval.database import read_clip_list
+    >>> rows = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[3:7]
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> out = build_sharded_database(rows, os.path.join(tmp.name, "db"), "thesis_class", shard_clips=3)
+    >>> sorted(os.listdir(out)), is_sharded(out)
+    (['shard-00000.h5', 'shard-00001.h5', 'shards.json'], True)
+    >>> tmp.cleanup()
     """
     from ..batch.scheduler import executor
     from ..progress import track
@@ -130,7 +166,23 @@ def build_sharded_database(rows: list[dict], out_dir, label_column: str, *, shar
 
 
 def is_sharded(path) -> bool:
-    """True for a folder holding ``shards.json``."""
+    """True for a folder holding ``shards.json``.
+
+    Parameters
+    ----------
+    path : path
+        A database file or folder.
+
+    Returns
+    -------
+    sharded : bool
+
+    Examples
+    --------
+    >>> from motionfusion.retrieval.database import bundled_database
+    >>> is_sharded(bundled_database())                 # a single file
+    False
+    """
     return (Path(path) / SHARDS_NAME).is_file()
 
 
@@ -141,6 +193,44 @@ class ShardedDatabase:
     ``label_column``, ``feature_names``, ``sensor_names``, ``labels``, ``clip_of``,
     :meth:`features`, :meth:`iter_features`, :meth:`class_names`; and :meth:`shard_distance_functions`
     to compute Δ shard by shard on a scheduler.
+
+    Parameters
+    ----------
+    path : path
+        The folder written by :func:`build_sharded_database`.
+    scheduler : str, optional, keyword-only
+        Where searches compute the shards' Δ: ``None`` (this process), ``local[:N]`` or
+        ``tcp://HOST:PORT``; one cluster serves all searches until :meth:`close`.
+
+    Attributes
+    ----------
+    shards : list of Database
+        The open shard files, in clip-list order.
+    frame_offsets : list of int
+        The first global frame of every shard.
+
+    Raises
+    ------
+    FormatError
+        No or a bad ``shards.json``, a missing shard, or shards built with other settings.
+
+    Examples
+    --------
+    The same Δ as the single file of the same clips:
+
+    >>> import os, tempfile
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.retrieval.database import Database, bundled_database, read_clip_list
+    >>> from motionfusion.retrieval.search import distance_function
+    >>> rows = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[3:7]   # bundled_database's
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> folder = build_sharded_database(rows, os.path.join(tmp.name, "db"), "thesis_class", shard_clips=3)
+    >>> with ShardedDatabase(folder) as sdb, Database(bundled_database()) as db:
+    ...     X = db.features("ghat", 290, 330)
+    ...     same = np.array_equal(distance_function(sdb, X, "ghat")[0], distance_function(db, X, "ghat")[0])
+    ...     print(len(sdb.shards), sdb.n_frames, sdb.clips[3].start, same)
+    2 366 288 True
+    >>> tmp.cleanup()
     """
 
     def __init__(self, path, *, scheduler=None):
@@ -193,10 +283,12 @@ class ShardedDatabase:
 
     @property
     def labels(self) -> np.ndarray:
+        """Per-frame labels of the whole document."""
         return np.concatenate([d.labels for d in self.shards])
 
     @property
     def clip_of(self) -> np.ndarray:
+        """Per-frame global clip indices."""
         out, k = [], 0
         for d in self.shards:
             out.append(d.clip_of.astype(np.int64) + k)
@@ -204,6 +296,7 @@ class ShardedDatabase:
         return np.concatenate(out)
 
     def features(self, name: str, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Feature rows ``start:stop`` (global frames) of representation ``name``, across shards."""
         stop = self.n_frames if stop is None else stop
         parts = []
         for d, off in zip(self.shards, self.frame_offsets):
@@ -213,10 +306,12 @@ class ShardedDatabase:
         return np.concatenate(parts) if parts else np.empty((0, 0), np.float32)
 
     def iter_features(self, name: str, chunk: int = 1 << 20):
+        """Feature rows in consecutive chunks, shard by shard (a chunk never spans two shards)."""
         for d in self.shards:
             yield from d.iter_features(name, chunk)
 
     def class_names(self) -> list[str]:
+        """The distinct clip labels, sorted."""
         return sorted({c.label for c in self.clips})
 
     def shard_distance_functions(self, X, feature: str, steps="thesis"):
@@ -257,7 +352,27 @@ def _shard_delta(job):
 
 
 def open_database(path, *, scheduler=None):
-    """A :class:`~.database.Database` for a file, a :class:`ShardedDatabase` for a shard folder."""
+    """A :class:`~.database.Database` for a file, a :class:`ShardedDatabase` for a shard folder.
+
+    Parameters
+    ----------
+    path : path
+        A database file or a sharded database folder.
+    scheduler : str, optional, keyword-only
+        Passed to :class:`ShardedDatabase` (ignored for a file).
+
+    Returns
+    -------
+    db : Database or ShardedDatabase
+        Open; use as a context manager or call ``close()``.
+
+    Examples
+    --------
+    >>> from motionfusion.retrieval.database import bundled_database
+    >>> with open_database(bundled_database()) as db:
+    ...     type(db).__name__, db.n_frames
+    ('Database', 366)
+    """
     p = Path(path)
     if p.is_dir():
         return ShardedDatabase(p, scheduler=scheduler)
