@@ -38,7 +38,31 @@ __all__ = ["speed", "temporal_offset", "rigid_fit", "calibrate_trajectories"]
 
 
 def speed(traj, rate: float) -> np.ndarray:
-    """Absolute velocity |ṗ| (N,) of a trajectory (N, 3) by central differences [m/s]; NaN kept."""
+    """Absolute velocity |ṗ| (N,) of a trajectory (N, 3) by central differences [m/s]; NaN kept.
+
+    Parameters
+    ----------
+    traj : array_like, shape (N, 3)
+        Positions in metres, N ≥ 3.
+    rate : float
+        Sampling rate in Hz.
+
+    Returns
+    -------
+    speed : ndarray, shape (N,)
+        ``|ṗ|`` in m/s (one-sided differences at the ends); NaN next to NaN samples.
+
+    Raises
+    ------
+    ParameterError
+        ``traj`` not ``(N ≥ 3, 3)``.
+
+    Examples
+    --------
+    >>> p = np.c_[np.arange(5) * 0.1, np.zeros(5), np.zeros(5)]    # 0.1 m per sample at 10 Hz
+    >>> speed(p, rate=10.0).round(6).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0]
+    """
     p = np.asarray(traj, float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ParameterError(f"trajectory must be (N, 3), got {p.shape}")
@@ -54,7 +78,42 @@ def temporal_offset(traj_a, rate_a: float, traj_b, rate_b: float, *, max_lag_s: 
                     rate: float | None = None) -> float:
     """Clock offset (s) with ``time_a = time_b + offset``: the lag maximizing the cross-correlation
     of the two trajectories' speeds (thesis §5.3.2; :func:`motionfusion.timebase.correlation_lag`).
-    A positive offset means b's clock runs behind: an event at b-time τ happens at a-time τ + offset."""
+
+    A positive offset means b's clock runs behind: an event at b-time τ happens at a-time τ + offset.
+
+    Parameters
+    ----------
+    traj_a : array_like, shape (N_a, 3)
+        The point seen by system a, metres (any frame).
+    rate_a : float
+        Its rate in Hz.
+    traj_b : array_like, shape (N_b, 3)
+        The same point seen by system b (any frame: only speeds are compared).
+    rate_b : float
+        Its rate in Hz.
+    max_lag_s : float, keyword-only
+        Largest offset searched, seconds (default 5).
+    rate : float, optional, keyword-only
+        Common rate of the correlation in Hz (default the higher of the two).
+
+    Returns
+    -------
+    offset : float
+        Seconds, refined below one sample by a parabola through the peak.
+
+    Raises
+    ------
+    ParameterError
+        Fewer than 2 finite speed samples on either side, or too little overlap.
+
+    Examples
+    --------
+    >>> t = np.arange(300) / 30.0
+    >>> path = np.stack([np.sin(1.3 * t) + 0.3 * np.sin(3.1 * t), np.cos(0.7 * t), 0.2 * np.sin(2.3 * t)], 1)
+    >>> a, b = path[15:], path[:-15]          # b sees each event 15 samples (0.5 s) later
+    >>> round(temporal_offset(a, 30.0, b, 30.0), 2)
+    -0.5
+    """
     r = float(rate or max(rate_a, rate_b))
     sa, sb = speed(traj_a, rate_a), speed(traj_b, rate_b)
     if np.isfinite(sa).sum() < 2 or np.isfinite(sb).sum() < 2:
@@ -67,6 +126,38 @@ def rigid_fit(points_a, points_b, weights=None):
     """Rigid transform (q_a_b (4,), t_a_b (3,), rms [m]) with p_a ≈ q_a_b[p_b] + t_a_b (Kabsch).
 
     Rows with NaN on either side are ignored; needs three non-collinear pairs.
+
+    Parameters
+    ----------
+    points_a : array_like, shape (N, 3)
+        Points in frame a, metres.
+    points_b : array_like, shape (N, 3)
+        The corresponding points in frame b.
+    weights : array_like, shape (N,), optional
+        Non-negative pair weights (zero or NaN drops a pair); default all 1.
+
+    Returns
+    -------
+    q_a_b : ndarray, shape (4,)
+        Rotation b → a, (w, x, y, z); never a reflection.
+    t_a_b : ndarray, shape (3,)
+        Translation in metres.
+    rms : float
+        Weighted RMS residual in metres.
+
+    Raises
+    ------
+    ParameterError
+        Shapes differ, fewer than 3 usable pairs, or collinear points.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> b = rng.normal(size=(10, 3))
+    >>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])             # 90° about z
+    >>> q, t, rms = rigid_fit(b @ R.T + [0.5, 0.0, 1.0], b)
+    >>> np.round(q, 6).tolist(), np.round(t, 6).tolist(), rms < 1e-12
+    ([0.707107, 0.0, 0.0, 0.707107], [0.5, 0.0, 1.0], True)
     """
     A = np.asarray(points_a, float).reshape(-1, 3)
     B = np.asarray(points_b, float).reshape(-1, 3)
@@ -96,9 +187,40 @@ def calibrate_trajectories(traj_a, rate_a: float, traj_b, rate_b: float, *, a: s
                            max_lag_s: float = 5.0):
     """Temporal offset, then a rigid fit on the time-aligned pairs: a :class:`Calibration` (b → a).
 
-    ``traj_a`` (N_a, 3) at ``rate_a`` Hz and ``traj_b`` (N_b, 3) at ``rate_b``: the same point (a
-    joint, a marker, an LED) seen by both systems. ``meta`` holds the RMS residual [m] and the
-    number of pairs.
+    a is interpolated linearly at b's samples shifted onto a's clock; b samples outside a's time
+    span are left out.
+
+    Parameters
+    ----------
+    traj_a : array_like, shape (N_a, 3)
+        The point (a joint, a marker, an LED) seen by system a, metres.
+    rate_a : float
+        Rate of ``traj_a`` in Hz.
+    traj_b : array_like, shape (N_b, 3)
+        The same point seen by system b.
+    rate_b : float
+        Rate of ``traj_b`` in Hz.
+    a, b : str, keyword-only
+        Names of the two systems in the result (default ``"mocap"``, ``"tracker"``).
+    max_lag_s : float, keyword-only
+        Largest clock offset searched, seconds.
+
+    Returns
+    -------
+    calibration : Calibration
+        ``q_a_b``, ``t_a_b`` (m), ``offset_s`` (``time_a = time_b + offset_s``); ``meta`` holds
+        ``rms_m`` (the rigid fit's residual), ``pairs`` and ``method``.
+
+    Examples
+    --------
+    >>> t = np.arange(300) / 30.0
+    >>> path = np.stack([np.sin(1.3 * t) + 0.3 * np.sin(3.1 * t), np.cos(0.7 * t), 0.2 * np.sin(2.3 * t)], 1)
+    >>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    >>> cal = calibrate_trajectories(path[15:] @ R.T + [1.0, 2.0, 3.0], 30.0, path[:-15], 30.0)
+    >>> round(cal.offset_s, 2), np.round(cal.t_a_b, 3).tolist(), np.round(cal.q_a_b[[0, 3]], 3).tolist()
+    (-0.5, [1.0, 2.0, 3.0], [0.707, 0.707])
+    >>> cal.meta["rms_m"] < 0.002                     # sub-sample offset error, linear interpolation
+    True
     """
     from ..sensors.calibration import Calibration
 
