@@ -25,7 +25,25 @@ __all__ = ["evaluate_shape", "pca_floor", "vertex_errors", "error_stats"]
 
 
 def error_stats(e_mm) -> dict:
-    """``{"mean_mm", "std_mm", "max_mm"}`` of per-vertex errors (mm)."""
+    """``{"mean_mm", "std_mm", "max_mm"}`` of per-vertex errors (mm).
+
+    Parameters
+    ----------
+    e_mm : array_like, shape (P,)
+        Per-vertex errors in millimetres.
+
+    Returns
+    -------
+    stats : dict
+        ``mean_mm``, ``std_mm`` (population σ) and ``max_mm``; NaN for no vertices.
+
+    Examples
+    --------
+    >>> error_stats([1.0, 2.0, 3.0]) == {"mean_mm": 2.0, "std_mm": float(np.std([1, 2, 3])), "max_mm": 3.0}
+    True
+    >>> error_stats([])["max_mm"]
+    nan
+    """
     e = np.asarray(e_mm, dtype=float)
     if e.size == 0:
         return {"mean_mm": float("nan"), "std_mm": float("nan"), "max_mm": float("nan")}
@@ -33,7 +51,43 @@ def error_stats(e_mm) -> dict:
 
 
 def vertex_errors(body, phi, truth_vertices, *, compensate: bool = True, iterations: int = 30):
-    """Per-vertex distance (mm, (P,)) of M_{φ,χ*} to the truth (full mesh) and the channels χ*."""
+    """Per-vertex distance (mm, (P,)) of M_{φ,χ*} to the truth (full mesh) and the channels χ*.
+
+    Parameters
+    ----------
+    body : BodyModel
+    phi : array_like, shape (R,) or None
+        The fitted shape (raw PCA coefficients; None: the mean body).
+    truth_vertices : array_like, shape (P, 3)
+        The true body's full mesh in the model's vertex order, metres.
+    compensate : bool, keyword-only
+        First fit the pose χ* with φ fixed (the thesis's protocol); False compares rest meshes.
+    iterations : int, keyword-only
+        Levenberg–Marquardt iterations of the compensation.
+
+    Returns
+    -------
+    errors : ndarray, shape (P,)
+        Vertex-to-vertex distances in millimetres.
+    channels : ndarray, shape (C,)
+        χ*, the compensating pose (zeros without ``compensate``).
+
+    Raises
+    ------
+    ParameterError
+        ``truth_vertices`` is not the full mesh's ``(P, 3)``.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> phi = np.zeros(body.n_shape); phi[0] = body.shape_std[0]            # one σ of the first component
+    >>> e, ch = vertex_errors(body, None, body.shape(phi, "full"), compensate=False)
+    >>> e.shape == (body.full.n_vertices,), round(float(e.mean())), bool(ch.any())   # mean 73 mm
+    (True, 73, False)
+    >>> round(float(vertex_errors(body, phi, body.shape(phi, "full"), compensate=False)[0].max()), 6)
+    0.0
+    """
     from ..shape.fit import fit_to_vertices
 
     T = np.asarray(truth_vertices, dtype=float)
@@ -57,21 +111,21 @@ def evaluate_shape(body, phi, truth_vertices, *, compensate: bool = True, iterat
     Parameters
     ----------
     body : BodyModel
-    phi : (R,) array
-        The fitted shape (raw PCA coefficients, m).
-    truth_vertices : (P, 3) array
-        The true body's full rest mesh (model vertex order).
-    compensate : bool
+    phi : array_like, shape (R,) or None
+        The fitted shape (raw PCA coefficients; None: the mean body).
+    truth_vertices : array_like, shape (P, 3)
+        The true body's full rest mesh (model vertex order), metres.
+    compensate : bool, keyword-only
         Compensate the pose with φ fixed first (the thesis's protocol).
-    iterations : int
+    iterations : int, keyword-only
         LM iterations of the compensation.
 
     Returns
     -------
-    dict
+    figures : dict
         ``mean_mm``, ``std_mm``, ``max_mm`` (all vertices), ``mean_mm_no_head``, ``std_mm_no_head``,
-        ``max_mm_no_head``, ``per_part`` {part: {mean_mm, std_mm, max_mm}}, ``errors_mm`` (P,)
-        array, ``channels`` (C,) the compensating pose.
+        ``max_mm_no_head``, ``per_part`` {part: {mean_mm, std_mm, max_mm}}, ``errors_mm``
+        ndarray, shape (P,), and ``channels`` ndarray, shape (C,), the compensating pose.
 
     Examples
     --------
@@ -103,7 +157,32 @@ def evaluate_shape(body, phi, truth_vertices, *, compensate: bool = True, iterat
 def pca_floor(body, truth_vertices, *, iterations: int = 40):
     """φ that the model reaches at best: φ and χ fitted to the true full mesh (vertex correspondences).
 
-    Starts from the least-squares projection of the rest mesh onto the basis. Returns φ (R,).
+    Starts from the least-squares projection of the rest mesh onto the basis.
+
+    Parameters
+    ----------
+    body : BodyModel
+    truth_vertices : array_like, shape (P, 3)
+        The true body's full mesh (model vertex order), metres.
+    iterations : int, keyword-only
+        Levenberg–Marquardt iterations of the joint φ, χ fit.
+
+    Returns
+    -------
+    phi : ndarray, shape (R,)
+        The best shape the model reaches; :func:`evaluate_shape` of it is the floor of the
+        PCA truncation.
+
+    Examples
+    --------
+    A body the model can represent is recovered:
+
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> phi = np.zeros(body.n_shape); phi[1] = body.shape_std[1]
+    >>> best = pca_floor(body, body.shape(phi, "full"), iterations=5)
+    >>> bool(np.allclose(best, phi, atol=1e-3 * body.shape_std[1]))
+    True
     """
     from ..shape.fit import fit_to_vertices
 
