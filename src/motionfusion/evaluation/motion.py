@@ -76,7 +76,38 @@ def _heading(motion: Motion, P) -> np.ndarray:
 
 
 def root_aligned(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Joint positions (N, B, 3) and bone orientations (N, B, 4) in the root-heading frame."""
+    """Joint positions (N, B, 3) and bone orientations (N, B, 4) in the root-heading frame.
+
+    Per frame the pelvis joint (bone 0 without a pelvis) is moved to the origin and the pose turned
+    about z so that the heading from the hips (forward = (left hip − right hip) × up) is +x.
+
+    Parameters
+    ----------
+    motion : Motion
+        Needs bones for the ``thigh_l`` and ``thigh_r`` parts (:mod:`motionfusion.bodyparts`).
+
+    Returns
+    -------
+    positions : ndarray, shape (N, B, 3)
+        Joint positions in metres, root-aligned.
+    orientations : ndarray, shape (N, B, 4)
+        Bone orientations (w, x, y, z), bone → root-heading frame.
+
+    Raises
+    ------
+    ParameterError
+        No thigh bones to define the heading.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)   # 161 frames
+    >>> P, Q = root_aligned(m)
+    >>> P.shape, Q.shape, float(np.abs(P[:, 0]).max())               # the pelvis (bone 0) at the origin
+    ((161, 31, 3), (161, 31, 4), 0.0)
+    """
     from ..bodyparts import bone_for
 
     Q, P = motion.forward_kinematics()
@@ -91,7 +122,28 @@ def root_aligned(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
 
 
 def jitter(P: np.ndarray, rate: float) -> float:
-    """Mean ‖d³p/dt³‖ over frames and joints of positions (N, J, 3) metres, in km/s³."""
+    """Mean ‖d³p/dt³‖ over frames and joints of positions (N, J, 3) metres, in km/s³.
+
+    Parameters
+    ----------
+    P : ndarray, shape (N, J, 3)
+        Joint positions in metres (NaN entries are left out of the mean).
+    rate : float
+        Frame rate in Hz.
+
+    Returns
+    -------
+    jitter : float
+        km/s³ from third backward differences; NaN for fewer than 4 frames.
+
+    Examples
+    --------
+    >>> t = np.arange(50)[:, None, None] / 100.0
+    >>> jitter(np.concatenate([t, t ** 2, 0 * t], axis=2), 100.0)     # a parabola: d³p/dt³ = 0
+    0.0
+    >>> round(jitter(np.concatenate([t ** 3, 0 * t, 0 * t], axis=2), 100.0), 6)   # 6 m/s³
+    0.006
+    """
     if P.shape[0] < 4:
         return float("nan")
     j = (P[3:] - 3 * P[2:-1] + 3 * P[1:-2] - P[:-3]) * rate**3
@@ -174,14 +226,34 @@ def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
     ----------
     pred, truth : Motion
         ``truth`` is resampled to ``pred.rate``; both are cut to the shorter.
-    frames : array of int, optional
+    frames : array_like of int, shape (F,), optional, keyword-only
         Evaluate only these frames (after resampling) — jitter still uses consecutive frames.
 
     Returns
     -------
-    dict
+    errors : dict
         ``joint_position_error_cm``, ``sip_error_deg``, ``angular_error_deg``, ``jitter_km_s3``,
         ``jitter_truth_km_s3``, ``mesh_error_cm`` (None), ``frames``, ``joints``, ``same_skeleton``.
+
+    Raises
+    ------
+    ParameterError
+        No frames, no heading bones, or (across skeletons) fewer than 4 shared parts / no shared
+        limb segment.
+
+    Examples
+    --------
+    A motion against itself 50 ms later (6 frames at 120 Hz):
+
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)   # 161 frames
+    >>> e = motion_errors(m[6:], m[:-6])
+    >>> round(e["joint_position_error_cm"], 1), round(e["sip_error_deg"], 1), e["frames"], e["same_skeleton"]
+    (2.9, 6.8, 155, True)
+    >>> motion_errors(m, m, frames=[0, 10])["angular_error_deg"]
+    0.0
     """
     truth = _common_rate(pred, truth)
     n = min(pred.n_frames, truth.n_frames)
@@ -238,7 +310,30 @@ def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
 def yaw_procrustes(X, Y) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame rotation about z and translation taking X onto Y (N, M, 3), NaN points ignored.
 
-    Returns the aligned X (N, M, 3) and the yaw angles (N,).
+    The 4-DOF least-squares fit (yaw in closed form from the horizontal cross-covariance, then the
+    centroids); frames with fewer than 2 finite pairs are NaN.
+
+    Parameters
+    ----------
+    X : array_like, shape (N, M, 3)
+        Points to move, metres.
+    Y : array_like, shape (N, M, 3)
+        Their targets.
+
+    Returns
+    -------
+    aligned : ndarray, shape (N, M, 3)
+        X rotated about z and translated onto Y.
+    yaw : ndarray, shape (N,)
+        The rotation angles in radians (X → Y).
+
+    Examples
+    --------
+    >>> X = np.array([[[1.0, 0, 0], [0, 1, 0], [0, 0, 1]]])
+    >>> Y = X @ np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]).T + [2.0, 0, 0]   # 90° about z, shifted
+    >>> Xa, yaw = yaw_procrustes(X, Y)
+    >>> bool(np.allclose(Xa, Y)), round(float(np.degrees(yaw[0])), 6)
+    (True, 90.0)
     """
     X = np.asarray(X, float)
     Y = np.asarray(Y, float)
@@ -283,13 +378,40 @@ def marker_errors(pred: Motion, markers, joint_map: dict, *, time_offset: float 
     joint_map : dict
         ``{joint: marker label or [labels]}``; a joint is a bone or part name (its proximal joint)
         or ``NAME:tip``; several labels are averaged (e.g. both malleoli for the ankle).
-    time_offset : float
-        Seconds to add to the motion's times to get the markers' times.
+    time_offset : float, keyword-only
+        Seconds to add to the motion's times to get the markers' times. The markers are
+        interpolated linearly at those times; motion frames outside their span are left out.
 
     Returns
     -------
-    dict
-        ``marker_error_cm`` (mean), ``per_joint_cm``, ``frames``, ``joints``.
+    errors : dict
+        ``marker_error_cm`` (mean), ``per_joint_cm`` {joint: cm}, ``frames``, ``joints``.
+
+    Raises
+    ------
+    ParameterError
+        Empty joint map, a bad key, or fewer than 2 overlapping frames.
+    UnknownNameError
+        A marker label that is not in ``markers``.
+
+    Examples
+    --------
+    Markers on the knees and the head of the motion itself, in a lab turned by 30° and shifted:
+
+    >>> from motionfusion.io.c3d import MarkerData
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)   # 161 frames
+    >>> Q, P = m.forward_kinematics()
+    >>> parts = ["shank_l", "shank_r", "head"]
+    >>> from motionfusion.bodyparts import bone_for
+    >>> pts = P[:, [bone_for(sk, p) for p in parts]]
+    >>> c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    >>> lab = MarkerData(["LKNE", "RKNE", "HEAD"], pts @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T + 1.0, 120.0)
+    >>> e = marker_errors(m, lab, {"shank_l": "LKNE", "shank_r": "RKNE", "head": "HEAD"})
+    >>> round(e["marker_error_cm"], 6), e["frames"], e["joints"]
+    (0.0, 161, 3)
     """
     if not joint_map:
         raise ParameterError("marker_errors: empty joint map")
