@@ -11,14 +11,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ._common import UserError, log, print_table
+from ._common import UserError, count_arg, log, print_table
 
 EXAMPLES = {
     "kb": "motionfusion kb build ../shared/data/mocap_hdm05_cut/labels.csv --actor-column actor -o kb.h5\n"
           "  motionfusion kb build '../shared/data/mocap_bandai_namco_1/*walk*.bvh' -o bandai_walk_kb.h5",
     "reconstruct": "motionfusion reconstruct imu.h5 --db kb.h5 --sensors tautges2011 --features ghat -o motion.bvh\n"
+                   "  motionfusion reconstruct imu.h5 --db kb.h5 -o motion.bvh --preview motion.mp4\n"
                    "  motionfusion reconstruct sub-01_tracksys-imu_motion.tsv --db kb.h5 --features a -o rec.h5",
     "evaluate-motion": "motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --format json\n"
+                       "  motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --preview rec_vs_truth.gif\n"
                        "  motionfusion evaluate-motion rec.h5 --truth omc_motion.tsv --marker-map map.json",
 }
 
@@ -103,8 +105,10 @@ def cmd_reconstruct(a) -> int:
     from ..reconstruction.online import ReconstructionParams, reconstruct
 
     check_new([a.output] + ([a.preview] if a.preview else []), force=a.force)
-    if a.preview and not a.preview.lower().endswith(".png"):
-        raise UserError(f"{a.preview}: the preview is a PNG of skeleton frames (no video encoder is installed)")
+    if a.preview:
+        from ..viz.motion import check_video_path
+
+        check_video_path(a.preview, force=a.force)
     kb = KnowledgeBase.load(a.db)
     layout = a.sensors
     if layout not in kb.features:
@@ -130,9 +134,9 @@ def cmd_reconstruct(a) -> int:
     save_motion(a.output, res.motion, force=a.force)
     log(f"wrote {a.output}")
     if a.preview:
-        from ..viz.imu import plot_skeleton_frames
+        from ..viz.motion import save_motion_video
 
-        plot_skeleton_frames(res.motion, a.preview, force=a.force)
+        save_motion_video(a.preview, res.motion, force=a.force, max_frames=a.preview_frames, progress=True)
         log(f"wrote {a.preview}")
     s = res.seconds
     print_table([{"frames": res.motion.n_frames, "rate_hz": res.motion.rate, "layout": layout, "feature": a.features,
@@ -147,10 +151,19 @@ def cmd_evaluate_motion(a) -> int:
     from ..evaluation.motion import marker_errors, motion_errors
     from ..io.formats import load_motion
 
-    pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     truth_path = a.truth
     low = truth_path.lower()
-    if low.endswith(".c3d") or low.endswith(".tsv") or low.endswith("_channels.tsv") or low.endswith(".json"):
+    markers = low.endswith(".c3d") or low.endswith(".tsv") or low.endswith(".json")
+    if a.preview:  # checked before any work
+        if markers:
+            raise UserError(f"{truth_path}: --preview draws the motion against a true *motion*; marker truth "
+                            "(C3D, BIDS) is not supported — drop --preview, or preview the motion alone with "
+                            "'reconstruct --preview'")
+        from ..viz.motion import check_video_path
+
+        check_video_path(a.preview, force=a.force)
+    pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    if markers:
         if not a.marker_map:
             raise UserError(f"{truth_path}: a marker file needs --marker-map MAP.json ({{\"joint\": \"MARKER\" | [...]}})")
         if low.endswith(".c3d"):
@@ -177,6 +190,13 @@ def cmd_evaluate_motion(a) -> int:
     else:
         truth = load_motion(truth_path, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
         out = motion_errors(pred, truth)
+        if a.preview:
+            from ..viz.motion import save_motion_video
+
+            save_motion_video(a.preview, pred, truth=truth, force=a.force, max_frames=a.preview_frames,
+                              align=a.preview_align, labels=(f"motion ({Path(a.motion).name})",
+                                                             f"truth ({Path(truth_path).name})"), progress=True)
+            log(f"wrote {a.preview}")
     if a.format == "json":
         print(json.dumps(out))
     else:
@@ -208,7 +228,11 @@ def register(sub, verb) -> None:
     sp.add_argument("--features", default="a", choices=["a", "ahat", "ghat", "orientation"],
                     help="control feature (a: Tautges's accelerations; ahat/ghat: ch. 3; orientation: 6 IMUs)")
     sp.add_argument("-o", "--output", required=True, help="output motion (.bvh, .h5)")
-    sp.add_argument("--preview", help="PNG of skeleton frames")
+    sp.add_argument("--preview", help="stick-figure video of the result (.gif; .mp4 with the [viewer] extra), "
+                    "or .png: a strip of skeleton frames")
+    sp.add_argument("--preview-frames", type=count_arg, default=600,
+                    help="at most this many video frames (default 600; a longer clip is decimated, the video "
+                    "still lasts as long as the motion)")
     sp.add_argument("--skeleton", help="motion file whose skeleton the output uses (default: the knowledge base's)")
     sp.add_argument("--asf", help="ASF of an AMC --skeleton")
     sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH unit")
@@ -234,3 +258,11 @@ def register(sub, verb) -> None:
     sp.add_argument("--marker-map", help="JSON {joint or part[:tip]: marker | [markers]} for marker truth")
     sp.add_argument("--time-offset", type=float, default=0.0, help="seconds added to the motion's times for markers")
     sp.add_argument("--units", help="BIDS marker truth: unit override, e.g. POS=mm")
+    sp.add_argument("--preview", help="video of the motion (blue) and a true motion (orange), .gif/.mp4, or a "
+                    ".png strip of frames; the truth is resampled to the motion's rate (not for marker truth)")
+    sp.add_argument("--preview-align", choices=("start", "frame", "none"), default="start",
+                    help="place the truth in the preview: start = turned about z and shifted once onto the "
+                    "motion's first frame (drift shows; default), frame = fitted every frame (pose only, as "
+                    "the errors), none = as recorded")
+    sp.add_argument("--preview-frames", type=count_arg, default=600, help="at most this many video frames (default 600)")
+    sp.add_argument("--force", action="store_true", help="overwrite the preview")

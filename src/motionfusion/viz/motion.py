@@ -113,11 +113,11 @@ def save_motion_video(path, motion, *, truth=None, force: bool = False, max_fram
         the motion's time. In a GIF the frame delay is whole centiseconds, so the rate is rounded
         to 100 / k Hz (50, 33.3, 25, 20 … Hz).
     align : {"start", "frame", "none"}
-        How ``truth`` is placed: ``"start"`` turns it about the vertical and shifts it once so
-        that its first frame fits the motion's (least squares over the joints they share; a
-        reconstruction knows neither the lab's origin nor its heading), so drift shows;
-        ``"frame"`` fits every frame (pose only, like the root-aligned errors); ``"none"`` draws
-        both as they are.
+        How ``truth`` is placed: ``"start"`` turns it about the vertical and shifts it
+        horizontally once so that its first frame fits the motion's (least squares over the joints
+        they share; a reconstruction knows neither the lab's origin nor its heading), so drift
+        shows; ``"frame"`` fits every frame (the poses compared, like the root-aligned errors);
+        ``"none"`` draws both as they are. Heights are never changed.
     labels : (str, str), optional
         Legend entries of the motion and the truth (default: the motion's name or "motion", and "truth").
     progress : bool or callable
@@ -221,9 +221,17 @@ def _frame_times(motion, rate, max_frames, *, gif: bool):
 
 
 def _segments(motion) -> np.ndarray:
-    """Bone segments (N, B, 2, 3): from each bone's joint to its tip."""
+    """Segments (N, 2B - 1, 2, 3): each bone's joint to its tip, then each parent's joint to its child's.
+
+    Both are needed: an ASF bone runs from its joint to its tip (where its children start), a BVH
+    joint with several children (a chest with neck and shoulders) has no single tip, only links
+    to its children. Where they coincide the lines overlap. Entry ``k < B`` starts at joint ``k``.
+    """
     q, p = motion.forward_kinematics()
-    return np.stack([p, motion.skeleton.tip_positions(q, p)], axis=2)
+    par = motion.skeleton.parents
+    bones = np.stack([p, motion.skeleton.tip_positions(q, p)], axis=2)
+    links = np.stack([p[:, par[1:]], p[:, 1:]], axis=2)
+    return np.concatenate([bones, links], axis=1)
 
 
 def _root(motion) -> int:
@@ -258,7 +266,11 @@ def _shared_joints(a, b):
 
 
 def _align(seg, truth, motion, seg_motion, how: str) -> np.ndarray:
-    """Truth segments turned about z and shifted onto the motion (at the first frame or every frame)."""
+    """Truth segments turned about z and shifted horizontally onto the motion (at the first frame or every frame).
+
+    The yaw and the shift are the least-squares fit of the shared joints
+    (:func:`motionfusion.evaluation.motion.yaw_procrustes`); heights are not changed.
+    """
     if how == "none":
         return seg
     from ..evaluation.motion import yaw_procrustes
@@ -274,6 +286,7 @@ def _align(seg, truth, motion, seg_motion, how: str) -> np.ndarray:
     good = np.isfinite(X).all(-1) & np.isfinite(Y).all(-1)
     cx = np.array([X[t, good[t]].mean(0) if good[t].any() else np.zeros(3) for t in range(len(X))])
     cy = np.array([Y[t, good[t]].mean(0) if good[t].any() else np.zeros(3) for t in range(len(Y))])
+    cy[:, 2] = cx[:, 2]  # heights are kept: both stand on their floors (only heading and place are unknown)
     c, s = np.cos(psi), np.sin(psi)
     R = np.zeros((len(psi), 3, 3))
     R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
