@@ -64,12 +64,19 @@ def orientation_errors(q_est, q_ref) -> dict:
 
     Parameters
     ----------
-    q_est, q_ref : array_like (N, 4)
+    q_est, q_ref : array_like, shape (N, 4)
         Sensor → earth quaternions (w, x, y, z) in the same earth frame. NaN rows give NaN.
 
     Returns
     -------
-    dict with ``total``, ``heading``, ``inclination`` : ndarray (N,) in rad.
+    errors : dict
+        ``total``, ``heading``, ``inclination``: ndarray, shape (N,), in rad.
+
+    Examples
+    --------
+    >>> e = orientation_errors([[1.0, 0, 0, 0]], [[np.cos(0.05), 0, 0, np.sin(0.05)]])   # 0.1 rad about z
+    >>> {k: np.round(v, 6).tolist() for k, v in e.items()}
+    {'total': [0.1], 'heading': [0.1], 'inclination': [0.0]}
     """
     q_est = rot.normalize(np.asarray(q_est, dtype=float))
     q_ref = rot.normalize(np.asarray(q_ref, dtype=float))
@@ -84,7 +91,25 @@ def orientation_errors(q_est, q_ref) -> dict:
 
 
 def rmse_deg(e, mask=None) -> float:
-    """√(nanmean(e²)) in degrees of the errors ``e`` (rad), over ``mask`` if given."""
+    """√(nanmean(e²)) in degrees of the errors ``e`` (rad), over ``mask`` if given.
+
+    Parameters
+    ----------
+    e : array_like, shape (N,)
+        Errors in radians; NaN entries are ignored.
+    mask : array_like of bool, shape (N,), optional
+        Samples to include (BROAD's ``movement``).
+
+    Returns
+    -------
+    rmse : float
+        Degrees; NaN when no finite sample is left.
+
+    Examples
+    --------
+    >>> round(rmse_deg(np.radians([3.0, 4.0, np.nan])), 6), rmse_deg([1.0], mask=[False])
+    (3.535534, nan)
+    """
     e = np.asarray(e, dtype=float)
     if mask is not None:
         e = e[np.asarray(mask, dtype=bool)]
@@ -96,7 +121,24 @@ def rmse_deg(e, mask=None) -> float:
 def orientation_rmse(q_est, q_ref, movement=None) -> dict:
     """BROAD's total/heading/inclination RMSE (degrees) over the ``movement`` samples.
 
-    Returns ``{"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"}``.
+    Parameters
+    ----------
+    q_est, q_ref : array_like, shape (N, 4)
+        Sensor → earth quaternions (w, x, y, z); see :func:`orientation_errors`.
+    movement : array_like of bool, shape (N,), optional
+        Samples to score (default all).
+
+    Returns
+    -------
+    rmse : dict
+        ``{"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"}``.
+
+    Examples
+    --------
+    >>> tilt = np.tile([np.cos(0.05), np.sin(0.05), 0, 0], (3, 1))     # 0.1 rad about x: inclination only
+    >>> r = orientation_rmse(np.tile([1.0, 0, 0, 0], (3, 1)), tilt)
+    >>> {k: round(v, 4) for k, v in r.items()}
+    {'total_rmse_deg': 5.7296, 'heading_rmse_deg': 0.0, 'inclination_rmse_deg': 5.7296}
     """
     e = orientation_errors(q_est, q_ref)
     return {"total_rmse_deg": rmse_deg(e["total"], movement),
@@ -107,8 +149,34 @@ def orientation_rmse(q_est, q_ref, movement=None) -> dict:
 def load_reference_results(folder) -> dict:
     """BROAD's published results (``reference_results/results_*_average_rmse.json``).
 
-    Returns ``{"madgwick": {trial: {metric: value}}, "mahony": {...}}`` with the TAGP
-    (single best parameter set over all 39 trials) values; ``{}`` for a missing folder.
+    Parameters
+    ----------
+    folder : path
+        BROAD's ``reference_results`` folder.
+
+    Returns
+    -------
+    results : dict
+        ``{"madgwick": {trial: {metric: value}}, "madgwick_params": {...}, "mahony": …}`` with
+        the TAGP (single best parameter set over all 39 trials) values; ``{}`` for a missing
+        folder.
+
+    Raises
+    ------
+    FormatError
+        A results file that is not BROAD's JSON.
+
+    Examples
+    --------
+    >>> import json, os, tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> doc = {"tagp_parameters": {"beta": 0.05}, "trials": {"01_x": {"tagp_parameters": {"total_rmse_deg": 2.5}}}}
+    >>> with open(os.path.join(tmp.name, "results_madgwick_average_rmse.json"), "w") as fh:
+    ...     json.dump(doc, fh)
+    >>> ref = load_reference_results(tmp.name)
+    >>> ref["madgwick"]["01_x"], ref["madgwick_params"], "mahony" in ref
+    ({'total_rmse_deg': 2.5}, {'beta': 0.05}, False)
+    >>> tmp.cleanup()
     """
     folder = Path(folder)
     out = {}
@@ -161,6 +229,29 @@ def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
         inclination_rmse_deg, samples_per_s, seconds, n_samples, n_movement``.
     errors : dict
         Only with ``keep_errors``: ``{method: {"total", "heading", "inclination"}}`` (deg).
+
+    Raises
+    ------
+    ParameterError
+        An unknown method.
+
+    Examples
+    --------
+    A sensor standing still, tilted by 10° and turned by 30°: every estimator recovers the
+    reference from gravity and the magnetic field:
+
+    >>> from motionfusion import rotations as rot
+    >>> from motionfusion.io.broad import BroadTrial
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> q = rot.multiply(rot.from_axis_angle([0, 0, 1], np.radians(30)), rot.from_axis_angle([1, 0, 0], np.radians(10)))
+    >>> n = 1000
+    >>> acc = np.tile(rot.rotate(rot.conjugate(q), [0.0, 0.0, 9.81]), (n, 1))
+    >>> mag = np.tile(rot.rotate(rot.conjugate(q), [0.0, 20.0, -40.0]), (n, 1))   # µT, ENU
+    >>> s = ImuStream(["imu"], rate=100.0, acc=acc, gyr=np.zeros((n, 3)), mag=mag, frame="ENU")
+    >>> trial = BroadTrial("still", s, np.tile(q, (n, 1)), None, np.ones(n, bool), 100.0, "", "")
+    >>> rows = evaluate_trial(trial, methods=("ours", "madgwick"))
+    >>> [(r["method"], round(r["total_rmse_deg"], 3), r["n_movement"]) for r in rows]
+    [('ours', 0.0, 1000), ('madgwick', 0.0, 1000)]
     """
     from ..io.broad import BROAD_SENSOR_PARAMS
 
@@ -188,7 +279,28 @@ def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
 
 
 def format_table(rows, methods=None) -> str:
-    """A plain-text table (trial × method: total / heading / inclination RMSE, rate)."""
+    """A plain-text table (trial × method: total / heading / inclination RMSE, rate).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`evaluate_trial`.
+    methods : sequence of str, optional
+        Only these methods (default all rows).
+
+    Returns
+    -------
+    table : str
+        A header and one line per row; the rate in million samples per second (``-`` if unknown).
+
+    Examples
+    --------
+    >>> rows = [{"trial": "01_x", "method": "ours", "total_rmse_deg": 1.5, "heading_rmse_deg": 1.0,
+    ...          "inclination_rmse_deg": 0.5, "samples_per_s": 2e6}]
+    >>> print(format_table(rows))
+    trial                                method           total  heading    incl  Msamples/s
+    01_x                                 ours             1.500    1.000   0.500       2.000
+    """
     lines = [f"{'trial':36s} {'method':14s} {'total':>7s} {'heading':>8s} {'incl':>7s} {'Msamples/s':>11s}"]
     for r in rows:
         if methods and r["method"] not in methods:
@@ -215,6 +327,32 @@ def rest_mask(stream: ImuStream, gyr_th: float = 0.1, acc_th: float = 0.5, windo
 
     Rest = the moving mean (``window`` s) of ‖ω‖ is below ``gyr_th`` rad/s and that of
     |‖a‖ − g| below ``acc_th`` m/s². NaN samples are never at rest.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        With ``acc`` (m/s²) and ``gyr`` (rad/s), N samples of S sensors.
+    gyr_th : float
+        Angular-speed threshold in rad/s.
+    acc_th : float
+        Threshold of |‖a‖ − g| in m/s².
+    window : float
+        Length of the moving means in seconds.
+    gravity : float
+        g in m/s².
+
+    Returns
+    -------
+    rest : ndarray of bool, shape (N, S)
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> acc = np.zeros((1000, 2, 3)); acc[..., 2] = 9.81               # 10 s at 100 Hz, upright
+    >>> q = np.zeros((1000, 2, 4)); q[..., 0] = 1.0
+    >>> gyr = np.zeros((1000, 2, 3)); gyr[500:, 1, 0] = 1.0                # the shank turns after 5 s
+    >>> rest_mask(ImuStream(["thigh", "shank"], rate=100.0, acc=acc, gyr=gyr, q=q)).sum(axis=0).tolist()
+    [1000, 480]
     """
     n = int(round(window * stream.rate))
     gn = np.linalg.norm(stream.gyr, axis=-1)
@@ -229,6 +367,33 @@ def rest_inclination(stream: ImuStream, rest=None) -> dict:
     """Angle (deg) between R(q)·a and e_z at rest, per sensor: ``{name: {median, p95, n}}``.
 
     At rest the specific force is gravity, so a correct orientation puts it on the up axis.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        With ``q`` (sensor → earth), ``acc`` and ``gyr``.
+    rest : ndarray of bool, shape (N, S), optional
+        Rest samples (default :func:`rest_mask`).
+
+    Returns
+    -------
+    inclination : dict
+        ``{sensor name: {"median": deg, "p95": deg, "n": rest samples}}`` (NaN without rest).
+
+    Raises
+    ------
+    ParameterError
+        The stream has no orientations.
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> acc = np.zeros((1000, 2, 3)); acc[..., 2] = 9.81               # 10 s at 100 Hz, upright
+    >>> q = np.zeros((1000, 2, 4)); q[..., 0] = 1.0
+    >>> q[:, 1] = [np.cos(np.radians(5)), np.sin(np.radians(5)), 0, 0]        # shank estimate 10° off
+    >>> r = rest_inclination(ImuStream(["thigh", "shank"], rate=100.0, acc=acc, gyr=0 * acc, q=q))
+    >>> round(r["thigh"]["median"], 6), round(r["shank"]["median"], 6), r["shank"]["n"]
+    (0.0, 10.0, 1000)
     """
     if stream.q is None:
         raise ParameterError("stream: needs orientations q (run orient_stream first)")
@@ -260,6 +425,43 @@ def neighbour_rest_drift(stream: ImuStream, pairs, rest=None, min_rest: float = 
     equal; their angle divided by the time between those two samples is the drift. Returns
     ``{"a–b": {"max_deg_per_min", "phases"}}`` (NaN without a long enough common rest; a phase
     with a NaN orientation at either end is not counted).
+
+    Parameters
+    ----------
+    stream : ImuStream
+        With ``q``, ``acc`` and ``gyr``.
+    pairs : sequence of (str, str)
+        Neighbouring sensors by name.
+    rest : ndarray of bool, shape (N, S), optional
+        Rest samples (default :func:`rest_mask`).
+    min_rest : float
+        Shortest common rest phase in seconds.
+    edge : float
+        Seconds inside the phase at which the relative orientation is read at each end.
+
+    Returns
+    -------
+    drift : dict
+        ``{"a–b": {"max_deg_per_min": float, "phases": int}}``.
+
+    Raises
+    ------
+    ParameterError
+        No orientations, or ``min_rest`` not longer than ``2 · edge``.
+
+    Examples
+    --------
+    The shank's estimate turns about the vertical by 3°/min while both segments rest:
+
+    >>> from motionfusion import rotations as rot
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> acc = np.zeros((1000, 2, 3)); acc[..., 2] = 9.81               # 10 s at 100 Hz, upright
+    >>> q = np.zeros((1000, 2, 4)); q[..., 0] = 1.0
+    >>> q[:, 1] = rot.from_axis_angle([0, 0, 1], np.radians(3.0) * np.arange(1000) / 100.0 / 60.0)
+    >>> s = ImuStream(["thigh", "shank"], rate=100.0, acc=acc, gyr=0 * acc, q=q)
+    >>> d = neighbour_rest_drift(s, [("thigh", "shank")])["thigh–shank"]
+    >>> round(float(d["max_deg_per_min"]), 6), d["phases"]
+    (3.0, 1)
     """
     if stream.q is None:
         raise ParameterError("stream: needs orientations q (run orient_stream first)")
@@ -283,7 +485,30 @@ def neighbour_rest_drift(stream: ImuStream, pairs, rest=None, min_rest: float = 
 
 
 def body_sanity(stream: ImuStream, pairs=None) -> dict:
-    """Both body-worn checks on a stream with orientations: ``{"rest_inclination", "rest_drift"}``."""
+    """Both body-worn checks on a stream with orientations: ``{"rest_inclination", "rest_drift"}``.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        With ``q``, ``acc`` and ``gyr``.
+    pairs : sequence of (str, str), optional
+        Neighbouring sensors (default the qmt recording's neighbours present in the stream).
+
+    Returns
+    -------
+    checks : dict
+        ``{"rest_inclination": …}`` of :func:`rest_inclination` and ``{"rest_drift": …}`` of
+        :func:`neighbour_rest_drift`.
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.imu import ImuStream
+    >>> acc = np.zeros((1000, 2, 3)); acc[..., 2] = 9.81               # 10 s at 100 Hz, upright
+    >>> q = np.zeros((1000, 2, 4)); q[..., 0] = 1.0
+    >>> r = body_sanity(ImuStream(["thigh", "shank"], rate=100.0, acc=acc, gyr=0 * acc, q=q), [("thigh", "shank")])
+    >>> r["rest_inclination"]["shank"]["median"], float(r["rest_drift"]["thigh–shank"]["max_deg_per_min"])
+    (0.0, 0.0)
+    """
     if pairs is None:
         from ..io.qmt_mat import QMT_NEIGHBOURS
 
