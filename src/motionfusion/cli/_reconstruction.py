@@ -20,7 +20,7 @@ EXAMPLES = {
                    "  motionfusion reconstruct imu.h5 --db kb.h5 -o motion.bvh --preview motion.mp4\n"
                    "  motionfusion reconstruct sub-01_tracksys-imu_motion.tsv --db kb.h5 --features a -o rec.h5",
     "evaluate-motion": "motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --format json\n"
-                       "  motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --preview rec_vs_truth.gif\n"
+                       "  motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --preview cmp.gif\n"
                        "  motionfusion evaluate-motion rec.h5 --truth omc_motion.tsv --marker-map map.json",
 }
 
