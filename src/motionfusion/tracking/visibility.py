@@ -39,9 +39,23 @@ DEFAULT_TAU3 = 0.10
 class Visibility:
     """Result of :func:`render_visibility` for one pose.
 
-    ``fraction`` (5,) is V_b per part (order of :data:`PART_NAMES`); ``vertices`` (P,) bool the
-    visible set 𝒱_χ; ``depth`` (H, W) metres and ``tri_index`` (H, W) the virtual depth image
-    𝓘_χ and its triangle ids (−1 = background).
+    Parameters
+    ----------
+    fraction : ndarray, shape (5,)
+        V_b per part (order of :data:`PART_NAMES`), in [0, 1].
+    vertices : ndarray of bool, shape (P,)
+        The visible set 𝒱_χ.
+    depth : ndarray, shape (H, W)
+        The virtual depth image 𝓘_χ in metres (NaN = background).
+    tri_index : ndarray of int, shape (H, W)
+        Triangle id seen at every pixel (−1 = background).
+
+    Examples
+    --------
+    >>> v = Visibility(np.array([0.5, 0.05, 0.3, 0.3, 0.9]), np.zeros(3, bool), np.zeros((2, 2)),
+    ...                -np.ones((2, 2), int))
+    >>> v.parts(), v.parts(tau3=0.4)
+    (('larm', 'lleg', 'rleg', 'body'), ('larm', 'body'))
     """
 
     fraction: np.ndarray
@@ -65,7 +79,7 @@ def bone_parts(body: BodyModel, mesh: str = "decimated") -> np.ndarray:
 
     Returns
     -------
-    (B,) int
+    parts : ndarray of int, shape (B,)
         Majority part label of the vertices whose largest skinning weight is the bone's; a bone
         that dominates no vertex takes its parent's part (the root defaults to ``body``).
 
@@ -94,6 +108,18 @@ def bone_parts(body: BodyModel, mesh: str = "decimated") -> np.ndarray:
 def part_channels(body: BodyModel, mesh: str = "decimated") -> dict[str, np.ndarray]:
     """χ_b: the channel indices of each part's bones, ``{part: (k,) int}`` (§6.3).
 
+    Parameters
+    ----------
+    body : BodyModel
+    mesh : {"decimated", "full"}
+        Mesh whose skinning decides the bones' parts (:func:`bone_parts`).
+
+    Returns
+    -------
+    channels : dict of str to ndarray of int
+        Per part name, the sorted indices into ``body.channel_names``; together they cover every
+        channel once.
+
     Examples
     --------
     >>> from motionfusion.body import load
@@ -113,6 +139,23 @@ def part_channels(body: BodyModel, mesh: str = "decimated") -> dict[str, np.ndar
 
 def visible_parts(fraction, *, tau3: float = DEFAULT_TAU3) -> tuple[str, ...]:
     """𝓑_vis = {b : V_b > τ₃} from the per-part visibility (5,) (NaN counts as not visible).
+
+    Parameters
+    ----------
+    fraction : array_like, shape (5,)
+        V_b per part, order of :data:`PART_NAMES`.
+    tau3 : float, keyword-only
+        τ₃ in [0, 1) (default :data:`DEFAULT_TAU3`).
+
+    Returns
+    -------
+    parts : tuple of str
+        Names of the visible parts, in :data:`PART_NAMES` order.
+
+    Raises
+    ------
+    ParameterError
+        Not five values, or τ₃ outside [0, 1).
 
     Examples
     --------
@@ -135,11 +178,18 @@ def part_active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.
     body : BodyModel
     parts : iterable of str
         Visible part names (e.g. from :func:`visible_parts`).
+    mesh : {"decimated", "full"}
+        Mesh whose skinning decides the bones' parts.
 
     Returns
     -------
-    (k,) int
-        Sorted indices into ``body.channel_names``.
+    channels : ndarray of int, shape (k,)
+        Sorted indices into ``body.channel_names`` (empty for no parts).
+
+    Raises
+    ------
+    UnknownNameError
+        An unknown part name.
 
     Examples
     --------
@@ -161,8 +211,29 @@ def part_active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.
 def triangle_part_visibility(tri_index, body: BodyModel, mesh: str = "decimated") -> np.ndarray:
     """V_b (eq. 6.2) per part from a triangle-id image of the body mesh, (5,) float.
 
-    ``tri_index`` (H, W) indexes ``body.mesh(mesh).faces`` (−1 or ids ≥ the face count, e.g. a
-    floor drawn after the body, count as background).
+    Parameters
+    ----------
+    tri_index : array_like of int, shape (H, W)
+        Indexes ``body.mesh(mesh).faces`` (−1 or ids ≥ the face count, e.g. a floor drawn after
+        the body, count as background).
+    body : BodyModel
+    mesh : {"decimated", "full"}
+        The mesh the ids refer to.
+
+    Returns
+    -------
+    fraction : ndarray, shape (5,)
+        V_b per part (NaN for a part without vertices).
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> m = body.decimated
+    >>> larm = np.flatnonzero(np.all(m.parts[m.faces] == 0, axis=1))    # triangles of the left arm
+    >>> V = triangle_part_visibility(larm[None, :], body)               # an "image" seeing all of them
+    >>> round(float(V[0]), 6), V[1:].tolist()
+    (1.0, [0.0, 0.0, 0.0, 0.0])
     """
     m = body.mesh(mesh)
     ti = np.asarray(tri_index)
@@ -177,20 +248,20 @@ def render_visibility(body: BodyModel, phi, channels, intrinsics, camera_pose, *
     Parameters
     ----------
     body : BodyModel
-    phi : (R,) array or None
+    phi : array_like, shape (R,), or None
         Shape of the tracked person.
-    channels : (C,) array
+    channels : array_like, shape (C,)
         Pose χ (the thesis uses the database pose χ^DB here).
     intrinsics : CameraIntrinsics
     camera_pose : CameraPose
         Camera → world.
-    mesh : {"decimated", "full"}
-    vertices : (P, 3) array, optional
+    mesh : {"decimated", "full"}, keyword-only
+    vertices : array_like, shape (P, 3), optional, keyword-only
         The posed vertices if the caller already skinned them.
 
     Returns
     -------
-    Visibility
+    visibility : Visibility
 
     Examples
     --------
