@@ -1,7 +1,8 @@
 """Numba forward kinematics of :mod:`motionfusion.skeleton` (private; the API and docs are there).
 
-The kernel takes the chain's arrays as one :class:`ChainArrays` NamedTuple; its plain-Python twin
-is in ``tests/test_skeleton.py``.
+The kernel takes the chain's arrays as one :class:`ChainArrays` NamedTuple and runs the shared
+per-pose FK of :mod:`motionfusion._quat_kernels` on every frame; its plain-Python twin is in
+``tests/test_skeleton.py``.
 """
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+
+from ._quat_kernels import fk_pose_into
 
 
 class ChainArrays(NamedTuple):
@@ -25,57 +28,16 @@ class ChainArrays(NamedTuple):
 
 @numba.njit(cache=True, fastmath=False)
 def fk_kernel(ch, chain):
-    """Bone orientations (N, B, 4) and positions (N, B, 3) of channels ``ch`` (N, C) on ``chain``."""
-    parents, offsets, rest_q = chain.parents, chain.offsets, chain.rest_q
-    dof_ptr, dof_kind, dof_axis, dof_channel = chain.dof_ptr, chain.dof_kind, chain.dof_axis, chain.dof_channel
+    """Bone orientations (N, B, 4) and positions (N, B, 3) of channels ``ch`` (N, C) on ``chain``.
+
+    One :func:`motionfusion._quat_kernels.fk_pose_into` per frame (inlined, without the axes).
+    """
     N = ch.shape[0]
-    B = parents.shape[0]
+    B = chain.parents.shape[0]
     Q = np.empty((N, B, 4))
     P = np.empty((N, B, 3))
+    none = np.empty((0, 3))
     for n in range(N):
-        for b in range(B):
-            # local joint transform (q_b, r_b) · Π dofs
-            w, x, y, z = rest_q[b, 0], rest_q[b, 1], rest_q[b, 2], rest_q[b, 3]
-            rx, ry, rz = offsets[b, 0], offsets[b, 1], offsets[b, 2]
-            for k in range(dof_ptr[b], dof_ptr[b + 1]):
-                v = ch[n, dof_channel[k]]
-                ax, ay, az = dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2]
-                if dof_kind[k] == 0:
-                    c = np.cos(0.5 * v)
-                    s = np.sin(0.5 * v)
-                    bw, bx, by, bz = c, s * ax, s * ay, s * az
-                    nw = w * bw - x * bx - y * by - z * bz
-                    nx = w * bx + x * bw + y * bz - z * by
-                    ny = w * by - x * bz + y * bw + z * bx
-                    nz = w * bz + x * by - y * bx + z * bw
-                    w, x, y, z = nw, nx, ny, nz
-                else:
-                    vx, vy, vz = v * ax, v * ay, v * az
-                    tx = 2.0 * (y * vz - z * vy)
-                    ty = 2.0 * (z * vx - x * vz)
-                    tz = 2.0 * (x * vy - y * vx)
-                    rx += vx + w * tx + (y * tz - z * ty)
-                    ry += vy + w * ty + (z * tx - x * tz)
-                    rz += vz + w * tz + (x * ty - y * tx)
-            pb = parents[b]
-            if pb < 0:
-                Q[n, b, 0] = w
-                Q[n, b, 1] = x
-                Q[n, b, 2] = y
-                Q[n, b, 3] = z
-                P[n, b, 0] = rx
-                P[n, b, 1] = ry
-                P[n, b, 2] = rz
-            else:
-                pw, px, py, pz = Q[n, pb, 0], Q[n, pb, 1], Q[n, pb, 2], Q[n, pb, 3]
-                Q[n, b, 0] = pw * w - px * x - py * y - pz * z
-                Q[n, b, 1] = pw * x + px * w + py * z - pz * y
-                Q[n, b, 2] = pw * y - px * z + py * w + pz * x
-                Q[n, b, 3] = pw * z + px * y - py * x + pz * w
-                tx = 2.0 * (py * rz - pz * ry)
-                ty = 2.0 * (pz * rx - px * rz)
-                tz = 2.0 * (px * ry - py * rx)
-                P[n, b, 0] = P[n, pb, 0] + rx + pw * tx + (py * tz - pz * ty)
-                P[n, b, 1] = P[n, pb, 1] + ry + pw * ty + (pz * tx - px * tz)
-                P[n, b, 2] = P[n, pb, 2] + rz + pw * tz + (px * ty - py * tx)
+        fk_pose_into(ch[n], chain.parents, chain.offsets, chain.rest_q, chain.dof_ptr, chain.dof_kind, chain.dof_axis,
+                     chain.dof_channel, Q[n], P[n], none, none, False)
     return Q, P

@@ -6,7 +6,9 @@
   cheapest) path ending in it.
 * :func:`fk_axes` — forward kinematics of one pose that also returns every DOF's world axis and
   pivot, the ingredients of the analytic Jacobians (a revolving DOF moves a point x by
-  ``a × (x − o)`` per radian, a prismatic one by ``a`` per metre).
+  ``a × (x − o)`` per radian, a prismatic one by ``a`` per metre); the shared kernel of
+  :mod:`motionfusion._quat_kernels`, re-exported here with its signature
+  ``fk_axes(ch, parents, offsets, rest_q, dof_ptr, dof_kind, dof_axis, dof_channel)``.
 """
 from __future__ import annotations
 
@@ -14,6 +16,10 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+
+from .._quat_kernels import fk_axes
+
+__all__ = ["LngParams", "accumulate_normal", "fk_axes", "lng_step"]
 
 
 class LngParams(NamedTuple):
@@ -76,68 +82,6 @@ def lng_step(prev_idx, prev_len, prev_cost, cur_idx, cur_dist, clip_of, params):
             cost[k] = cur_dist[k] + params.decay * best_cost
             parent[k] = best_j
     return length, cost, parent
-
-
-@numba.njit(cache=True)
-def fk_axes(ch, parents, offsets, rest_q, dof_ptr, dof_kind, dof_axis, dof_channel):
-    """FK of one pose ``ch (C,)`` with the world axis and pivot of every DOF.
-
-    Returns
-    -------
-    q : (B, 4) bone → world; p : (B, 3) joint positions; axis : (D, 3); pivot : (D, 3)
-    """
-    B = parents.shape[0]
-    D = dof_kind.shape[0]
-    q = np.empty((B, 4))
-    p = np.empty((B, 3))
-    axis = np.empty((D, 3))
-    pivot = np.empty((D, 3))
-    for b in range(B):
-        par = parents[b]
-        if par < 0:
-            qw, qx, qy, qz = 1.0, 0.0, 0.0, 0.0
-            px, py, pz = 0.0, 0.0, 0.0
-        else:
-            qw, qx, qy, qz = q[par, 0], q[par, 1], q[par, 2], q[par, 3]
-            px, py, pz = p[par, 0], p[par, 1], p[par, 2]
-        # joint position: parent position + parent rotation applied to the offset
-        ox, oy, oz = offsets[b, 0], offsets[b, 1], offsets[b, 2]
-        tx = 2.0 * (qy * oz - qz * oy)
-        ty = 2.0 * (qz * ox - qx * oz)
-        tz = 2.0 * (qx * oy - qy * ox)
-        px += ox + qw * tx + (qy * tz - qz * ty)
-        py += oy + qw * ty + (qz * tx - qx * tz)
-        pz += oz + qw * tz + (qx * ty - qy * tx)
-        # rest rotation
-        rw, rx, ry, rz = rest_q[b, 0], rest_q[b, 1], rest_q[b, 2], rest_q[b, 3]
-        qw, qx, qy, qz = (qw * rw - qx * rx - qy * ry - qz * rz, qw * rx + qx * rw + qy * rz - qz * ry,
-                          qw * ry - qx * rz + qy * rw + qz * rx, qw * rz + qx * ry - qy * rx + qz * rw)
-        for k in range(dof_ptr[b], dof_ptr[b + 1]):
-            ax, ay, az = dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2]
-            # world axis = current rotation applied to the local axis
-            tx = 2.0 * (qy * az - qz * ay)
-            ty = 2.0 * (qz * ax - qx * az)
-            tz = 2.0 * (qx * ay - qy * ax)
-            wx = ax + qw * tx + (qy * tz - qz * ty)
-            wy = ay + qw * ty + (qz * tx - qx * tz)
-            wz = az + qw * tz + (qx * ty - qy * tx)
-            axis[k, 0], axis[k, 1], axis[k, 2] = wx, wy, wz
-            x = ch[dof_channel[k]]
-            if dof_kind[k] == 1:  # prismatic
-                pivot[k, 0], pivot[k, 1], pivot[k, 2] = px, py, pz
-                px += x * wx
-                py += x * wy
-                pz += x * wz
-            else:
-                pivot[k, 0], pivot[k, 1], pivot[k, 2] = px, py, pz
-                h = 0.5 * x
-                s = np.sin(h)
-                cw, cx, cy, cz = np.cos(h), ax * s, ay * s, az * s
-                qw, qx, qy, qz = (qw * cw - qx * cx - qy * cy - qz * cz, qw * cx + qx * cw + qy * cz - qz * cy,
-                                  qw * cy - qx * cz + qy * cw + qz * cx, qw * cz + qx * cy - qy * cx + qz * cw)
-        q[b, 0], q[b, 1], q[b, 2], q[b, 3] = qw, qx, qy, qz
-        p[b, 0], p[b, 1], p[b, 2] = px, py, pz
-    return q, p, axis, pivot
 
 
 @numba.njit(cache=True)

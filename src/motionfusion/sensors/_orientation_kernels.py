@@ -26,6 +26,11 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+# quaternion product, rotation and exponential: the shared inline helpers (the caller's
+# fast-math flags and error model apply to them once inlined)
+from .._quat_kernels import qexp, qmul, qnormalize
+from .._quat_kernels import qrot as rotate
+
 # fast-math flags that keep NaN/inf semantics (the kernel tests for NaN samples): contraction to
 # FMA and reassociation let LLVM vectorize the small matrix loops. The step functions are
 # inlined into the loop (inline="always"): a call would pass the 36-field Params by value and
@@ -191,43 +196,6 @@ def quat_from_acc_mag(ax, ay, az, mx, my, mz, use_mag):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
-def rotate(qw, qx, qy, qz, vx, vy, vz):
-    """q[v] = v + 2w(u×v) + 2u×(u×v)."""
-    tx = 2.0 * (qy * vz - qz * vy)
-    ty = 2.0 * (qz * vx - qx * vz)
-    tz = 2.0 * (qx * vy - qy * vx)
-    return (vx + qw * tx + (qy * tz - qz * ty),
-            vy + qw * ty + (qz * tx - qx * tz),
-            vz + qw * tz + (qx * ty - qy * tx))
-
-
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
-def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
-def qexp(rx, ry, rz):
-    """Quaternion of the rotation vector r (exact; Taylor series for |r| < 0.01 rad).
-
-    The series of sin(θ/2)/θ and cos(θ/2) to θ⁴ are exact to < 1e-17 there (the next terms
-    are θ⁶/645120 and θ⁶/46080), and most per-sample rotations and corrections are that small.
-    """
-    th2 = rx * rx + ry * ry + rz * rz
-    if th2 < 1e-4:
-        k = 0.5 - th2 * (1.0 / 48.0 - th2 / 3840.0)
-        w = 1.0 - th2 * (0.125 - th2 / 384.0)
-    else:
-        th = math.sqrt(th2)
-        k = math.sin(0.5 * th) / th
-        w = math.cos(0.5 * th)
-    return w, k * rx, k * ry, k * rz
-
-
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
 def scalar_update(P, dx, i, z, r, W, gxy, gz, gb):
     """Kalman update for the scalar measurement z = δx[i] + noise (variance r), in place.
 
@@ -362,8 +330,7 @@ def predict(S, P, A, T, prm, wx, wy, wz, gyr_ok, h):
         qw, qx, qy, qz = qmul(S[Q], S[Q + 1], S[Q + 2], S[Q + 3], ew, ex, ey, ez)
         S[Q], S[Q + 1], S[Q + 2], S[Q + 3] = qw, qx, qy, qz
         iw, ix, iy, iz = qmul(S[QI], S[QI + 1], S[QI + 2], S[QI + 3], ew, ex, ey, ez)
-        ni = math.sqrt(iw * iw + ix * ix + iy * iy + iz * iz)
-        S[QI], S[QI + 1], S[QI + 2], S[QI + 3] = iw / ni, ix / ni, iy / ni, iz / ni
+        S[QI], S[QI + 1], S[QI + 2], S[QI + 3] = qnormalize(iw, ix, iy, iz)
         # Φ = [[I, A], [0, I]], A = −R(q) h : δθ (earth frame) accumulates −R δb h
         A[0, 0] = -(1.0 - 2.0 * (qy * qy + qz * qz)) * h
         A[0, 1] = -2.0 * (qx * qy - qw * qz) * h
@@ -732,9 +699,7 @@ def apply_correction(S, P, dx, prm, corrected):
         bm = prm.bias_max
         for a in range(3):
             S[B + a] = min(max(S[B + a] + dx[3 + a], -bm), bm)
-    qw, qx, qy, qz = S[Q], S[Q + 1], S[Q + 2], S[Q + 3]
-    nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    S[Q], S[Q + 1], S[Q + 2], S[Q + 3] = qw / nq, qx / nq, qy / nq, qz / nq
+    S[Q], S[Q + 1], S[Q + 2], S[Q + 3] = qnormalize(S[Q], S[Q + 1], S[Q + 2], S[Q + 3])
     for a in range(6):
         for b in range(a + 1, 6):
             s = 0.5 * (P[a, b] + P[b, a])

@@ -19,6 +19,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .._quat_kernels import fk_pose_into, qmatrix
+
 
 class GraphParams(NamedTuple):
     """Grid graph: edges between 8-neighbours shorter than ``max_edge`` metres."""
@@ -236,28 +238,16 @@ def bridge_components(P, valid, dist, w, max_edge, bridge_max, min_nodes):
 
 # ------------------------------------------------------------------------------ kinematics
 @numba.njit(cache=True)
-def _qmul(a0, a1, a2, a3, b0, b1, b2, b3):
-    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
-
-
-@numba.njit(cache=True)
-def _qrot(q0, q1, q2, q3, vx, vy, vz):
-    tx = 2.0 * (q2 * vz - q3 * vy)
-    ty = 2.0 * (q3 * vx - q1 * vz)
-    tz = 2.0 * (q1 * vy - q2 * vx)
-    return (vx + q0 * tx + (q2 * tz - q3 * ty), vy + q0 * ty + (q3 * tx - q1 * tz),
-            vz + q0 * tz + (q1 * ty - q2 * tx))
-
-
-@numba.njit(cache=True)
 def fk_axes(ch, parents, offsets, dof_ptr, dof_kind, dof_axis, dof_channel):
     """World rotations Q (B, 4), joint positions P (B, 3), per DOF world axis A (D, 3) and pivot
     O (D, 3) of one pose ``ch`` (C,) of a skeleton with identity rest rotations (the body's).
 
-    Same product order as :func:`motionfusion.skeleton._fk_kernel`: a bone's DOFs are applied in
-    order after its parent's rotation; the axis of DOF k is the parent rotation times the DOFs
-    before k applied to ``dof_axis[k]``; translations move the joint in the parent frame.
+    The shared :func:`motionfusion._quat_kernels.fk_pose_into` (product order, as
+    :func:`motionfusion.skeleton.forward_kinematics`): a bone's DOFs are applied in order after
+    its parent's rotation; the axis of DOF k is the parent rotation times the DOFs before k
+    applied to ``dof_axis[k]``; the body's translations come first (root only), so they move the
+    joint in the parent frame. Every DOF's pivot is its bone's joint P[b] (the rotations follow
+    the translations; a translation has no pivot, the Jacobians read it only for rotations).
     """
     B = parents.shape[0]
     D = dof_kind.shape[0]
@@ -265,45 +255,12 @@ def fk_axes(ch, parents, offsets, dof_ptr, dof_kind, dof_axis, dof_channel):
     P = np.empty((B, 3))
     A = np.empty((D, 3))
     O = np.empty((D, 3))
+    rest = np.zeros((B, 4))
+    rest[:, 0] = 1.0
+    fk_pose_into(ch, parents, offsets, rest, dof_ptr, dof_kind, dof_axis, dof_channel, Q, P, A, O, True)
     for b in range(B):
-        pb = parents[b]
-        if pb < 0:
-            pw, px, py, pz = 1.0, 0.0, 0.0, 0.0
-            ox, oy, oz = offsets[b, 0], offsets[b, 1], offsets[b, 2]
-        else:
-            pw, px, py, pz = Q[pb, 0], Q[pb, 1], Q[pb, 2], Q[pb, 3]
-            rx, ry, rz = _qrot(pw, px, py, pz, offsets[b, 0], offsets[b, 1], offsets[b, 2])
-            ox, oy, oz = P[pb, 0] + rx, P[pb, 1] + ry, P[pb, 2] + rz
-        w, x, y, z = pw, px, py, pz
-        # translations first (root only in the body skeleton): in the parent frame
         for k in range(dof_ptr[b], dof_ptr[b + 1]):
-            if dof_kind[k] != 0:
-                v = ch[dof_channel[k]]
-                ax, ay, az = _qrot(pw, px, py, pz, dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2])
-                ox += v * ax
-                oy += v * ay
-                oz += v * az
-        for k in range(dof_ptr[b], dof_ptr[b + 1]):
-            ax, ay, az = _qrot(w, x, y, z, dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2])
-            A[k, 0] = ax
-            A[k, 1] = ay
-            A[k, 2] = az
-            if dof_kind[k] == 0:
-                v = ch[dof_channel[k]]
-                c = np.cos(0.5 * v)
-                s = np.sin(0.5 * v)
-                w, x, y, z = _qmul(w, x, y, z, c, s * dof_axis[k, 0], s * dof_axis[k, 1], s * dof_axis[k, 2])
-        for k in range(dof_ptr[b], dof_ptr[b + 1]):
-            O[k, 0] = ox
-            O[k, 1] = oy
-            O[k, 2] = oz
-        Q[b, 0] = w
-        Q[b, 1] = x
-        Q[b, 2] = y
-        Q[b, 3] = z
-        P[b, 0] = ox
-        P[b, 1] = oy
-        P[b, 2] = oz
+            O[k, 0], O[k, 1], O[k, 2] = P[b, 0], P[b, 1], P[b, 2]
     return Q, P, A, O
 
 
@@ -314,16 +271,8 @@ def bone_matrices(Q, P, rest_joints):
     R = np.empty((B, 3, 3))
     t = np.empty((B, 3))
     for b in range(B):
-        w, x, y, z = Q[b, 0], Q[b, 1], Q[b, 2], Q[b, 3]
-        R[b, 0, 0] = 1 - 2 * (y * y + z * z)
-        R[b, 0, 1] = 2 * (x * y - w * z)
-        R[b, 0, 2] = 2 * (x * z + w * y)
-        R[b, 1, 0] = 2 * (x * y + w * z)
-        R[b, 1, 1] = 1 - 2 * (x * x + z * z)
-        R[b, 1, 2] = 2 * (y * z - w * x)
-        R[b, 2, 0] = 2 * (x * z - w * y)
-        R[b, 2, 1] = 2 * (y * z + w * x)
-        R[b, 2, 2] = 1 - 2 * (x * x + y * y)
+        (R[b, 0, 0], R[b, 0, 1], R[b, 0, 2], R[b, 1, 0], R[b, 1, 1], R[b, 1, 2],
+         R[b, 2, 0], R[b, 2, 1], R[b, 2, 2]) = qmatrix(Q[b, 0], Q[b, 1], Q[b, 2], Q[b, 3])
         for i in range(3):
             t[b, i] = P[b, i] - (R[b, i, 0] * rest_joints[b, 0] + R[b, i, 1] * rest_joints[b, 1]
                                  + R[b, i, 2] * rest_joints[b, 2])
