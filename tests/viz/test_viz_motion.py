@@ -131,9 +131,6 @@ def test_errors_before_any_work(clips, tmp_path):
     assert not (tmp_path / "y.gif").exists() and not (tmp_path / "x.avi").exists()
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeError,
-                   reason="viz.tracking.write_video hands ffmpeg the atomic '.tmp' name without a container "
-                   "format (needs format='.mp4', output_params=['-f', 'mp4'] in get_writer)")
 def test_mp4(clips, tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     import imageio.v2 as iio

@@ -167,7 +167,9 @@ def write_video(path, frames, rate: float, *, force: bool = False) -> Path:
                 import imageio.v2 as iio
             except ImportError as e:
                 raise ParameterError(f"--preview .mp4 needs imageio and imageio-ffmpeg ({e}); use .gif") from None
-            with iio.get_writer(tmp, format="FFMPEG", fps=rate, codec="libx264", quality=7) as w:
+            # the atomic temp name has no .mp4 suffix: name the container for ffmpeg
+            with iio.get_writer(tmp, format=".mp4", fps=rate, codec="libx264", quality=7,
+                                output_params=["-f", "mp4"]) as w:
                 for f in frames:
                     w.append_data(f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2])
         else:
