@@ -78,6 +78,21 @@ _AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np
 def sensor_order(names) -> list[int]:
     """Indices into ``names`` of the sensors for (root, larm, rarm, lleg, rleg, head).
 
+    Parameters
+    ----------
+    names : sequence of str
+        A stream's or layout's sensor names (the ``thesis-ch6`` names or their aliases).
+
+    Returns
+    -------
+    order : list of int
+        Six indices, root first, then :data:`ROLES`.
+
+    Raises
+    ------
+    UnknownNameError
+        A role has no sensor in ``names``.
+
     Examples
     --------
     >>> sensor_order(["head", "trunk", "forearm_l", "forearm_r", "shank_l", "shank_r"])
@@ -91,8 +106,23 @@ def sensor_order(names) -> list[int]:
 def bone_axes(axes=None) -> np.ndarray:
     """The sensor axes d_b (5, 3) along the bones of (larm, rarm, lleg, rleg, head).
 
-    ``axes`` maps a role to ``"x"``, ``"y"``, ``"z"`` or a 3-vector; unspecified roles use X.
-    A (5, 3) array is returned normalized.
+    Parameters
+    ----------
+    axes : dict or ndarray, shape (5, 3), optional
+        A dict maps a role to ``"x"``, ``"y"``, ``"z"`` or a 3-vector (unspecified roles use X);
+        a (5, 3) array is returned normalized.
+
+    Returns
+    -------
+    axes : ndarray, shape (5, 3)
+        Unit axes in the sensor frames, order of :data:`ROLES`.
+
+    Raises
+    ------
+    UnknownNameError
+        An unknown role.
+    ParameterError
+        An axis that is not ``x``/``y``/``z`` or a non-zero 3-vector.
 
     Examples
     --------
@@ -113,7 +143,31 @@ def bone_axes(axes=None) -> np.ndarray:
 
 
 def relative_orientations(q) -> np.ndarray:
-    """q̂_b = q̄_root ∘ q_b for the five roles, (…, 5, 4), from (…, 6, 4) in role order (root first)."""
+    """q̂_b = q̄_root ∘ q_b for the five roles, (…, 5, 4), from (…, 6, 4) in role order (root first).
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 6, 4)
+        Sensor → earth orientations (w, x, y, z), root first, then :data:`ROLES`.
+
+    Returns
+    -------
+    q_rel : ndarray, shape (..., 5, 4)
+        Each role's sensor orientation in the root sensor's frame.
+
+    Raises
+    ------
+    ParameterError
+        Not six sensors.
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as rot
+    >>> G = rot.from_axis_angle([0, 0, 1], 0.7)                 # any common earth frame …
+    >>> q = rot.multiply(G, np.tile(rot.from_axis_angle([1, 0, 0], 0.3), (6, 1)))
+    >>> np.round(relative_orientations(q), 6)[:, 0].tolist()     # … cancels: all identity
+    [1.0, 1.0, 1.0, 1.0, 1.0]
+    """
     q = np.asarray(q, dtype=float)
     if q.shape[-2:] != (6, 4):
         raise ParameterError(f"expected orientations (..., 6, 4) in the order root, {', '.join(ROLES)}; got {q.shape}")
@@ -121,7 +175,27 @@ def relative_orientations(q) -> np.ndarray:
 
 
 def direction_features(q_rel, axes=None) -> np.ndarray:
-    """Stacked d̂_b = q̂_b[d_b], (…, 15), from relative orientations (…, 5, 4)."""
+    """Stacked d̂_b = q̂_b[d_b], (…, 15), from relative orientations (…, 5, 4).
+
+    Parameters
+    ----------
+    q_rel : array_like, shape (..., 5, 4)
+        Relative orientations q̂_b (:func:`relative_orientations`).
+    axes : dict or ndarray, shape (5, 3), optional
+        The sensor axes along the bones (:func:`bone_axes`; default X for all).
+
+    Returns
+    -------
+    features : ndarray, shape (..., 15)
+        The unit directions of the five bones in the root sensor's frame, stacked.
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as rot
+    >>> q_rel = np.tile(rot.from_axis_angle([0, 0, 1], np.pi / 2), (5, 1))   # every bone turned 90° about z
+    >>> np.round(direction_features(q_rel), 6)[:3].tolist()
+    [0.0, 1.0, 0.0]
+    """
     q_rel = np.asarray(q_rel, dtype=float)
     d = rot.rotate(q_rel, np.broadcast_to(bone_axes(axes), q_rel.shape[:-1] + (3,)))
     return d.reshape(q_rel.shape[:-2] + (3 * len(ROLES),))
@@ -129,6 +203,20 @@ def direction_features(q_rel, axes=None) -> np.ndarray:
 
 def inertial_features(q, axes=None) -> np.ndarray:
     """Inertial query features (…, 15) from sensor orientations (…, 6, 4) (root first, role order).
+
+    :func:`direction_features` of :func:`relative_orientations`.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 6, 4)
+        Sensor orientations, root first, then :data:`ROLES`.
+    axes : dict or ndarray, shape (5, 3), optional
+        The sensor axes along the bones (default X).
+
+    Returns
+    -------
+    features : ndarray, shape (..., 15)
+        NaN where an orientation is NaN.
 
     Examples
     --------
@@ -146,6 +234,21 @@ def pose_sensor_orientations(body, phi, channels, *, sensors="thesis-ch6") -> np
     The sensors are the ``sensors`` layout (default ``thesis-ch6``) resolved on the body skeleton
     and returned in role order (root, larm, rarm, lleg, rleg, head); orientation = bone world
     rotation ∘ mounting (sensor → bone), as in :func:`motionfusion.sensors.virtual.sensor_trajectories`.
+
+    Parameters
+    ----------
+    body : BodyModel
+    phi : array_like, shape (R,), or None
+        Body shape (None: the mean body).
+    channels : array_like, shape (N, C) or (C,)
+        Poses of ``body.skeleton(phi)``.
+    sensors : str or list, keyword-only
+        A layout name or a list of resolved sensor specs.
+
+    Returns
+    -------
+    q : ndarray, shape (N, 6, 4)
+        Sensor → world orientations, root first, then :data:`ROLES`.
 
     Examples
     --------
@@ -170,9 +273,33 @@ def pose_sensor_orientations(body, phi, channels, *, sensors="thesis-ch6") -> np
 class InertialIndex:
     """k-d tree over the inertial features of a pose database (§6.4, inertial-based lookup).
 
-    Build with :meth:`from_poses`. ``features`` (N, 15) are the stacked bone directions of the
-    database poses, ``q_rel`` (N, 5, 4) their relative orientations q̂ (for Δ, eq. 6.7),
-    ``channels`` (N, C) the poses (optional).
+    Build with :meth:`from_poses`. Poses with a NaN feature are not indexed.
+
+    Parameters
+    ----------
+    features : array_like, shape (N, 15)
+        The stacked bone directions of the database poses.
+    q_rel : array_like, shape (N, 5, 4)
+        Their relative orientations q̂ (for Δ, eq. 6.7).
+    channels : ndarray, shape (N, C), optional
+        The poses.
+    axes : ndarray, shape (5, 3)
+        The sensor axes the features were computed with.
+    leafsize : int
+        Leaf size of the k-d tree.
+
+    Raises
+    ------
+    ParameterError
+        No pose has finite features.
+
+    Examples
+    --------
+    >>> f = np.eye(15)[:3]                                  # three "poses"
+    >>> idx = InertialIndex(f, np.tile([1.0, 0, 0, 0], (3, 5, 1)))
+    >>> d, i = idx.query([f[2], np.full(15, np.nan)])
+    >>> len(idx), i[:, 0].tolist(), d[:, 0].tolist()        # a NaN query finds nothing
+    (3, [2, -1], [0.0, inf])
     """
 
     features: np.ndarray
@@ -193,6 +320,25 @@ class InertialIndex:
     def from_poses(cls, body, phi, channels, *, sensors="thesis-ch6", axes=None, keep_channels: bool = True,
                    batch: int = 20000) -> "InertialIndex":
         """Index database poses ``channels`` (N, C) of ``body.skeleton(phi)`` by their virtual sensors.
+
+        Parameters
+        ----------
+        body : BodyModel
+        phi : array_like, shape (R,), or None
+        channels : array_like, shape (N, C)
+            The database poses.
+        sensors : str or list, keyword-only
+            Sensor layout (default ``thesis-ch6``).
+        axes : dict or ndarray, shape (5, 3), optional, keyword-only
+            Sensor axes along the bones.
+        keep_channels : bool, keyword-only
+            Keep the poses in the index.
+        batch : int, keyword-only
+            Poses per forward-kinematics batch.
+
+        Returns
+        -------
+        index : InertialIndex
 
         Examples
         --------
@@ -219,7 +365,22 @@ class InertialIndex:
         return self.features.shape[0]
 
     def query(self, features, k: int = 1):
-        """Nearest database poses: distances (M, k) and indices (M, k) (−1 / inf for NaN queries)."""
+        """Nearest database poses: distances (M, k) and indices (M, k) (−1 / inf for NaN queries).
+
+        Parameters
+        ----------
+        features : array_like, shape (M, 15) or (15,)
+            Query features.
+        k : int
+            Neighbours per query.
+
+        Returns
+        -------
+        distances : ndarray, shape (M, k)
+            Euclidean feature distances (inf where there is no match).
+        indices : ndarray of int, shape (M, k)
+            Database rows (−1 where there is no match).
+        """
         f = np.atleast_2d(np.asarray(features, dtype=float))
         if f.shape[1] != self.features.shape[1]:
             raise ParameterError(f"InertialIndex.query: expected {self.features.shape[1]} features, got {f.shape[1]}")
@@ -238,7 +399,27 @@ class InertialIndex:
 
 # ------------------------------------------------------------------------------------------- heading
 def front_of_sensor(q_sensor, front) -> np.ndarray:
-    """The body's front direction in the sensor frame: q̄_sensor[front], (…, 3)."""
+    """The body's front direction in the sensor frame: q̄_sensor[front], (…, 3).
+
+    Parameters
+    ----------
+    q_sensor : array_like, shape (..., 4)
+        Sensor → world orientation.
+    front : array_like, shape (3,) or (..., 3)
+        The front direction in the world.
+
+    Returns
+    -------
+    front : ndarray, shape (..., 3)
+        The same direction in the sensor frame.
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as rot
+    >>> q = rot.from_axis_angle([0, 0, 1], np.pi / 2)              # sensor x points to world +y
+    >>> np.round(front_of_sensor(q, [0.0, 1.0, 0.0]), 6).tolist()
+    [1.0, 0.0, 0.0]
+    """
     return rot.rotate(rot.conjugate(np.asarray(q_sensor, dtype=float)), np.asarray(front, dtype=float))
 
 
@@ -247,18 +428,18 @@ def heading_from_root(q_root, q_root_t0, q_virtual_t0, f_t0) -> np.ndarray:
 
     Parameters
     ----------
-    q_root : (N, 4) array
+    q_root : array_like, shape (N, 4)
         Measured root sensor orientations q_S,root(t) (sensor → its earth frame).
-    q_root_t0 : (4,) array
+    q_root_t0 : array_like, shape (4,)
         q_S,root(t₀), the measurement at the initial frame.
-    q_virtual_t0 : (4,) array
+    q_virtual_t0 : array_like, shape (4,)
         q_χ,root(t₀): the virtual root sensor of the initial pose χ(t₀) (sensor → world).
-    f_t0 : (3,) array
+    f_t0 : array_like, shape (3,)
         The front direction at t₀ in the world (e.g. from the depth tracker's initial pose).
 
     Returns
     -------
-    (N, 3) array
+    front : ndarray, shape (N, 3)
         f(t) in the world; NaN where q_root is NaN.
 
     Examples
@@ -282,14 +463,48 @@ def heading_from_root(q_root, q_root_t0, q_virtual_t0, f_t0) -> np.ndarray:
 
 
 def heading_angle(front) -> np.ndarray:
-    """Yaw of the front direction about world z: atan2(f_y, f_x) in (−π, π], (…,)."""
+    """Yaw of the front direction about world z: atan2(f_y, f_x) in (−π, π], (…,).
+
+    Parameters
+    ----------
+    front : array_like, shape (..., 3)
+        Directions in the world.
+
+    Returns
+    -------
+    yaw : ndarray, shape (...)
+        Radians.
+
+    Examples
+    --------
+    >>> np.degrees(heading_angle([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0]])).tolist()
+    [0.0, 90.0, 180.0]
+    """
     f = np.asarray(front, dtype=float)
     return np.arctan2(f[..., 1], f[..., 0])
 
 
 # --------------------------------------------------------------------------------- reliability ε, Δ
 def extrema_distances(extrema, centroid) -> np.ndarray:
-    """ε_i: distances (…, K) of geodesic extrema (…, K, 3) to the point-cloud centroid (…, 3)."""
+    """ε_i: distances (…, K) of geodesic extrema (…, K, 3) to the point-cloud centroid (…, 3).
+
+    Parameters
+    ----------
+    extrema : array_like, shape (..., K, 3)
+        Extremum positions in metres (NaN for empty slots).
+    centroid : array_like, shape (..., 3)
+        The point cloud's centroid.
+
+    Returns
+    -------
+    distances : ndarray, shape (..., K)
+        Metres; NaN for NaN extrema.
+
+    Examples
+    --------
+    >>> extrema_distances([[0.0, 0, 1.0], [0.6, 0.8, 0.0]], [0.0, 0.0, 0.0]).tolist()
+    [1.0, 1.0]
+    """
     e = np.asarray(extrema, dtype=float)
     c = np.asarray(centroid, dtype=float)
     return np.linalg.norm(e - c[..., None, :], axis=-1)
@@ -310,6 +525,21 @@ def extrema_reference(distances) -> np.ndarray:
     Per frame the distances are sorted in decreasing order; ε̄_i is the median of rank i over
     the frames that have five finite extrema.
 
+    Parameters
+    ----------
+    distances : ndarray, shape (N, K), or sequence of sequences
+        Extrema distances per frame (:func:`extrema_distances`); rows may differ in length.
+
+    Returns
+    -------
+    reference : ndarray, shape (5,)
+        ε̄ in metres, decreasing.
+
+    Raises
+    ------
+    ParameterError
+        No frame has five finite extrema.
+
     Examples
     --------
     >>> import numpy as np
@@ -328,6 +558,18 @@ def extrema_reference(distances) -> np.ndarray:
 def extrema_reliability(distances, reference) -> np.ndarray:
     """ε(t) = Σ_{i=1..5} |ε_i(t) − ε̄_i| (eq. 6.6), (…,); +inf with fewer than five extrema.
 
+    Parameters
+    ----------
+    distances : array_like, shape (..., K)
+        Extrema distances per frame (sorted inside, so their order does not matter).
+    reference : array_like, shape (5,)
+        ε̄ (:func:`extrema_reference`).
+
+    Returns
+    -------
+    eps : ndarray, shape (...)
+        Metres; +inf with fewer than five finite extrema.
+
     Examples
     --------
     >>> float(extrema_reliability([0.8, 0.9, 0.6, 0.7, 0.6], [0.9, 0.8, 0.7, 0.7, 0.6]))
@@ -341,13 +583,44 @@ def extrema_reliability(distances, reference) -> np.ndarray:
 
 
 def quat_distance(q1, q2) -> np.ndarray:
-    """δ(q₁, q₂) = arccos |⟨q₁, q₂⟩| (rad, half the rotation angle between them), (…,)."""
+    """δ(q₁, q₂) = arccos |⟨q₁, q₂⟩| (rad, half the rotation angle between them), (…,).
+
+    Parameters
+    ----------
+    q1, q2 : array_like, shape (..., 4)
+        Unit quaternions (q and −q are the same rotation: distance 0).
+
+    Returns
+    -------
+    delta : ndarray, shape (...)
+        Radians in [0, π/2].
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as rot
+    >>> round(float(quat_distance(rot.identity(), rot.from_axis_angle([1, 0, 0], 0.5))), 6)   # half of 0.5 rad
+    0.25
+    >>> float(quat_distance([1.0, 0, 0, 0], [-1.0, 0, 0, 0]))
+    0.0
+    """
     d = np.abs(np.sum(np.asarray(q1, dtype=float) * np.asarray(q2, dtype=float), axis=-1))
     return np.arccos(np.clip(d, 0.0, 1.0))
 
 
 def orientation_discrepancy(q_rel_db, q_rel_measured) -> np.ndarray:
     """Δ(t) = Σ_b δ(q̂_{χ_I^DB,b}, q̂_S,b) over the five roles (eq. 6.7), (…,); +inf where NaN.
+
+    Parameters
+    ----------
+    q_rel_db : array_like, shape (..., 5, 4)
+        Relative orientations of the database pose χ_I^DB.
+    q_rel_measured : array_like, shape (..., 5, 4)
+        The measured relative orientations q̂_S.
+
+    Returns
+    -------
+    delta : ndarray, shape (...)
+        Radians (sum of five half-angles); +inf where any is NaN.
 
     Examples
     --------
@@ -362,6 +635,21 @@ def orientation_discrepancy(q_rel_db, q_rel_measured) -> np.ndarray:
 
 def select_lookup(eps, delta, *, tau1: float = DEFAULT_TAU1, tau2: float = DEFAULT_TAU2) -> np.ndarray:
     """Eq. 6.8: True where the depth-based lookup χ_I^DB is used (ε < τ₁ and Δ < τ₂), else inertial.
+
+    Parameters
+    ----------
+    eps : array_like, shape (N,)
+        ε (eq. 6.6) in metres.
+    delta : array_like, shape (N,)
+        Δ (eq. 6.7) in radians.
+    tau1 : float, keyword-only
+        τ₁ in metres (thesis 1.15).
+    tau2 : float, keyword-only
+        τ₂ in radians (thesis 4.0).
+
+    Returns
+    -------
+    depth_lookup : ndarray of bool, shape (N,)
 
     Examples
     --------
