@@ -56,6 +56,23 @@ __all__ = ["mean_orientation", "facing_pose", "estimate_imu_calibration", "apply
 def mean_orientation(q) -> tuple[np.ndarray, float]:
     """Average of unit quaternions (K, 4) (sign-invariant) and the RMS angle (rad) around it.
 
+    Parameters
+    ----------
+    q : array_like, shape (K, 4)
+        Unit quaternions (w, x, y, z); NaN rows are left out.
+
+    Returns
+    -------
+    mean : ndarray, shape (4,)
+        The principal eigenvector of Σ q qᵀ (Markley et al. 2007), w ≥ 0.
+    spread : float
+        RMS rotation angle of the inputs around it, radians.
+
+    Raises
+    ------
+    ParameterError
+        No finite quaternion.
+
     Examples
     --------
     >>> import numpy as np
@@ -87,6 +104,30 @@ def facing_pose(body, camera_pose, *, root_xy=None, phi=None) -> np.ndarray:
     The body faces +x at zero channels; the root rotation ``root.rz`` turns it towards the camera
     centre's horizontal direction. This is the default standing pose of the calibration (arms in
     the body model's A-pose: pass the tracked pose instead when the arms hang differently).
+
+    Parameters
+    ----------
+    body : BodyModel
+    camera_pose : CameraPose
+        Camera → world; only its centre ``t`` is used.
+    root_xy : array_like, shape (2,), optional, keyword-only
+        Where the person stands (metres; default the origin).
+    phi : array_like, shape (R,), optional, keyword-only
+        Unused (the channels do not depend on the shape); kept for a uniform signature.
+
+    Returns
+    -------
+    channels : ndarray, shape (C,)
+        Zero except ``root.rz``, ``root.tx``, ``root.ty``.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> from motionfusion.sensors.depth_camera import look_at
+    >>> body = load()
+    >>> ch = facing_pose(body, look_at([0.0, 3.0, 1.0], [0.0, 0.0, 1.0]))     # camera on the +y side
+    >>> round(float(np.degrees(ch[body.channel_names.index("root.rz")])), 6), int(np.count_nonzero(ch))
+    (90.0, 1)
     """
     ch = np.zeros(body.n_channels)
     names = body.channel_names
@@ -105,27 +146,27 @@ def estimate_imu_calibration(q_window, names, body, pose, *, phi=None, sensors="
 
     Parameters
     ----------
-    q_window : (K, S, 4) array
+    q_window : array_like, shape (K, S, 4)
         Filter orientations (sensor → ENU) of the S sensors over the still window.
     names : list of str
         Sensor names of the stream (matched to the layout's roles, aliases allowed).
     body : BodyModel
-    pose : (C,) array
+    pose : array_like, shape (C,)
         The standing pose χ₀ during the window (e.g. :func:`facing_pose` or the tracked pose).
-    phi : (R,) array, optional
+    phi : array_like, shape (R,), optional, keyword-only
         Shape of the person.
-    sensors : str
+    sensors : str, keyword-only
         Layout of the virtual sensors (``thesis-ch6``).
-    common_earth : bool
+    common_earth : bool, keyword-only
         One G for all sensors (9-D filters) or one per sensor (6-D), stored as ``meta["yaw_per_sensor"]``.
-    offset_s : float
+    offset_s : float, keyword-only
         Clock offset to store (time_world = time_IMU + offset_s), e.g. from :func:`estimate_clock_offset`.
-    max_spread_deg : float
+    max_spread_deg : float, keyword-only
         Raise if a sensor moved more than this (RMS) in the window: it was not standing still.
 
     Returns
     -------
-    Calibration
+    calibration : Calibration
         a = ``"world"``, b = ``"ENU"``, q_a_b = G; ``meta`` holds ``mounting`` {sensor: q},
         ``yaw_deg``, ``spread_deg`` and ``method``.
 
@@ -186,6 +227,30 @@ def apply_imu_calibration(q_enu, names, calibration: Calibration) -> np.ndarray:
 
     Sensors without a mounting entry get c = identity; ``meta["yaw_per_sensor"]`` (if present)
     overrides the common G per sensor.
+
+    Parameters
+    ----------
+    q_enu : array_like, shape (N, S, 4)
+        Filter orientations, sensor → ENU.
+    names : sequence of str
+        The S sensor names (keys of ``meta["mounting"]``).
+    calibration : Calibration
+        From :func:`estimate_imu_calibration`.
+
+    Returns
+    -------
+    q_world : ndarray, shape (N, S, 4)
+        Orientations of the equivalent virtual sensors, sensor → world.
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as rot
+    >>> from motionfusion.sensors.calibration import Calibration
+    >>> G = rot.from_axis_angle([0, 0, 1], np.pi / 2)
+    >>> cal = Calibration("world", "ENU", G, np.zeros(3), 0.0, {"mounting": {}})
+    >>> out = apply_imu_calibration(np.tile([1.0, 0, 0, 0], (2, 1, 1)), ["trunk"], cal)
+    >>> out.shape, bool(np.allclose(out[:, 0], G))
+    ((2, 1, 4), True)
     """
     q = np.asarray(q_enu, dtype=float)
     mount = calibration.meta.get("mounting", {})
@@ -204,6 +269,26 @@ def imu_at_times(q, t_imu, t_target, *, offset_s: float = 0.0) -> np.ndarray:
     An IMU sample at its own time t is at world time t + ``offset_s``. Orientations are slerped
     between the two neighbouring samples; targets outside the IMU's time span, or next to a NaN
     sample, are NaN.
+
+    Parameters
+    ----------
+    q : array_like, shape (N, S, 4)
+        IMU orientations.
+    t_imu : array_like, shape (N,)
+        Their time stamps on the IMU clock, seconds, strictly increasing.
+    t_target : array_like, shape (M,)
+        Wanted times on the world clock.
+    offset_s : float, keyword-only
+        time_world = time_IMU + offset_s.
+
+    Returns
+    -------
+    q_target : ndarray, shape (M, S, 4)
+
+    Raises
+    ------
+    ParameterError
+        Time stamps not matching ``q`` or not strictly increasing.
 
     Examples
     --------
@@ -234,6 +319,28 @@ def angular_speed(q, t) -> tuple[np.ndarray, np.ndarray]:
     """|ω| (rad/s) from consecutive orientations (N, 4): midpoint times (N−1,) and speeds (N−1,).
 
     Uses the angle of q̄_k ∘ q_{k+1}, the same in every frame (body or world rotation).
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 4)
+        Orientations of one segment.
+    t : array_like, shape (N,)
+        Their times in seconds.
+
+    Returns
+    -------
+    t_mid : ndarray, shape (N-1,)
+        Midpoints between consecutive samples.
+    speed : ndarray, shape (N-1,)
+        Angular speed in rad/s.
+
+    Examples
+    --------
+    >>> from motionfusion import rotations as rot
+    >>> t = np.arange(4) / 100.0
+    >>> tm, w = angular_speed(rot.from_axis_angle(np.tile([1.0, 0, 0], (4, 1)), 2.0 * t), t)   # 2 rad/s
+    >>> np.round(tm, 3).tolist(), np.round(w, 6).tolist()
+    ([0.005, 0.015, 0.025], [2.0, 2.0, 2.0])
     """
     q = np.asarray(q, dtype=float)
     t = np.asarray(t, dtype=float).reshape(-1)
@@ -247,21 +354,25 @@ def estimate_clock_offset(q_imu, t_imu, q_ref, t_ref, *, max_lag: float = 1.0, g
 
     Parameters
     ----------
-    q_imu : (N, 4) array
-        One sensor's orientations (any earth frame) at IMU times ``t_imu`` (N,).
-    q_ref : (M, 4) array
+    q_imu : array_like, shape (N, 4)
+        One sensor's orientations (any earth frame).
+    t_imu : array_like, shape (N,)
+        Their times on the IMU clock, seconds.
+    q_ref : array_like, shape (M, 4)
         The same segment's orientation in the reference system (e.g. the tracked pose's trunk
-        bone, or the ground truth), at reference times ``t_ref`` (M,).
-    max_lag : float
+        bone, or the ground truth).
+    t_ref : array_like, shape (M,)
+        Their times on the reference clock.
+    max_lag : float, keyword-only
         Search range ±max_lag seconds.
-    grid_rate : float
+    grid_rate : float, keyword-only
         Common resampling rate (Hz) of the two angular-speed signals.
-    smooth_s : float
+    smooth_s : float, keyword-only
         Width (s) of a moving average applied to both signals before correlating.
 
     Returns
     -------
-    float
+    offset_s : float
         ``offset_s`` for :class:`~motionfusion.sensors.calibration.Calibration`.
 
     Examples
