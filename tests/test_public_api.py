@@ -48,3 +48,30 @@ def test_lower_rooms_do_not_import_higher_ones():
                     mods += ["viz" for a in node.names if a.name.split(".")[0] == "matplotlib"]
                 bad += [f"{p.relative_to(root)} imports {m}" for m in mods if m in banned]
     assert not bad, "\n".join(bad)
+
+
+#: the lowest modules, each importing from motionfusion only modules before it in this list: the
+#: numba quaternion/FK helpers sit at the level of rotations, below the skeleton and every room
+LOW_MODULES = ["errors", "rotations", "_quat_kernels", "_skeleton_kernels", "skeleton"]
+
+
+def test_low_modules_import_only_lower_ones():
+    import ast
+    from pathlib import Path
+
+    root = Path(motionfusion.__file__).parent
+    bad = []
+    for i, name in enumerate(LOW_MODULES):
+        allowed = set(LOW_MODULES[:i])
+        for node in ast.walk(ast.parse((root / f"{name}.py").read_text())):
+            mods = []
+            if isinstance(node, ast.ImportFrom):
+                if node.level >= 1:
+                    mods += [node.module.split(".")[0]] if node.module else [a.name for a in node.names]
+                elif node.module and node.module.split(".")[0] == "motionfusion":
+                    mods.append(node.module.split(".")[1] if "." in node.module else "motionfusion")
+            elif isinstance(node, ast.Import):
+                mods += [a.name.split(".")[1] if "." in a.name else "motionfusion"
+                         for a in node.names if a.name.split(".")[0] == "motionfusion"]
+            bad += [f"{name}.py imports {m}" for m in mods if m not in allowed]
+    assert not bad, "\n".join(bad)

@@ -1,0 +1,213 @@
+"""The shared numba quaternion / FK helpers (``motionfusion._quat_kernels``) against plain-Python twins
+written with :mod:`motionfusion.rotations`, on random inputs and the bundled HDM05 skeleton.
+
+The helpers are ``inline="always"``: they are exercised the way the rooms' kernels use them,
+inlined into small njit loops over arrays.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from motionfusion import _quat_kernels as QK
+from motionfusion import rotations as rot
+from motionfusion.datasets import bundled
+from motionfusion.io.asf_amc import read_amc, read_asf
+
+rng = np.random.default_rng(11)
+N = 500
+# products and rotations of unit quaternions: a few ulps of the unit scale
+TOL = 1e-14
+
+
+def unit_quats(n):
+    return rot.normalize(rng.normal(size=(n, 4)))
+
+
+@numba.njit
+def _qmul_all(a, b):
+    out = np.empty_like(a)
+    for i in range(a.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qmul(a[i, 0], a[i, 1], a[i, 2], a[i, 3],
+                                                             b[i, 0], b[i, 1], b[i, 2], b[i, 3])
+    return out
+
+
+@numba.njit
+def _qconj_all(q):
+    out = np.empty_like(q)
+    for i in range(q.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qconj(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+    return out
+
+
+@numba.njit
+def _qnormalize_all(q):
+    out = np.empty_like(q)
+    for i in range(q.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qnormalize(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+    return out
+
+
+@numba.njit
+def _qrot_all(q, v):
+    out = np.empty_like(v)
+    for i in range(q.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = QK.qrot(q[i, 0], q[i, 1], q[i, 2], q[i, 3], v[i, 0], v[i, 1], v[i, 2])
+    return out
+
+
+@numba.njit
+def _qaxis_angle_all(a, angle):
+    out = np.empty((a.shape[0], 4))
+    for i in range(a.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qaxis_angle(a[i, 0], a[i, 1], a[i, 2], angle[i])
+    return out
+
+
+@numba.njit
+def _qexp_all(r):
+    out = np.empty((r.shape[0], 4))
+    for i in range(r.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qexp(r[i, 0], r[i, 1], r[i, 2])
+    return out
+
+
+@numba.njit
+def _qmatrix_all(q):
+    out = np.empty((q.shape[0], 3, 3))
+    for i in range(q.shape[0]):
+        m = QK.qmatrix(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        for j in range(9):
+            out[i, j // 3, j % 3] = m[j]
+    return out
+
+
+def test_product_conjugate_and_normalize_equal_rotations():
+    a, b = unit_quats(N), unit_quats(N)
+    np.testing.assert_allclose(_qmul_all(a, b), rot.multiply(a, b), rtol=0, atol=TOL)
+    # q ∘ q̄ is the identity: the conjugate is the inverse
+    np.testing.assert_allclose(_qmul_all(a, _qconj_all(a)), rot.identity(N), rtol=0, atol=TOL)
+    np.testing.assert_array_equal(_qconj_all(a), rot.conjugate(a))
+    raw = rng.normal(size=(N, 4)) * rng.uniform(1e-3, 1e3, (N, 1))
+    np.testing.assert_allclose(_qnormalize_all(raw), rot.normalize(raw), rtol=0, atol=TOL)
+
+
+def test_rotate_and_matrix_equal_rotations():
+    q = unit_quats(N)
+    v = rng.normal(size=(N, 3)) * 5.0
+    got = _qrot_all(q, v)
+    np.testing.assert_allclose(got, rot.rotate(q, v), rtol=0, atol=TOL * 5.0 * 10)
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(v, axis=1), rtol=1e-14)
+    np.testing.assert_allclose(_qmatrix_all(q), rot.to_matrix(q), rtol=0, atol=TOL)
+
+
+def test_axis_angle_and_rotation_vector_equal_rotations():
+    axis = rng.normal(size=(N, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = rng.uniform(-2 * np.pi, 2 * np.pi, N)
+    np.testing.assert_allclose(_qaxis_angle_all(axis, angle), rot.from_axis_angle(axis, angle), rtol=0, atol=TOL)
+    # rotation vectors on both sides of the series switch (|r| = 0.01 rad), down to 1e-9 rad
+    mag = np.concatenate([10 ** rng.uniform(-9, -2, N // 2), rng.uniform(0.01, 3.0, N - N // 2)])
+    rv = axis * mag[:, None]
+    got = _qexp_all(rv)
+    np.testing.assert_allclose(got, rot.from_rotvec(rv), rtol=0, atol=TOL)
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=TOL)
+
+
+# ----------------------------------------------------------------------------- forward kinematics
+def fk_twin(ch, parents, offsets, rest_q, dof_ptr, dof_kind, dof_axis, dof_channel):
+    """Plain-Python twin of ``fk_axes``: a bone's joint is P[parent] + Q[parent][r_b], its rotation
+    Q[parent] ∘ q_b ∘ (its DOFs in order); the axis and pivot of a DOF are taken before it acts."""
+    B, D = len(parents), len(dof_kind)
+    Q, P = np.zeros((B, 4)), np.zeros((B, 3))
+    A, O = np.zeros((D, 3)), np.zeros((D, 3))
+    for b in range(B):
+        qp, pp = (Q[parents[b]], P[parents[b]]) if parents[b] >= 0 else (rot.identity(), np.zeros(3))
+        p = pp + rot.rotate(qp, offsets[b])
+        q = rot.multiply(qp, rest_q[b])
+        for k in range(dof_ptr[b], dof_ptr[b + 1]):
+            x = ch[dof_channel[k]]
+            A[k], O[k] = rot.rotate(q, dof_axis[k]), p
+            if dof_kind[k] == 0:
+                q = rot.multiply(q, rot.from_axis_angle(dof_axis[k], x))
+            else:
+                p = p + x * A[k]
+        Q[b], P[b] = q, p
+    return Q, P, A, O
+
+
+def random_chain(B=14):
+    """Random tree with rest rotations; DOFs of random kinds in random order (translations after
+    rotations and below the root too), channels shared by no two DOFs, in shuffled order."""
+    parents = np.array([-1] + [int(rng.integers(0, b)) for b in range(1, B)], np.int64)
+    kinds, axes, ptr = [], [], [0]
+    for _ in range(B):
+        n = int(rng.integers(0, 5))
+        kinds += [int(k) for k in rng.random(n) < 0.3]
+        a = rng.normal(size=(n, 3))
+        axes += list(a / np.linalg.norm(a, axis=1, keepdims=True))
+        ptr.append(len(kinds))
+    D = len(kinds)
+    return (parents, rng.normal(size=(B, 3)) * 0.3, unit_quats(B), np.array(ptr, np.int64),
+            np.array(kinds, np.int64), np.array(axes).reshape(D, 3), rng.permutation(D).astype(np.int64))
+
+
+def _compare(ch, chain):
+    got = QK.fk_axes(np.ascontiguousarray(ch), *chain)
+    want = fk_twin(ch, *chain)
+    scale = 1.0 + np.abs(want[1]).max()
+    for g, w, tol in zip(got, want, (TOL * 10, TOL * 10 * scale, TOL * 10, TOL * 10 * scale)):
+        np.testing.assert_allclose(g, w, rtol=0, atol=tol)
+    return got
+
+
+def test_fk_axes_equals_twin_on_random_chains():
+    for _ in range(5):
+        chain = random_chain()
+        for _ in range(4):
+            _compare(rng.normal(size=len(chain[4])) * 2.0, chain)
+
+
+@pytest.fixture(scope="module")
+def kick():
+    sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    return read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+
+
+def _chain(sk):
+    return (sk.parents, sk.offsets, sk.rest_rotations, sk.dof_ptr, sk.dof_kind, sk.dof_axis, sk.dof_channel)
+
+
+def test_fk_axes_equals_twin_on_a_real_motion(kick):
+    sk = kick.skeleton
+    for ch in kick.channels[::25]:
+        _compare(ch, _chain(sk))
+
+
+def test_axes_and_pivots_give_the_derivative_of_the_joint_positions():
+    """a × (p_b − o) per radian, a per metre (the Jacobian the trackers build from A and O) equals
+    central differences of P, for every DOF and every bone at or below it."""
+    chain = random_chain(B=10)
+    parents, dof_ptr, dof_kind, dof_channel = chain[0], chain[3], chain[4], chain[6]
+    ch = rng.normal(size=len(dof_kind))
+    _, P, A, O = QK.fk_axes(ch, *chain)
+    bone_of = np.repeat(np.arange(len(parents)), np.diff(dof_ptr))
+    eps = 1e-6
+    for k in range(len(dof_kind)):
+        d = np.zeros_like(ch)
+        d[dof_channel[k]] = eps
+        fd = (QK.fk_axes(ch + d, *chain)[1] - QK.fk_axes(ch - d, *chain)[1]) / (2 * eps)
+        for b in range(len(parents)):
+            a = b
+            while a >= 0 and a != bone_of[k]:
+                a = parents[a]
+            if a < 0:
+                want = np.zeros(3)  # k is not on b's path to the root
+            elif dof_kind[k] == 0:
+                # all that follows DOF k (later translations of its bone included) turns about a at o
+                want = np.cross(A[k], P[b] - O[k])
+            else:
+                want = A[k]
+            np.testing.assert_allclose(fd[b], want, atol=1e-7)
