@@ -58,7 +58,34 @@ LABELS = ("head", "lhand", "rhand", "lfoot", "rfoot")
 
 
 class ExtremaOptions(NamedTuple):
-    """Options of :func:`geodesic_extrema` (lengths in metres)."""
+    """Options of :func:`geodesic_extrema` (lengths in metres).
+
+    Parameters
+    ----------
+    grid_width : int
+        The depth is averaged over blocks down to about this many columns (default 160).
+    max_edge : float
+        Longest graph edge in metres (longer: a depth jump, no edge).
+    bridge_max : float
+        Unreached components closer than this to the graph are joined to it (m).
+    min_component : int
+        Blobs / components with fewer grid nodes are noise.
+    n_extrema : int
+        Extrema to find at most (the first five are the classic ones) …
+    max_extrema : int
+        … stopping when this many lie off the image border.
+    min_geodesic : float
+        An extremum geodesically nearer the centre is not a limb end (m).
+    border_px : int
+        Extrema this close (full-resolution pixels) to the image border are "cut".
+    torso_radius : float
+        Geodesic ball around the centre used for the heading (m).
+
+    Examples
+    --------
+    >>> ExtremaOptions(grid_width=80).grid_width, ExtremaOptions().max_edge
+    (80, 0.08)
+    """
 
     grid_width: int = 160  #: the depth is averaged over blocks down to about this many columns
     max_edge: float = 0.08  #: longest graph edge (longer: a depth jump, no edge)
@@ -73,7 +100,36 @@ class ExtremaOptions(NamedTuple):
 
 @dataclass
 class FrameGrid:
-    """The downsampled foreground of one frame: grid points and the geodesic field."""
+    """The downsampled foreground of one frame: grid points and the geodesic field (:func:`frame_grid`).
+
+    Parameters
+    ----------
+    points : ndarray, shape (h*w, 3)
+        World points of the grid nodes (m), NaN where invalid.
+    valid : ndarray of bool, shape (h*w,)
+        In the person (reached from the centre).
+    dist_centre : ndarray, shape (h*w,)
+        Geodesic distance from the centre (m), inf where unreached.
+    width, height : int
+        Grid size w, h.
+    step : int
+        Block size s in full-resolution pixels.
+    centre : ndarray, shape (3,)
+        Centroid of the person's grid points.
+    source : int
+        The node the geodesic field starts from.
+    depth : ndarray, shape (h*w,), optional
+        Block-mean depth of the person's nodes (m), NaN elsewhere.
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.depth_camera import KINECT_V1_320x240 as intr, look_at
+    >>> z = np.full((240, 320), np.nan); z[60:200, 150:170] = 2.0; z[100:110, 80:240] = 2.0   # a cross
+    >>> cam = look_at([0, -2, 1], [0, 0, 1])                   # 2 m away on the −y side
+    >>> g = frame_grid(z, intr, cam)
+    >>> g.width, g.height, g.step, int(g.valid.sum()), round(float(g.centre[1]), 1)   # 4200 px / 2², at y = 0
+    (160, 120, 2, 1050, 0.0)
+    """
 
     points: np.ndarray  # (h*w, 3) world points, NaN where invalid
     valid: np.ndarray  # (h*w,) bool: in the person (reached from the centre)
@@ -88,11 +144,35 @@ class FrameGrid:
 
 @dataclass
 class Extrema:
-    """Geodesic extrema of one frame, in order of discovery.
+    """Geodesic extrema of one frame, in order of discovery (:func:`geodesic_extrema`).
 
-    ``points`` (M, 3) world [m]; ``pixels`` (M, 2) full-resolution image coordinates (u, v) of
-    the block centres; ``geodesic`` (M,) distance from the centre along the body [m];
-    ``border`` (M,) bool on the image border; ``labels`` (M,) one of :data:`LABELS` or "".
+    Parameters
+    ----------
+    points : ndarray, shape (M, 3)
+        World points (m).
+    pixels : ndarray, shape (M, 2)
+        Full-resolution image coordinates (u, v) of the block centres.
+    geodesic : ndarray, shape (M,)
+        Distance from the centre along the body (m).
+    border : ndarray of bool, shape (M,)
+        On the image border.
+    labels : list of str
+        One of :data:`LABELS` or "" per extremum.
+    centre : ndarray, shape (3,)
+        Centroid of the person.
+    n_nodes : int
+        Grid nodes in the person.
+    grid : FrameGrid, optional
+        The grid they were found on.
+    cut_bottom : bool
+        The person runs out of the bottom of the image.
+
+    Examples
+    --------
+    >>> ex = Extrema(np.array([[0.0, 0, 1.7]]), np.array([[160.0, 20.0]]), np.array([0.8]), np.array([False]),
+    ...              ["head"])
+    >>> ex.labelled()["head"].tolist(), ex.to_json()[0]["label"]
+    ([0.0, 0.0, 1.7], 'head')
     """
 
     points: np.ndarray
@@ -110,6 +190,7 @@ class Extrema:
         return {lb: self.points[i] for i, lb in enumerate(self.labels) if lb}
 
     def to_json(self) -> list[dict]:
+        """One dict per extremum (label, pixel, world point, geodesic distance, border), rounded."""
         return [{"label": lb or None, "u": round(float(self.pixels[i, 0]), 1), "v": round(float(self.pixels[i, 1]), 1),
                  "xyz": [round(float(x), 4) for x in self.points[i]], "geodesic_m": round(float(self.geodesic[i]), 4),
                  "border": bool(self.border[i])} for i, lb in enumerate(self.labels)]
@@ -123,7 +204,36 @@ def frame_grid(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,
                options: ExtremaOptions = ExtremaOptions()) -> FrameGrid | None:
     """Downsampled foreground grid with the geodesic distance from its centre (steps 1–3).
 
-    Returns None if the frame holds no blob of ``min_component`` nodes (no person).
+    Parameters
+    ----------
+    depth : array_like, shape (H, W)
+        Depth in metres, NaN = none.
+    intrinsics : CameraIntrinsics
+        Of shape (H, W).
+    pose : CameraPose, optional
+        Camera → world (default: points in the camera frame).
+    mask : array_like of bool, shape (H, W), optional
+        Foreground (default every measured pixel).
+    options : ExtremaOptions, keyword-only
+
+    Returns
+    -------
+    grid : FrameGrid or None
+        None if the frame holds no blob of ``min_component`` nodes (no person).
+
+    Raises
+    ------
+    ParameterError
+        ``depth`` does not match the camera.
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.depth_camera import KINECT_V1_320x240 as intr, look_at
+    >>> z = np.full((240, 320), np.nan); z[60:200, 150:170] = 2.0; z[100:110, 80:240] = 2.0   # a cross
+    >>> cam = look_at([0, -2, 1], [0, 0, 1])                   # 2 m away on the −y side
+    >>> g = frame_grid(z, intr, cam)
+    >>> round(float(g.dist_centre[g.valid].max()), 1), frame_grid(np.full((240, 320), np.nan), intr, cam)
+    (0.6, None)
     """
     z = np.asarray(depth, dtype=float)
     if z.shape != intrinsics.shape:
@@ -174,28 +284,42 @@ def geodesic_extrema(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, 
 
     Parameters
     ----------
-    depth : (H, W) float
+    depth : array_like, shape (H, W)
         Depth in metres, NaN = none.
     intrinsics : CameraIntrinsics
     pose : CameraPose, optional
         Camera → world; points are returned in the world frame (z up). Without a pose the
         camera frame is used and labelling takes −y as up.
-    mask : (H, W) bool, optional
+    mask : array_like of bool, shape (H, W), optional
         Foreground (default: every measured pixel).
-    options : ExtremaOptions
-    grid : FrameGrid, optional
+    options : ExtremaOptions, keyword-only
+    grid : FrameGrid, optional, keyword-only
         A grid already computed by :func:`frame_grid` for this frame.
-    label : bool
+    label : bool, keyword-only
         Label the extrema (:func:`label_extrema`).
-    heading : (3,) array, optional
+    heading : array_like, shape (3,), optional, keyword-only
         Known front direction of the body (else :func:`estimate_heading`).
-    predicted : dict, optional
+    predicted : dict, optional, keyword-only
         {label: (3,) point} of the end effectors of a predicted pose, for labelling by assignment.
 
     Returns
     -------
-    Extrema
+    extrema : Extrema
         Empty (no points) if the frame holds no person.
+
+    Examples
+    --------
+    The rendered body model in its A-pose: hands, feet and head come first.
+
+    >>> from motionfusion.body import load
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.visibility import render_visibility
+    >>> body, intr = load(), preset("kinect_v1_320x240")
+    >>> cam = look_at([3.0, 0.0, 1.0], [0.0, 0.0, 0.95])        # 3 m in front (the body faces +x)
+    >>> z = render_visibility(body, None, np.zeros(body.n_channels), intr, cam).depth   # A-pose, metres
+    >>> ex = geodesic_extrema(z, intr, cam)
+    >>> ex.labels[:5], np.round(ex.points[4], 1).tolist()                  # the head at 1.7 m
+    (['lhand', 'rhand', 'lfoot', 'rfoot', 'head'], [0.1, 0.0, 1.7])
     """
     if grid is None:
         grid = frame_grid(depth, intrinsics, pose, mask, options=options)
@@ -246,6 +370,32 @@ def estimate_heading(grid: FrameGrid, camera_centre, up=(0.0, 0.0, 1.0), *, prev
     deep; the front is perpendicular to it, pointing to the camera, or, with ``previous`` (a
     front direction), to the side nearer the previous one (a person turning away keeps a
     consistent front while tracked).
+
+    Parameters
+    ----------
+    grid : FrameGrid
+    camera_centre : array_like, shape (3,)
+        The camera's position in the grid's frame.
+    up : array_like, shape (3,)
+        The up direction (world z; −y in the camera frame).
+    previous : array_like, shape (3,), optional, keyword-only
+        The previous frame's front.
+    options : ExtremaOptions, keyword-only
+        ``torso_radius`` is used.
+
+    Returns
+    -------
+    front : ndarray, shape (3,)
+        Horizontal unit vector.
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.depth_camera import KINECT_V1_320x240 as intr, look_at
+    >>> z = np.full((240, 320), np.nan); z[60:200, 150:170] = 2.0; z[100:110, 80:240] = 2.0   # a cross
+    >>> cam = look_at([0, -2, 1], [0, 0, 1])                   # 2 m away on the −y side
+    >>> f = estimate_heading(frame_grid(z, intr, cam), cam.t)    # the wide bar is "the shoulders"
+    >>> round(float(f[1]), 3), round(float(abs(f[0]) + abs(f[2])), 3)      # so the front faces the camera
+    (-1.0, 0.0)
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     sel = grid.valid & (grid.dist_centre < options.torso_radius)
@@ -276,6 +426,36 @@ def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOpt
     centre nearest the torso axis, hands = the rest; left/right by the side (left = up × front).
     A body that runs out of the bottom of the image (``ex.cut_bottom``: the person's grid covers
     more than 5 % of the bottom row) has no feet in view: the bottom of a cut-off torso is not a foot.
+
+    Parameters
+    ----------
+    ex : Extrema
+    front : array_like, shape (3,)
+        The body's front direction (:func:`estimate_heading`).
+    up : array_like, shape (3,)
+        The up direction.
+    options : ExtremaOptions, keyword-only
+        ``min_geodesic`` is used.
+    predicted : dict, optional, keyword-only
+        {label: (3,) point} of a predicted pose's end effectors.
+    gate : float, keyword-only
+        Largest assignment distance to a predicted end effector (m).
+
+    Returns
+    -------
+    labels : list of str
+        One per extremum: a name of :data:`LABELS` or "".
+
+    Examples
+    --------
+    Five extrema around a centre at the origin; left and right follow the front:
+
+    >>> pts = np.array([[0, 0.6, 0.2], [0, -0.6, 0.2], [0, 0.15, -0.9], [0, -0.15, -0.9], [0, 0, 0.7]])
+    >>> ex = Extrema(pts, np.full((5, 2), 100.0), np.full(5, 0.8), np.zeros(5, bool), centre=np.zeros(3))
+    >>> label_extrema(ex, [1.0, 0, 0])
+    ['lhand', 'rhand', 'lfoot', 'rfoot', 'head']
+    >>> label_extrema(ex, [-1.0, 0, 0])[:4]                  # seen from behind
+    ['rhand', 'lhand', 'rfoot', 'lfoot']
     """
     up = np.asarray(up, float) / np.linalg.norm(up)
     f = np.asarray(front, float)
