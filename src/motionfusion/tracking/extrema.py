@@ -228,12 +228,15 @@ def frame_grid(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, *,
 
     Examples
     --------
+    A bar 140 px tall at 2 m (f = 290 px: 0.97 m) reaches about half its length from its centre:
+
     >>> from motionfusion.sensors.depth_camera import KINECT_V1_320x240 as intr, look_at
-    >>> z = np.full((240, 320), np.nan); z[60:200, 150:170] = 2.0; z[100:110, 80:240] = 2.0   # a cross
-    >>> cam = look_at([0, -2, 1], [0, 0, 1])                   # 2 m away on the −y side
-    >>> g = frame_grid(z, intr, cam)
-    >>> round(float(g.dist_centre[g.valid].max()), 1), frame_grid(np.full((240, 320), np.nan), intr, cam)
-    (0.6, None)
+    >>> z = np.full((240, 320), np.nan); z[60:200, 150:170] = 2.0
+    >>> g = frame_grid(z, intr, look_at([0, -2, 1], [0, 0, 1]))
+    >>> int(g.valid.sum()), round(float(g.dist_centre[g.valid].max()), 2)    # 2800 px / 2²
+    (700, 0.51)
+    >>> frame_grid(np.full((240, 320), np.nan), intr) is None                  # no person
+    True
     """
     z = np.asarray(depth, dtype=float)
     if z.shape != intrinsics.shape:
