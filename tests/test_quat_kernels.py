@@ -26,94 +26,62 @@ def unit_quats(n):
 
 
 @numba.njit
-def _qmul_all(a, b):
-    out = np.empty_like(a)
-    for i in range(a.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qmul(a[i, 0], a[i, 1], a[i, 2], a[i, 3],
-                                                             b[i, 0], b[i, 1], b[i, 2], b[i, 3])
-    return out
-
-
-@numba.njit
-def _qconj_all(q):
-    out = np.empty_like(q)
-    for i in range(q.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qconj(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
-    return out
-
-
-@numba.njit
-def _qnormalize_all(q):
-    out = np.empty_like(q)
-    for i in range(q.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qnormalize(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
-    return out
-
-
-@numba.njit
-def _qrot_all(q, v):
-    out = np.empty_like(v)
-    for i in range(q.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = QK.qrot(q[i, 0], q[i, 1], q[i, 2], q[i, 3], v[i, 0], v[i, 1], v[i, 2])
-    return out
-
-
-@numba.njit
-def _qaxis_angle_all(a, angle):
-    out = np.empty((a.shape[0], 4))
-    for i in range(a.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qaxis_angle(a[i, 0], a[i, 1], a[i, 2], angle[i])
-    return out
-
-
-@numba.njit
-def _qexp_all(r):
-    out = np.empty((r.shape[0], 4))
-    for i in range(r.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = QK.qexp(r[i, 0], r[i, 1], r[i, 2])
-    return out
-
-
-@numba.njit
-def _qmatrix_all(q):
-    out = np.empty((q.shape[0], 3, 3))
-    for i in range(q.shape[0]):
-        m = QK.qmatrix(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+def _apply_all(a, b, raw, v, axis, angle, rv):
+    """Every helper over arrays: a ∘ b, ā, raw/|raw|, a[v], (axis, angle), exp(rv), R(a)."""
+    n = a.shape[0]
+    mul, conj, unit, aa, ex = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
+    rv_ = np.empty((n, 3))
+    mat = np.empty((n, 3, 3))
+    for i in range(n):
+        aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+        mul[i, 0], mul[i, 1], mul[i, 2], mul[i, 3] = QK.qmul(aw, ax, ay, az, b[i, 0], b[i, 1], b[i, 2], b[i, 3])
+        conj[i, 0], conj[i, 1], conj[i, 2], conj[i, 3] = QK.qconj(aw, ax, ay, az)
+        unit[i, 0], unit[i, 1], unit[i, 2], unit[i, 3] = QK.qnormalize(raw[i, 0], raw[i, 1], raw[i, 2], raw[i, 3])
+        rv_[i, 0], rv_[i, 1], rv_[i, 2] = QK.qrot(aw, ax, ay, az, v[i, 0], v[i, 1], v[i, 2])
+        aa[i, 0], aa[i, 1], aa[i, 2], aa[i, 3] = QK.qaxis_angle(axis[i, 0], axis[i, 1], axis[i, 2], angle[i])
+        ex[i, 0], ex[i, 1], ex[i, 2], ex[i, 3] = QK.qexp(rv[i, 0], rv[i, 1], rv[i, 2])
+        m = QK.qmatrix(aw, ax, ay, az)
         for j in range(9):
-            out[i, j // 3, j % 3] = m[j]
-    return out
+            mat[i, j // 3, j % 3] = m[j]
+    return mul, conj, unit, rv_, aa, ex, mat
 
 
-def test_product_conjugate_and_normalize_equal_rotations():
+def _inputs():
     a, b = unit_quats(N), unit_quats(N)
-    np.testing.assert_allclose(_qmul_all(a, b), rot.multiply(a, b), rtol=0, atol=TOL)
-    # q ∘ q̄ is the identity: the conjugate is the inverse
-    np.testing.assert_allclose(_qmul_all(a, _qconj_all(a)), rot.identity(N), rtol=0, atol=TOL)
-    np.testing.assert_array_equal(_qconj_all(a), rot.conjugate(a))
     raw = rng.normal(size=(N, 4)) * rng.uniform(1e-3, 1e3, (N, 1))
-    np.testing.assert_allclose(_qnormalize_all(raw), rot.normalize(raw), rtol=0, atol=TOL)
-
-
-def test_rotate_and_matrix_equal_rotations():
-    q = unit_quats(N)
     v = rng.normal(size=(N, 3)) * 5.0
-    got = _qrot_all(q, v)
-    np.testing.assert_allclose(got, rot.rotate(q, v), rtol=0, atol=TOL * 5.0 * 10)
-    np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(v, axis=1), rtol=1e-14)
-    np.testing.assert_allclose(_qmatrix_all(q), rot.to_matrix(q), rtol=0, atol=TOL)
-
-
-def test_axis_angle_and_rotation_vector_equal_rotations():
     axis = rng.normal(size=(N, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     angle = rng.uniform(-2 * np.pi, 2 * np.pi, N)
-    np.testing.assert_allclose(_qaxis_angle_all(axis, angle), rot.from_axis_angle(axis, angle), rtol=0, atol=TOL)
     # rotation vectors on both sides of the series switch (|r| = 0.01 rad), down to 1e-9 rad
     mag = np.concatenate([10 ** rng.uniform(-9, -2, N // 2), rng.uniform(0.01, 3.0, N - N // 2)])
-    rv = axis * mag[:, None]
-    got = _qexp_all(rv)
-    np.testing.assert_allclose(got, rot.from_rotvec(rv), rtol=0, atol=TOL)
-    np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=TOL)
+    return a, b, raw, v, axis, angle, axis * mag[:, None]
+
+
+def test_product_conjugate_and_normalize_equal_rotations():
+    a, b, raw, *rest = _inputs()
+    mul, conj, unit, *_ = _apply_all(a, b, raw, *rest)
+    np.testing.assert_allclose(mul, rot.multiply(a, b), rtol=0, atol=TOL)
+    np.testing.assert_array_equal(conj, rot.conjugate(a))
+    # q ∘ q̄ is the identity: the conjugate is the inverse
+    np.testing.assert_allclose(_apply_all(a, conj, raw, *rest)[0], rot.identity(N), rtol=0, atol=TOL)
+    np.testing.assert_allclose(unit, rot.normalize(raw), rtol=0, atol=TOL)
+
+
+def test_rotate_and_matrix_equal_rotations():
+    a, b, raw, v, *rest = _inputs()
+    got, _, _, mat = _apply_all(a, b, raw, v, *rest)[3:]
+    np.testing.assert_allclose(got, rot.rotate(a, v), rtol=0, atol=TOL * 5.0 * 10)
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(v, axis=1), rtol=1e-14)
+    np.testing.assert_allclose(mat, rot.to_matrix(a), rtol=0, atol=TOL)
+
+
+def test_axis_angle_and_rotation_vector_equal_rotations():
+    a, b, raw, v, axis, angle, rv = _inputs()
+    aa, ex = _apply_all(a, b, raw, v, axis, angle, rv)[4:6]
+    np.testing.assert_allclose(aa, rot.from_axis_angle(axis, angle), rtol=0, atol=TOL)
+    np.testing.assert_allclose(ex, rot.from_rotvec(rv), rtol=0, atol=TOL)
+    np.testing.assert_allclose(np.linalg.norm(ex, axis=1), 1.0, atol=TOL)
 
 
 # ----------------------------------------------------------------------------- forward kinematics

@@ -19,7 +19,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .._quat_kernels import fk_pose_into, qmatrix
+from .._quat_kernels import fk_axes as _fk_axes
+from .._quat_kernels import qmatrix
 
 
 class GraphParams(NamedTuple):
@@ -242,7 +243,7 @@ def fk_axes(ch, parents, offsets, dof_ptr, dof_kind, dof_axis, dof_channel):
     """World rotations Q (B, 4), joint positions P (B, 3), per DOF world axis A (D, 3) and pivot
     O (D, 3) of one pose ``ch`` (C,) of a skeleton with identity rest rotations (the body's).
 
-    The shared :func:`motionfusion._quat_kernels.fk_pose_into` (product order, as
+    The shared :func:`motionfusion._quat_kernels.fk_axes` (product order, as
     :func:`motionfusion.skeleton.forward_kinematics`): a bone's DOFs are applied in order after
     its parent's rotation; the axis of DOF k is the parent rotation times the DOFs before k
     applied to ``dof_axis[k]``; the body's translations come first (root only), so they move the
@@ -250,14 +251,9 @@ def fk_axes(ch, parents, offsets, dof_ptr, dof_kind, dof_axis, dof_channel):
     the translations; a translation has no pivot, the Jacobians read it only for rotations).
     """
     B = parents.shape[0]
-    D = dof_kind.shape[0]
-    Q = np.empty((B, 4))
-    P = np.empty((B, 3))
-    A = np.empty((D, 3))
-    O = np.empty((D, 3))
     rest = np.zeros((B, 4))
     rest[:, 0] = 1.0
-    fk_pose_into(ch, parents, offsets, rest, dof_ptr, dof_kind, dof_axis, dof_channel, Q, P, A, O, True)
+    Q, P, A, O = _fk_axes(ch, parents, offsets, rest, dof_ptr, dof_kind, dof_axis, dof_channel)
     for b in range(B):
         for k in range(dof_ptr[b], dof_ptr[b + 1]):
             O[k, 0], O[k, 1], O[k, 2] = P[b, 0], P[b, 1], P[b, 2]
