@@ -1,5 +1,5 @@
 """The shared numba quaternion / FK helpers (``motionfusion._quat_kernels``) against plain-Python twins
-written with :mod:`motionfusion.rotations`, on random inputs and the bundled HDM05 skeleton.
+written with :mod:`motionfusion.rotations`, on random inputs and bundled HDM05 motions.
 
 The helpers are ``inline="always"``: they are exercised the way the rooms' kernels use them,
 inlined into small njit loops over arrays.
@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import pytest
-
 from motionfusion import _quat_kernels as QK
 from motionfusion import rotations as rot
-from motionfusion.datasets import bundled
-from motionfusion.io.asf_amc import read_amc, read_asf
+from motionfusion.datasets import bundled_clips
+from motionfusion.io.formats import load_clip
 
 rng = np.random.default_rng(11)
 N = 500
@@ -138,20 +136,14 @@ def test_fk_axes_equals_twin_on_random_chains():
             _compare(rng.normal(size=len(chain[4])) * 2.0, chain)
 
 
-@pytest.fixture(scope="module")
-def kick():
-    sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-    return read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
-
-
-def _chain(sk):
-    return (sk.parents, sk.offsets, sk.rest_rotations, sk.dof_ptr, sk.dof_kind, sk.dof_axis, sk.dof_channel)
-
-
-def test_fk_axes_equals_twin_on_a_real_motion(kick):
-    sk = kick.skeleton
-    for ch in kick.channels[::25]:
-        _compare(ch, _chain(sk))
+def test_fk_axes_equals_twin_on_real_motions():
+    """Three actors' skeletons (their own bone lengths and DOF axes) and motions."""
+    for row in bundled_clips()[:3]:
+        m = load_clip(row)
+        sk = m.skeleton
+        chain = (sk.parents, sk.offsets, sk.rest_rotations, sk.dof_ptr, sk.dof_kind, sk.dof_axis, sk.dof_channel)
+        for ch in m.channels[::60]:
+            _compare(ch, chain)
 
 
 def test_axes_and_pivots_give_the_derivative_of_the_joint_positions():
