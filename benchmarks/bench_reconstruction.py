@@ -70,21 +70,27 @@ VARIANTS = {  # name → (layout, feature, params)
     "6imu_orientation_graph_gn_vqf": ("dip6", "orientation", dict(graph=True)),
     "4acc_ghat_graph_exactq": ("tautges2011", "ghat", dict(graph=True)),
     "6imu_orientation_graph_gn_exactq": ("dip6", "orientation", dict(graph=True)),
+    # references: the filter started cold at the clip's first frame (no rest before the motion)
+    "4acc_ghat_graph_cold": ("tautges2011", "ghat", dict(graph=True)),
+    "6imu_orientation_graph_gn_cold": ("dip6", "orientation", dict(graph=True)),
 }
 #: variants that read other orientation streams than our filter's: variant → stream suffix
 OTHER_Q = {"4acc_ghat_graph_exactq": "_exactq", "6imu_orientation_graph_gn_exactq": "_exactq",
-           "4acc_ghat_graph_vqf": "_vqf", "6imu_orientation_graph_gn_vqf": "_vqf"}
+           "4acc_ghat_graph_vqf": "_vqf", "6imu_orientation_graph_gn_vqf": "_vqf",
+           "4acc_ghat_graph_cold": "_cold", "6imu_orientation_graph_gn_cold": "_cold"}
 QUICK = ("4acc_a_graph", "4acc_ghat_graph", "6imu_orientation_graph_gn")
-METRICS = ("joint_position_error_cm", "sip_error_deg", "angular_error_deg", "jitter_km_s3")
+METRICS = ("joint_position_error_cm", "sip_error_deg", "angular_error_deg", "jitter_km_s3", "jitter_truth_km_s3")
 
 
-def _test_inputs(m, rate, max_frames, seed):
-    """Noisy virtual sensors of a test clip, orientations from our filter; truth at the KB rate."""
+def _test_inputs(m, rate, max_frames, seed, lead_in):
+    """Noisy virtual sensors of a test clip, orientations from our filter after ``lead_in`` s of
+    rest (``_cold``: from the first frame); truth at the KB rate."""
     out = {}
     for lay in ("tautges2011", "dip6"):
-        for est, suffix in (("ours", ""), (None, "_exactq"), ("vqf", "_vqf")):
+        for est, suffix, lead in (("ours", "", lead_in), (None, "_exactq", lead_in), ("vqf", "_vqf", lead_in),
+                                  ("ours", "_cold", 0.0)):
             s, _ = simulate_layout(m, lay, rate=rate, noise=NoiseModel(), rng=np.random.default_rng(seed),
-                                   estimate=est)
+                                   estimate=est, lead_in=lead)
             out[lay + suffix] = s[:max_frames]
     truth = m.resample(rate)[:max_frames]
     return out, truth
@@ -95,9 +101,13 @@ def _aggregate(rows):
     return {k: float(np.sum(f * np.array([r[k] for r in rows])) / f.sum()) for k in METRICS} | {"frames": int(f.sum())}
 
 
-def run_loao(kb, groups, tests_by_group, variants, max_frames, label):
-    """Leave-one-group-out over ``groups``: kb clips of the group are removed, its test clips reconstructed."""
+def run_loao(kb, groups, tests_by_group, variants, max_frames, label, tuned_on=None):
+    """Leave-one-group-out over ``groups``: kb clips of the group are removed, its test clips reconstructed.
+
+    With ``tuned_on`` (the group the defaults were chosen on) every variant also gets
+    ``joint_position_error_cm_untuned``: the mean over the other groups' folds only."""
     per_var = {v: [] for v in variants}
+    groups_of = {v: [] for v in list(variants) + ["mean_pose"]}
     per_var["mean_pose"] = []
     secs = {v: [] for v in variants}
     for g in groups:
@@ -123,11 +133,13 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label):
                                          prepared=prepared) for v in variants}
             mp = mean_pose_motion(sub, truth.n_frames, prepared=prepared)
             per_var["mean_pose"].append(motion_errors(mp, truth))
+            groups_of["mean_pose"].append(g)
             for v in variants:
                 lay, feat, _ = VARIANTS[v]
                 key = lay + OTHER_Q.get(v, "")
                 res = reconstruct(streams[key], sub, layout=lay, feature=feat, reconstructor=recs[v])
                 per_var[v].append(motion_errors(res.motion, truth))
+                groups_of[v].append(g)
                 secs[v].append(res.seconds)
         print(f"  {label} fold {g}: done ({len(tests)} clips)", file=sys.stderr, flush=True)
     out = {}
@@ -135,6 +147,10 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label):
         if not rows:
             continue
         out[v] = _aggregate(rows)
+        if tuned_on is not None:
+            rest = [r for r, g in zip(rows, groups_of[v]) if g != tuned_on]
+            if rest:
+                out[v]["joint_position_error_cm_untuned"] = _aggregate(rest)["joint_position_error_cm"]
         if v in secs and secs[v]:
             s = np.concatenate(secs[v])
             out[v]["fps"] = float(len(s) / s.sum())
@@ -161,9 +177,9 @@ def hdm05(args, variants):
     for i, (r, m) in enumerate(zip(rows, motions)):
         if int(r["take"]) != first[(r["actor"], r["hdm05_class"])]:
             continue
-        streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=i)
+        streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=i, lead_in=args.lead_in)
         tests[r["actor"]].append((m, streams, truth))
-    return run_loao(kb, actors, tests, variants, args.max_frames, "HDM05"), kb.n_frames, t_kb
+    return run_loao(kb, actors, tests, variants, args.max_frames, "HDM05", tuned_on="bd"), kb.n_frames, t_kb
 
 
 def bandai_walks():
@@ -186,7 +202,7 @@ def bandai(args, variants, files, motions):
     for j, (i, m) in enumerate(zip(info, motions)):
         if not Path(i["file"]).stem.endswith("_001"):
             continue
-        streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=100 + j)
+        streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=100 + j, lead_in=args.lead_in)
         tests[i["group"]].append((m, streams, truth))
     return run_loao(kb, list(range(3)), tests, variants, args.max_frames, "Bandai"), folds
 
@@ -284,6 +300,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--max-frames", type=int, default=150, help="frames per test clip at the KB rate")
     ap.add_argument("--quick", action="store_true", help="only the three main variants")
+    ap.add_argument("--lead-in", type=float, default=3.0,
+                    help="seconds of rest in the first pose before each test motion, through which the sensors "
+                         "and the orientation filter run (cut before reconstruction; default 3)")
     ap.add_argument("--no-bandai", action="store_true")
     a = ap.parse_args()
     try:
@@ -295,10 +314,14 @@ def main():
     h, kb_frames, t_kb = hdm05(a, variants)
     print(f"\nHDM05 leave-one-actor-out (5 folds; KB {kb_frames} frames at 60 Hz, built in {t_kb:.1f} s; "
           f"test: first take of each class of the held-out actor, first {a.max_frames} frames, noise on, filter orientations)")
-    print(f"{'variant':33s} {'JPE cm':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} {'lat ms':>7s}")
+    print(f"{'variant':33s} {'JPE cm':>7s} {'w/o bd':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} "
+          f"{'lat ms':>7s}")
     for v, r in h.items():
-        print(f"{v:33s} {r['joint_position_error_cm']:7.2f} {r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
+        print(f"{v:33s} {r['joint_position_error_cm']:7.2f} {r.get('joint_position_error_cm_untuned', float('nan')):7.2f} "
+              f"{r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
               f"{r['jitter_km_s3']:7.3f} {r.get('fps', float('nan')):7.1f} {r.get('latency_ms', float('nan')):7.2f}")
+    print(f"(JPE w/o bd: mean over the four folds the defaults were not tuned on; truth jitter "
+          f"{np.mean([r['jitter_truth_km_s3'] for r in h.values()]):.3f} km/s³)")
     out = {"hdm05_loao": h}
     kb_full = KnowledgeBase.from_motions([load_clip(r) for r in read_clip_list(SHARED / "mocap_hdm05_cut" /
                                                                                 "labels.csv", "hdm05_class")])
@@ -330,6 +353,7 @@ def main():
         out["kiel"] = k
     summary = {
         "joint_position_error_cm": {v: r["joint_position_error_cm"] for v, r in h.items()},
+        "joint_position_error_cm_untuned_folds": {v: r.get("joint_position_error_cm_untuned") for v, r in h.items()},
         "sip_error_deg": {v: r["sip_error_deg"] for v, r in h.items()},
         "angular_error_deg": {v: r["angular_error_deg"] for v, r in h.items()},
         "jitter_km_s3": {v: r["jitter_km_s3"] for v, r in h.items()},

@@ -42,12 +42,13 @@ def held_out():
 
 
 def test_held_out_actor_beats_the_mean_pose(kb, held_out):
-    """Held-out actor, noisy sensors, filter orientations: v_a and v_ĝ with the graph beat the mean pose."""
+    """Held-out actor, noisy sensors, filter orientations (after a 3 s rest, as recordings start): v_a and v_ĝ with
+    the graph beat the mean pose."""
     errs = {"a": [], "ghat": [], "mean": []}
     for cls in ("kickLFront1Reps", "squat1Reps", "rotateArmsBothBackward1Reps"):
         m = held_out[cls]
         s, _ = simulate_layout(m, "tautges2011", rate=RATE, noise=NoiseModel(), rng=np.random.default_rng(1),
-                               estimate="ours")
+                               estimate="ours", lead_in=3.0)
         truth = m.resample(RATE)
         for feat in ("a", "ghat"):
             res = reconstruct(s, kb, layout="tautges2011", feature=feat, skeleton=m.skeleton)
@@ -115,3 +116,34 @@ def test_sensor_matching():
     assert match_stream_sensors(["a", "b"], ["wrist_l"], {"wrist_l": "b"}) == ["b"]
     with pytest.raises(UnknownNameError):
         match_stream_sensors(["leftThigh"], ["wrist_l"])
+
+
+def test_lead_in_rest_lets_the_filter_settle_and_is_cut(held_out):
+    """``simulate_layout(lead_in=…)``: the stream starts at the motion's first frame, and a filter that ran
+    through the rest knows the inclination from the start (cold, it starts in the middle of the movement)."""
+    from motionfusion import rotations as rot
+
+    m = held_out["kickLFront1Reps"]
+    exact, _ = simulate_layout(m, "dip6", rate=RATE)
+    exact_l, _ = simulate_layout(m, "dip6", rate=RATE, lead_in=2.0)
+    assert exact_l.n_samples == exact.n_samples
+    # the same sensor orientations frame by frame (the rest is cut, nothing is shifted); the first
+    # samples differ a little because the 10 Hz low-pass now has a history (a shift by one frame
+    # would differ by degrees everywhere)
+    d = np.degrees(rot.angle_between(exact.q, exact_l.q)).max(axis=1)
+    assert d[10:].max() < 0.05 and d[:10].max() < 1.0
+    up = np.array([0.0, 0.0, 1.0])
+
+    def incl_err(s):  # first 0.5 s, mean over sensors (degrees)
+        a = rot.rotate(rot.conjugate(s.q[:30]), up)
+        b = rot.rotate(rot.conjugate(exact.q[:30]), up)
+        return np.degrees(np.arccos(np.clip(np.sum(a * b, -1), -1, 1))).mean()
+
+    kw = dict(rate=RATE, noise=NoiseModel(), rng=np.random.default_rng(3), estimate="ours")
+    warm = incl_err(simulate_layout(m, "dip6", lead_in=3.0, **kw)[0])
+    cold = incl_err(simulate_layout(m, "dip6", **kw)[0])
+    # at rest the gravity direction is observed directly: the noise model's accelerometer noise
+    # (≈0.02 m/s² per sample) and bias (≈0.05 m/s²) allow a few tenths of a degree
+    assert warm < 2.0 and cold > 2 * warm, (warm, cold)
+    with pytest.raises(ParameterError):
+        simulate_layout(m, "dip6", rate=RATE, lead_in=-1.0)

@@ -35,7 +35,7 @@ Examples
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +50,7 @@ from ..sensors.virtual import simulate_imu
 from .features import frame_features, heading_angle, root_sensor_index, yaw_quat
 
 __all__ = ["KnowledgeBase", "Prepared", "LAYOUTS", "motion_root", "onto_skeleton", "layout_entries", "layout_features", "DEFAULT_RATE",
-           "DEFAULT_WINDOW", "rest_forward", "simulate_layout"]
+           "DEFAULT_WINDOW", "rest_forward", "simulate_layout", "with_rest"]
 
 DEFAULT_RATE = 60.0  # Hz
 DEFAULT_SMOOTH_HZ = 10.0
@@ -104,17 +104,85 @@ def rest_forward(skeleton) -> np.ndarray:
     return _forward(skeleton, _rest_frame(skeleton)[1])
 
 
+def with_rest(motion: Motion, seconds: float) -> Motion:
+    """``motion`` preceded by ``seconds`` of rest in its first pose (evenly spaced frames).
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+    >>> r = with_rest(m, 0.5)
+    >>> r.n_frames - m.n_frames, bool((r.channels[:60] == m.channels[0]).all())
+    (60, True)
+    """
+    if seconds < 0 or not np.isfinite(seconds):
+        raise ParameterError(f"rest before the motion: expected seconds ≥ 0, got {seconds}")
+    n = int(round(seconds * motion.rate))
+    if n == 0:
+        return motion
+    if motion.t is not None:
+        motion = motion.resample(motion.rate)
+    ch = np.concatenate([np.repeat(motion.channels[:1], n, axis=0), motion.channels])
+    labels = None if motion.labels is None else np.concatenate([np.repeat(motion.labels[:1], n), motion.labels])
+    return Motion(motion.skeleton, ch, motion.rate, labels, motion.name, dict(motion.meta))
+
+
 def simulate_layout(motion: Motion, layout_name, *, rate: float, smooth_hz=DEFAULT_SMOOTH_HZ, noise=None, rng=None,
-                    estimate: str | None = None):
-    """Virtual IMUs of ``layout_name`` on ``motion`` at ``rate`` (optionally noisy, orientations re-estimated)."""
+                    estimate: str | None = None, lead_in: float = 0.0):
+    """Virtual IMUs of ``layout_name`` on ``motion`` at ``rate`` (optionally noisy, orientations re-estimated).
+
+    Parameters
+    ----------
+    motion : Motion
+    layout_name : str or list
+        A :data:`LAYOUTS` name, a ``sensors.layouts`` preset, a layout JSON file or entries.
+    rate : float
+        Output rate in Hz.
+    smooth_hz : float or None
+        Low-pass of the virtual sensors before differencing.
+    noise : NoiseModel, optional
+    rng : numpy.random.Generator, optional
+    estimate : str, optional
+        Re-estimate the orientations with this filter (``orient_stream``) from the (noisy) samples.
+    lead_in : float
+        Seconds of rest in the first pose *before* the motion: the sensors and the orientation
+        filter run through it (as a recording starts with the subject standing still, which IMU
+        systems ask for), and it is cut from the returned stream, whose sample 0 is the motion's
+        frame 0. Without it a filter starts cold in the middle of the movement.
+
+    Returns
+    -------
+    stream : ImuStream
+        (N, S, 3) samples at ``rate``.
+    specs : list of SensorSpec
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+    >>> s, specs = simulate_layout(m, "dip6", rate=60.0, lead_in=1.0)
+    >>> s.n_samples == len(m.resample(60.0)), [sp.name for sp in specs][:2]
+    (True, ['pelvis', 'forearm_l'])
+    """
     specs = resolve_layout(motion.skeleton, layout_entries(layout_name))
-    s = simulate_imu(motion, specs, smooth_hz=smooth_hz, noise=noise, rng=rng)
+    src = with_rest(motion, lead_in) if lead_in else motion
+    s = simulate_imu(src, specs, smooth_hz=smooth_hz, noise=noise, rng=rng)
     if estimate:
         from ..sensors.orientation import orient_stream
 
         s = orient_stream(s, estimate)
     if abs(s.rate - rate) > 1e-9:
         s = s.resample(rate)
+    if lead_in:
+        k = int(round(lead_in * motion.rate)) * rate / motion.rate
+        k = int(round(k))
+        s = s[k:]
+        if s.t is not None:
+            s = replace(s, t=s.t - s.t[0])
     return s, specs
 
 

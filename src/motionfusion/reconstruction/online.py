@@ -120,7 +120,7 @@ class ReconstructionParams:
     steps: tuple = (1, 2)
     max_len: int = 30
     decay: float = 0.9
-    n_synth: int = 16
+    n_synth: int = 64
     weight_power: float = 1.0
     synthesis: str = "gn"
     gn_iterations: int = 2
@@ -128,16 +128,20 @@ class ReconstructionParams:
     sigma_pos: float = 0.05
     sigma_vel: float = 1.0
     sigma_acc: float = 100.0
-    sigma_ctrl: float | None = 20.0
+    sigma_ctrl: float | None = None
     sigma_dir: float = 0.1
-    sigma_reg: float = 0.3
+    sigma_reg: float = 0.1
     index: str = "kdtree"
 
     @classmethod
     def for_feature(cls, feature: str, **kw) -> "ReconstructionParams":
-        """The tuned defaults of a feature (fold ``bd`` of HDM05): with 6 orientations the sensor
-        directions carry the control (σ_dir 0.02) and the acceleration control is off."""
-        base = {"orientation": dict(sigma_ctrl=None, sigma_dir=0.02)}.get(feature, {})
+        """The tuned defaults of a feature (fold ``bd`` of HDM05, input after a 3 s rest): with 6
+        orientations the sensor directions carry the control (σ_dir 0.02).
+
+        The acceleration control prior (``sigma_ctrl``) is off by default for every feature: on the
+        tuning fold it made every variant worse (v_a 12.2 → 12.4 / 13.5 cm at σ_ctrl 50 / 20 m/s²),
+        since the double difference it compares with amplifies the previous poses' errors."""
+        base = {"orientation": dict(sigma_dir=0.02)}.get(feature, {})
         return cls(**{**base, **kw})
 
     def __post_init__(self):
