@@ -74,6 +74,23 @@ def effector_vertices(body) -> np.ndarray:
 
     Head: the highest vertex of the head; hand / foot: the vertex of the hand / foot bones
     farthest from the shoulder / hip joint in the standard pose (fingertip, toe tip).
+
+    Parameters
+    ----------
+    body : BodyModel
+
+    Returns
+    -------
+    ids : ndarray of int, shape (5,)
+        Vertex indices of head, lhand, rhand, lfoot, rfoot.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> V = body.shape(None, "decimated")[effector_vertices(body)]
+    >>> np.round(V[:, 2], 1).tolist(), bool(V[1, 1] > 0 > V[2, 1])   # head top, hands, soles; left at +y
+    ([1.7, 0.9, 0.9, 0.0, 0.0], True)
     """
     m = body.decimated
     V = body.shape(None, "decimated")
@@ -96,7 +113,33 @@ def effector_vertices(body) -> np.ndarray:
 
 
 def body_centre_weights(body, phi):
-    """(m (B, 3), s (B,)) with the mean vertex c = Σ_b R_b m_b + s_b t_b for bone transforms (R, t)."""
+    """(m (B, 3), s (B,)) with the mean vertex c = Σ_b R_b m_b + s_b t_b for bone transforms (R, t).
+
+    The mean of linearly skinned vertices is linear in the bone transforms, so the body centre
+    of any pose costs one small sum.
+
+    Parameters
+    ----------
+    body : BodyModel
+    phi : array_like, shape (R,), or None
+        Body shape.
+
+    Returns
+    -------
+    m : ndarray, shape (B, 3)
+        Skinning-weighted mean rest vertex per bone, divided by the vertex count (m).
+    s : ndarray, shape (B,)
+        Each bone's share of the total skinning weight (they sum to 1).
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> m, s = body_centre_weights(body, None)
+    >>> c = m.sum(axis=0)                                   # identity transforms: the rest pose
+    >>> bool(np.allclose(c, body.shape(None, "decimated").mean(axis=0))), round(float(s.sum()), 6)
+    (True, 1.0)
+    """
     m = body.decimated
     V = body.shape(phi, "decimated")
     W = m.dense_weights(body.n_bones)  # (P, B)
@@ -121,7 +164,27 @@ def _rz(psi):
 
 
 def pose_features(effectors) -> tuple[np.ndarray, np.ndarray]:
-    """(full (N, 15), upper (N, 6)) features of normalized end effectors (N, 5, 3)."""
+    """(full (N, 15), upper (N, 6)) features of normalized end effectors (N, 5, 3).
+
+    Parameters
+    ----------
+    effectors : array_like, shape (N, 5, 3)
+        End effectors (order of :data:`~.extrema.LABELS`) relative to the body centre, normalized.
+
+    Returns
+    -------
+    full : ndarray, shape (N, 15)
+        All five, stacked.
+    upper : ndarray, shape (N, 6)
+        The hands relative to the head (for frames without the feet).
+
+    Examples
+    --------
+    >>> e = np.zeros((1, 5, 3)); e[0, 0] = [0, 0, 0.7]; e[0, 1] = [0, 0.5, 0.2]; e[0, 2] = [0, -0.5, 0.2]
+    >>> full, upper = pose_features(e)
+    >>> full.shape, np.round(upper, 6).tolist()
+    ((1, 15), [[0.0, 0.5, -0.5, 0.0, -0.5, -0.5]])
+    """
     e = np.asarray(effectors, dtype=float)
     full = e.reshape(e.shape[0], 15)
     upper = np.concatenate([e[:, 1] - e[:, 0], e[:, 2] - e[:, 0]], axis=1)
@@ -136,7 +199,50 @@ def head_features(effectors) -> np.ndarray:
 
 @dataclass
 class PoseDatabase:
-    """Normalized poses of one body with their end-effector features (see the module notes)."""
+    """Normalized poses of one body with their end-effector features (see the module notes).
+
+    Build with :func:`build_posedb`; k-d trees over the features are built on the first query.
+
+    Parameters
+    ----------
+    channels : ndarray, shape (N, C)
+        Normalized poses (heading removed, root translation 0) of ``body.skeleton(phi)``.
+    effectors : ndarray, shape (N, 5, 3)
+        Normalized end effectors relative to the body centre c (m).
+    root_rel : ndarray, shape (N, 3)
+        Normalized root joint relative to c (m).
+    heading : ndarray, shape (N,)
+        ψ of the source poses (rad).
+    clip : ndarray of int, shape (N,)
+        Index into ``clip_names``.
+    clip_names : list of str
+    channel_names : list of str
+    phi : ndarray, shape (R,)
+        The body shape.
+    rate : float
+        Rate the clips were sampled at (Hz).
+    effector_ids : ndarray of int, shape (5,)
+        Vertex ids of the end effectors.
+    lo, hi : ndarray, shape (C,)
+        Joint limits (the database's range ± margin; ±inf for the root).
+    centre_offset : ndarray, shape (2,)
+        Offset from the seen surface's centroid to c (along the view, vertically; m).
+    meta : dict
+    kdtree : {"auto", "pykdtree", "scipy"}
+        k-d tree implementation.
+
+    Examples
+    --------
+    >>> names = ["root.tx", "root.ty", "root.tz", "root.rx", "root.ry", "root.rz"]     # a root-only body
+    >>> e = np.zeros((2, 5, 3)); e[:, 0, 2] = 0.7; e[1] += 0.1                           # two poses
+    >>> db = PoseDatabase(np.zeros((2, 6)), e, np.tile([0.1, 0, -0.2], (2, 1)), np.zeros(2), np.zeros(2, int),
+    ...                   ["clip"], names, np.zeros(13), 30.0, np.arange(5), np.full(6, -np.inf), np.full(6, np.inf))
+    >>> d, i = db.query(e[1].ravel())
+    >>> db.n_poses, int(i[0]), float(d[0])
+    (2, 1, 0.0)
+    >>> np.round(db.hypothesis(0, np.pi / 2, centre=[1.0, 2.0, 0.9]), 4).tolist()   # turned 90°, placed
+    [1.0, 2.1, 0.7, 0.0, 0.0, 1.5708]
+    """
 
     channels: np.ndarray  # (N, C) normalized
     effectors: np.ndarray  # (N, 5, 3)
@@ -159,6 +265,7 @@ class PoseDatabase:
 
     @property
     def n_poses(self) -> int:
+        """N, the number of poses."""
         return int(self.channels.shape[0])
 
     def _tree(self, which: str):
@@ -186,7 +293,22 @@ class PoseDatabase:
         return self._trees[which]
 
     def query(self, feature, which: str = "full", k: int = 1):
-        """(distances (k,), indices (k,)) of the nearest poses to one feature vector."""
+        """(distances (k,), indices (k,)) of the nearest poses to one feature vector.
+
+        Parameters
+        ----------
+        feature : array_like, shape (15,), (6,) or (12,)
+            A ``"full"``, ``"upper"`` or ``"head"`` feature vector.
+        which : {"full", "upper", "head"}
+            The feature set (:func:`pose_features`; ``"head"``: hands and feet relative to the head).
+        k : int
+            Neighbours.
+
+        Returns
+        -------
+        distances : ndarray, shape (k,)
+        indices : ndarray of int, shape (k,)
+        """
         f = np.ascontiguousarray(np.asarray(feature, dtype=float).reshape(1, -1))
         t = self._tree(which)
         d, i = t.query(f, k=k)
@@ -194,7 +316,25 @@ class PoseDatabase:
 
     def hypothesis(self, i: int, psi: float, centre=None, head=None, rest_root=None) -> np.ndarray:
         """Channels (C,) of pose ``i`` turned to heading ``psi`` and placed at the observed body
-        centre (``centre``) or, for upper-body lookups, with its head end effector at ``head``."""
+        centre (``centre``) or, for upper-body lookups, with its head end effector at ``head``.
+
+        Parameters
+        ----------
+        i : int
+            Database pose.
+        psi : float
+            Heading in radians.
+        centre : array_like, shape (3,), optional
+            Observed body centre (world, m).
+        head : array_like, shape (3,), optional
+            Observed head end effector instead of the centre.
+        rest_root : array_like, shape (3,), optional
+            The rest root joint, subtracted from the root translation channels.
+
+        Returns
+        -------
+        channels : ndarray, shape (C,)
+        """
         ch = self.channels[i].astype(float).copy()
         Rz = _rz(psi)
         if head is not None:
@@ -220,18 +360,38 @@ def build_posedb(motions, body, phi=None, *, rate: float = 30.0, max_poses: int 
     motions : sequence of Motion
         Any skeleton :func:`motionfusion.body.retarget` understands (ASF names or the CMU rig).
     body : BodyModel
-    phi : (R,) array or None
+    phi : array_like, shape (R,), or None
         Shape of the subject (None: the mean body, the "generic" tracker of Baak et al.).
-    rate : float
+    rate : float, keyword-only
         Motions are resampled to this rate (Hz) before sampling poses.
-    max_poses : int
+    max_poses : int, keyword-only
         Evenly thinned to at most this many poses.
-    margin : float
+    margin : float, keyword-only
         Joint limits are the database's per-channel range widened by this many radians.
+    progress : bool or callable, keyword-only
+        Progress over the motions.
+    render_offset : bool, keyword-only
+        Measure ``centre_offset`` by rendering 24 database poses (else zeros).
 
     Returns
     -------
-    PoseDatabase
+    db : PoseDatabase
+
+    Raises
+    ------
+    ParameterError
+        No poses.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> clip = read_amc(bundled("hdm05", "amc", "HDM_dg_squat1Reps_025_120.amc.gz"),
+    ...                 read_asf(bundled("hdm05", "asf", "HDM_dg.asf.gz")))          # 179 frames at 120 Hz
+    >>> db = build_posedb([clip], load(), rate=30.0, render_offset=False)
+    >>> db.n_poses, db.channels.shape[1], float(np.abs(db.channels[:, :3]).max())   # root at 0: normalized
+    (45, 96, 0.0)
     """
     from ..body.retarget import retarget
     from ..body.model import skin_vertices
@@ -319,7 +479,37 @@ def _measure_centre_offset(db: PoseDatabase, body, n: int = 24) -> np.ndarray:
 
 # ------------------------------------------------------------------------------ file
 def write_posedb(path, db: PoseDatabase, *, force: bool = False, sources=()) -> None:
-    """Write ``db`` as group ``/posedb`` of a new project container (atomic)."""
+    """Write ``db`` as group ``/posedb`` of a new project container (atomic).
+
+    Parameters
+    ----------
+    path : path
+        The file to write.
+    db : PoseDatabase
+    force : bool, keyword-only
+        Replace an existing file.
+    sources : sequence of str, keyword-only
+        Source files recorded in the container.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` exists and ``force`` is false.
+
+    Examples
+    --------
+    >>> import h5py, os, tempfile
+    >>> names = ["root.tx", "root.ty", "root.tz", "root.rx", "root.ry", "root.rz"]     # a root-only body
+    >>> e = np.zeros((2, 5, 3)); e[:, 0, 2] = 0.7; e[1] += 0.1                           # two poses
+    >>> db = PoseDatabase(np.zeros((2, 6)), e, np.tile([0.1, 0, -0.2], (2, 1)), np.zeros(2), np.zeros(2, int),
+    ...                   ["clip"], names, np.zeros(13), 30.0, np.arange(5), np.full(6, -np.inf), np.full(6, np.inf))
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "posedb.h5")
+    >>> write_posedb(p, db)
+    >>> with h5py.File(p) as f:
+    ...     int(f["posedb"].attrs["n_poses"]), f["posedb/effectors"].attrs["units"]
+    (2, 'm')
+    >>> tmp.cleanup()
+    """
     from ..io import hdf5
 
     with hdf5.create(path, force=force, sources=list(sources)) as f:
@@ -343,7 +533,37 @@ def write_posedb(path, db: PoseDatabase, *, force: bool = False, sources=()) -> 
 
 
 def read_posedb(path, *, kdtree: str = "auto") -> PoseDatabase:
-    """Read a pose database written by :func:`write_posedb`."""
+    """Read a pose database written by :func:`write_posedb`.
+
+    Parameters
+    ----------
+    path : path
+    kdtree : {"auto", "pykdtree", "scipy"}, keyword-only
+        k-d tree implementation of the result.
+
+    Returns
+    -------
+    db : PoseDatabase
+
+    Raises
+    ------
+    FormatError
+        No ``/posedb`` group, another ``posedb_format``, or a missing dataset.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> names = ["root.tx", "root.ty", "root.tz", "root.rx", "root.ry", "root.rz"]     # a root-only body
+    >>> e = np.zeros((2, 5, 3)); e[:, 0, 2] = 0.7; e[1] += 0.1                           # two poses
+    >>> db = PoseDatabase(np.zeros((2, 6)), e, np.tile([0.1, 0, -0.2], (2, 1)), np.zeros(2), np.zeros(2, int),
+    ...                   ["clip"], names, np.zeros(13), 30.0, np.arange(5), np.full(6, -np.inf), np.full(6, np.inf))
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "posedb.h5")
+    >>> write_posedb(p, db)
+    >>> back = read_posedb(p, kdtree="scipy")
+    >>> np.array_equal(back.effectors, e), back.channel_names == names, int(back.query(e[1].ravel())[1][0])
+    (True, True, 1)
+    >>> tmp.cleanup()
+    """
     from ..io import hdf5
 
     with hdf5.open_checked(path, "posedb") as f:
