@@ -74,7 +74,56 @@ WINNERS = ("none", "previous", "database")
 
 @dataclass
 class TrackerOptions:
-    """Options of the tracker (see the module notes)."""
+    """Options of the tracker (see the module notes).
+
+    Parameters
+    ----------
+    mode : {"fusion", "db", "opt"}
+        Late fusion of the previous and the database hypothesis (thesis), the database lookup
+        alone, or the local optimization alone (database only to start).
+    extrema : ExtremaOptions
+        Options of the geodesic extrema.
+    optim : OptimOptions
+        Options of the local optimization.
+    active_bones : tuple of str
+        Bones whose channels are optimized (χ_act).
+    floor : "fit", None or (ndarray, float)
+        Fit the floor plane by RANSAC, remove none, or this (normal, offset) plane (world frame).
+    floor_distance : float
+        Points closer to the floor are background (m).
+    background : ndarray, shape (H, W), optional
+        Depth of the empty scene (m).
+    min_nodes : int
+        Fewer person grid nodes: failed frame.
+    lost_energy : float
+        Energy (eq. 6.3, m) above which a frame is flagged lost.
+    extrapolate : float
+        The previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2)).
+    refine_energy : float
+        Frames whose winner has a higher energy (m) get ``refine_iterations`` more iterations.
+    refine_iterations : int
+        Extra iterations of hard frames (0 = off).
+    max_db_distance : float
+        While tracking, skip database poses farther than this in feature space (m).
+    lookup_origin : {"centre", "head"}
+        Full lookups relative to the body centre (Baak) or to the head extremum.
+    depth_weight : float
+        Weight of the rendered-depth difference in the late fusion (0 = eq. 6.3 only).
+    db_margin : float
+        Energy margin (m) the database hypothesis needs to replace the tracked one.
+    try_headings : bool
+        Also look up with the torso heading turned by ±90° and 180°.
+    visible_threshold : float
+        τ₃ of §6.2: a part with more visible vertices is "visible".
+    seed : int
+        Seed of the data sampling and the floor fit.
+
+    Examples
+    --------
+    >>> o = TrackerOptions(mode="db", floor=None)
+    >>> o.mode, o.optim.iterations, o.extrema.grid_width
+    ('db', 3, 160)
+    """
 
     mode: str = "fusion"  #: "fusion" | "db" | "opt"
     extrema: ExtremaOptions = field(default_factory=ExtremaOptions)
@@ -99,6 +148,45 @@ class TrackerOptions:
 
 @dataclass
 class FrameResult:
+    """The result of :meth:`Tracker.step` for one frame (C channels, B bones, E extrema).
+
+    Parameters
+    ----------
+    channels : ndarray, shape (C,)
+        The pose (NaN for a failed frame).
+    joints : ndarray, shape (B, 3)
+        Joint positions (m).
+    energy : float
+        Eq. 6.3 of the winner (m).
+    winner : str
+        One of :data:`WINNERS`.
+    visibility : ndarray, shape (5,)
+        Measured visibility of each body part (eq. 6.2).
+    extrema_labels : list of int
+        Per extremum an index into :data:`~.extrema.LABELS` (−1 unlabelled).
+    extrema_uv : ndarray, shape (E, 2)
+        Pixel coordinates of the extrema.
+    extrema_xyz : ndarray, shape (E, 3)
+        World points of the extrema (m).
+    seconds : float
+        Processing time.
+    failed : bool
+        No person found (or no hypothesis).
+    lost : bool
+        Energy above ``lost_energy``.
+    energies : dict
+        Energy of each hypothesis (``"previous"``, ``"database"``).
+    db_index : int
+        The database pose of the lookup (−1 none).
+
+    Examples
+    --------
+    >>> r = FrameResult(np.zeros(3), np.zeros((2, 3)), 0.05, "previous", np.ones(5), [0, -1], np.zeros((2, 2)),
+    ...                 np.zeros((2, 3)), 0.01, False)
+    >>> r.winner in WINNERS, r.lost, r.db_index
+    (True, False, -1)
+    """
+
     channels: np.ndarray
     joints: np.ndarray
     energy: float
@@ -116,7 +204,54 @@ class FrameResult:
 
 @dataclass
 class TrackResult:
-    """Per-frame output of :func:`track` (N frames, C channels, B bones, E extrema slots)."""
+    """Per-frame output of :func:`track` (N frames, C channels, B bones, E extrema slots).
+
+    Stored as TRACK.h5 by :func:`~.io.write_track`.
+
+    Parameters
+    ----------
+    channels : ndarray, shape (N, C)
+        Poses; NaN for failed frames.
+    joints : ndarray, shape (N, B, 3)
+        Joint positions (m).
+    energy, energy_previous, energy_database : ndarray, shape (N,)
+        Eq. 6.3 of the winner and of each hypothesis (m; NaN where absent).
+    winner : ndarray of int, shape (N,)
+        Index into :data:`WINNERS`.
+    visibility : ndarray, shape (N, 5)
+        Fraction of each part's vertices visible.
+    extrema_labels : ndarray of int8, shape (N, E)
+        Index into :data:`~.extrema.LABELS`, −1 none, −2 slot empty.
+    extrema_uv : ndarray, shape (N, E, 2)
+        Pixel (u, v), NaN for empty slots.
+    extrema_xyz : ndarray, shape (N, E, 3)
+        World points (m).
+    seconds : ndarray, shape (N,)
+        Processing time per frame.
+    failed, lost : ndarray of bool, shape (N,)
+    db_index : ndarray of int, shape (N,)
+        Database pose of the lookup (−1 none).
+    channel_names : list of str
+    bone_names : list of str
+    phi : ndarray, shape (R,)
+        The body shape.
+    rate : float
+        Frame rate (Hz).
+    mode : str
+        The tracker mode.
+    meta : dict
+        Camera pose, database size …
+
+    Examples
+    --------
+    >>> N = 2
+    >>> r = TrackResult(np.zeros((N, 6)), np.zeros((N, 1, 3)), *[np.zeros(N)] * 3, np.array([2, 1], np.int8),
+    ...                 np.array([[0.5, 0.05, 0.3, 0.3, 0.9]] * N), np.full((N, 5), -2, np.int8), np.zeros((N, 5, 2)),
+    ...                 np.zeros((N, 5, 3)), np.zeros(N), np.zeros(N, bool), np.zeros(N, bool), np.zeros(N, int),
+    ...                 ["root.tx", "root.ty", "root.tz", "root.rx", "root.ry", "root.rz"], ["root"], np.zeros(13), 30.0)
+    >>> r.n_frames, [WINNERS[w] for w in r.winner], r.visible_parts()[0]
+    (2, ['database', 'previous'], ['larm', 'lleg', 'rleg', 'body'])
+    """
 
     channels: np.ndarray  # (N, C) NaN for failed frames
     joints: np.ndarray  # (N, B, 3)
@@ -141,9 +276,11 @@ class TrackResult:
 
     @property
     def n_frames(self) -> int:
+        """N, the number of frames."""
         return int(self.channels.shape[0])
 
     def visible_parts(self, threshold: float = 0.10) -> list[list[str]]:
+        """Per frame the names of the parts with visibility above ``threshold`` (τ₃)."""
         from ..body.model import PART_NAMES
 
         return [[p for p, v in zip(PART_NAMES, row) if v > threshold] for row in self.visibility]
@@ -156,7 +293,19 @@ def _wrap_delta(d):
 
 
 def default_camera_pose() -> CameraPose:
-    """Camera → world for data without extrinsics: camera at the origin looking along +x, level."""
+    """Camera → world for data without extrinsics: camera at the origin looking along +x, level.
+
+    Returns
+    -------
+    pose : CameraPose
+        Camera z (forward) = world +x, camera y (down) = world −z.
+
+    Examples
+    --------
+    >>> p = default_camera_pose()
+    >>> np.round(p.R[:, 2], 6).tolist(), np.round(p.R[:, 1], 6).tolist(), p.t.tolist()
+    ([1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0])
+    """
     return look_at([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
 
 
@@ -168,6 +317,34 @@ class Foreground:
     or more than 2 % lie below it, there is no floor in view and none is removed. A given plane ``(n, d)`` (world frame) is used
     as is; ``floor=None`` removes none. Per pixel the plane distance is ``z·a(i, j) + b`` with
     ``a`` precomputed from the pixel rays, so removal costs one multiply-add per pixel.
+
+    Parameters
+    ----------
+    intrinsics : CameraIntrinsics
+    pose : CameraPose or None
+        Camera → world (None: :func:`default_camera_pose`).
+    floor : "fit", None or (ndarray, float), keyword-only
+        Floor handling (see above).
+    floor_distance : float, keyword-only
+        Points closer to the floor than this (m) are background.
+    background : ndarray, shape (H, W), optional, keyword-only
+        Depth of the empty scene; pixels that match it are background.
+    seed : int, keyword-only
+        Seed of the RANSAC fit.
+
+    Examples
+    --------
+    A box standing on the floor; calling the object gives the foreground mask (H, W):
+
+    >>> from motionfusion.sensors.depth_camera import look_at, pixel_rays, preset
+    >>> intr, cam = preset("kinect_v1_320x240"), look_at([3.0, 0, 1.0], [0, 0, 0.8])
+    >>> ray_z = (pixel_rays(intr) @ cam.R.T)[..., 2]                    # world z of each pixel's ray
+    >>> floor = np.where(ray_z < 0, -cam.t[2] / ray_z, np.nan)           # depth of the plane z = 0
+    >>> box = (np.abs(np.arange(320) - 160) < 20)[None, :] & (np.arange(240) < 150)[:, None]
+    >>> fg = Foreground(intr, cam)
+    >>> mask = fg(np.where(box, 2.5, floor))
+    >>> bool(np.array_equal(mask, box)), np.round(fg.plane[0], 6).tolist()   # the fitted floor normal
+    (True, [0.0, 0.0, 1.0])
     """
 
     def __init__(self, intrinsics, pose, *, floor="fit", floor_distance: float = 0.04, background=None, seed: int = 0):
@@ -215,7 +392,45 @@ class Foreground:
 
 
 class Tracker:
-    """Frame-by-frame tracker state (previous pose, floor plane). Use :func:`track` for a sequence."""
+    """Frame-by-frame tracker state (previous pose, floor plane). Use :func:`track` for a sequence.
+
+    Parameters
+    ----------
+    body : BodyModel
+    phi : array_like, shape (R,), or None
+        Shape of the subject.
+    posedb : PoseDatabase
+        Built for the same body and φ.
+    intrinsics : CameraIntrinsics
+    pose : CameraPose, optional
+        Camera → world (default :func:`default_camera_pose`).
+    options : TrackerOptions, optional, keyword-only
+
+    Raises
+    ------
+    ParameterError
+        An unknown mode, or a database of another skeleton.
+
+    Examples
+    --------
+    A database of the body's own standard pose, and that pose rendered from 3 m:
+
+    >>> from motionfusion.body import load
+    >>> from motionfusion.motion import Motion
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.posedb import build_posedb
+    >>> from motionfusion.tracking.visibility import render_visibility
+    >>> body = load()
+    >>> db = build_posedb([Motion(body.skeleton(), np.zeros((2, body.n_channels)), 30.0)], body, render_offset=False)
+    >>> intr, cam = preset("kinect_v1_320x240"), look_at([3.0, 0, 1.0], [0, 0, 0.8])
+    >>> tr = Tracker(body, None, db, intr, cam, options=TrackerOptions(floor=None))
+    >>> empty = tr.step(np.full(intr.shape, np.nan))
+    >>> empty.failed, empty.winner
+    (True, 'none')
+    >>> r = tr.step(render_visibility(body, None, np.zeros(body.n_channels), intr, cam).depth)
+    >>> r.failed, r.winner, bool(np.linalg.norm(r.joints - body.joints(), axis=1).mean() < 0.03)   # < 3 cm
+    (False, 'database', True)
+    """
 
     def __init__(self, body, phi, posedb: PoseDatabase, intrinsics, pose=None, *,
                  options: TrackerOptions | None = None):
@@ -249,7 +464,7 @@ class Tracker:
 
     # -------------------------------------------------------------- lookup
     def lookup(self, ex, grid, front, pred=None):
-        """(channels, index, distance, labels) of the database hypothesis, or None.
+        """(channels (C,), index, feature distance, labels) of the database hypothesis, or None.
 
         Headings tried: the torso estimate ``front``, the same turned by ±90° and 180° (the torso
         axes are ambiguous in side and back views) and, while tracking, the previous frame's. For
@@ -307,7 +522,19 @@ class Tracker:
 
     # -------------------------------------------------------------- one frame
     def step(self, z, heading=None) -> FrameResult:
-        """Track one depth frame (H, W) [m]; ``heading`` an optional external front direction (3,)."""
+        """Track one depth frame (H, W) [m]; ``heading`` an optional external front direction (3,).
+
+        Parameters
+        ----------
+        z : array_like, shape (H, W)
+            Depth in metres, NaN = none.
+        heading : array_like, shape (3,), optional
+            The body's front direction (else estimated from the torso).
+
+        Returns
+        -------
+        result : FrameResult
+        """
         t0 = time.perf_counter()
         o = self.o
         C, B = self.rig.n_channels, self.body.n_bones
@@ -418,19 +645,40 @@ def track(seq, body, phi, posedb: PoseDatabase, *, options: TrackerOptions | Non
         a pose the camera is taken as level at the origin looking along +x
         (:func:`default_camera_pose`); the floor, if in view, is still found.
     body : BodyModel
-    phi : (R,) array or None
+    phi : array_like, shape (R,), or None
         Shape of the subject (None = the generic mean body).
     posedb : PoseDatabase
         Built for the same body and φ (:func:`motionfusion.tracking.posedb.build_posedb`).
-    options : TrackerOptions
-    heading : (N, 3) array, optional
+    options : TrackerOptions, optional, keyword-only
+    heading : array_like, shape (N, 3), optional, keyword-only
         External front direction per frame (NaN rows: estimate from depth).
-    progress : bool or callable
+    progress : bool or callable, keyword-only
         The project's progress convention.
 
     Returns
     -------
-    TrackResult
+    result : TrackResult
+
+    Examples
+    --------
+    Two rendered frames of the clip the database was built from: the first pose comes from the
+    database, the second from tracking the first:
+
+    >>> from motionfusion.body import load
+    >>> from motionfusion.body.recording import render_recording
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> from motionfusion.tracking.posedb import build_posedb
+    >>> clip = read_amc(bundled("hdm05", "amc", "HDM_dg_squat1Reps_025_120.amc.gz"),
+    ...                 read_asf(bundled("hdm05", "asf", "HDM_dg.asf.gz")))
+    >>> body = load()
+    >>> db = build_posedb([clip], body, rate=30.0, render_offset=False)         # 45 poses of the squat
+    >>> rec = render_recording(clip[40:48], body, camera="kinect1-320", noise="none", floor=False)
+    >>> res = track(rec.sequence, body, None, db, options=TrackerOptions(floor=None))
+    >>> [WINNERS[w] for w in res.winner], res.failed.tolist()
+    (['database', 'previous'], [False, False])
+    >>> bool(np.mean(np.linalg.norm(res.joints - rec.joints, axis=-1)) < 0.08)      # within 8 cm
+    True
     """
     tr = Tracker(body, phi, posedb, seq.intrinsics, seq.pose, options=options)
     N = seq.n_frames
