@@ -1,8 +1,9 @@
 """Scalar quaternion and forward-kinematics arithmetic for the numba kernels of every room (private).
 
 The rooms' kernels (``_skeleton_kernels``, ``sensors._orientation_kernels``,
-``tracking._tracking_kernels``, ``reconstruction._reconstruction_kernels``) call these instead of
-writing the products out again. Conventions are those of :mod:`motionfusion.rotations`:
+``tracking._tracking_kernels``, ``reconstruction._reconstruction_kernels``, and for the rigid
+transforms ``body._skinning_kernels`` and ``shape._shape_kernels``) call these instead of writing
+the products out again. Conventions are those of :mod:`motionfusion.rotations`:
 quaternions (w, x, y, z), passed and returned as four scalars so that nothing is allocated;
 ``qmul(a, b)`` applies b first; ``qrot(q, v)`` is q[v].
 
@@ -12,6 +13,8 @@ quaternions (w, x, y, z), passed and returned as four scalars so that nothing is
 * :func:`qaxis_angle` — rotation by an angle about a unit axis; :func:`qexp` — rotation vector →
   quaternion (series for small angles);
 * :func:`qmatrix` — the 3 × 3 rotation matrix, row by row;
+* :func:`mat_apply`, :func:`rigid_apply`, :func:`cross` — R_b v and R_b v + t_b for bone b of
+  stacked skinning transforms (linear blend skinning and its Jacobians), a × b;
 * :func:`fk_pose_into` — forward kinematics of one pose of a chain (parents first, a joint
   ``(q_b, r_b)`` followed by its DOFs in product order, as :class:`motionfusion.skeleton.Skeleton`),
   optionally with every DOF's world axis and pivot; :func:`fk_axes` allocates its outputs.
@@ -102,6 +105,27 @@ def qmatrix(w, x, y, z):
     return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
             2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
             2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+
+
+@numba.njit(inline="always")
+def cross(ax, ay, az, bx, by, bz):
+    """a × b."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@numba.njit(inline="always")
+def mat_apply(R, b, x, y, z):
+    """R[b] v for the rotations R (B, 3, 3) of bone b."""
+    return (R[b, 0, 0] * x + R[b, 0, 1] * y + R[b, 0, 2] * z,
+            R[b, 1, 0] * x + R[b, 1, 1] * y + R[b, 1, 2] * z,
+            R[b, 2, 0] * x + R[b, 2, 1] * y + R[b, 2, 2] * z)
+
+
+@numba.njit(inline="always")
+def rigid_apply(R, t, b, x, y, z):
+    """R[b] v + t[b], the skinning transform x ↦ R_b x + t_b of bone b (R (B, 3, 3), t (B, 3))."""
+    rx, ry, rz = mat_apply(R, b, x, y, z)
+    return rx + t[b, 0], ry + t[b, 1], rz + t[b, 2]
 
 
 @numba.njit(inline="always")

@@ -6,14 +6,17 @@
   eq. 5.10 (:func:`~motionfusion.body.model.skin_normals`).
 
 Both are one loop (:func:`_blend`, inlined with constant flags so each compiles without the
-branches of the other). They take contiguous float64 arrays and int32 bone indices (the
-wrappers convert); zero weights are skipped. The plain-Python twins are in
+branches of the other; R_b x + t_b is the shared :func:`motionfusion._quat_kernels.rigid_apply`).
+They take contiguous float64 arrays and int32 bone indices (the wrappers convert); zero weights
+are skipped. The plain-Python twins are in
 ``tests/body/test_body_model.py``. Shapes: N frames, P vertices, B bones, K weights per vertex.
 """
 from __future__ import annotations
 
 import numba
 import numpy as np
+
+from .._quat_kernels import mat_apply, rigid_apply
 
 
 @numba.njit(inline="always", fastmath=False)
@@ -25,6 +28,8 @@ def _blend(V, idx, w, R, t, translate, normalize):
     K = idx.shape[1]
     out = np.empty((N, P, 3))
     for n in range(N):
+        Rn = R[n]
+        tn = t[n]
         for p in range(P):
             vx, vy, vz = V[p, 0], V[p, 1], V[p, 2]
             x = 0.0
@@ -35,13 +40,10 @@ def _blend(V, idx, w, R, t, translate, normalize):
                 if ww == 0.0:
                     continue
                 b = idx[p, k]
-                rx = R[n, b, 0, 0] * vx + R[n, b, 0, 1] * vy + R[n, b, 0, 2] * vz
-                ry = R[n, b, 1, 0] * vx + R[n, b, 1, 1] * vy + R[n, b, 1, 2] * vz
-                rz = R[n, b, 2, 0] * vx + R[n, b, 2, 1] * vy + R[n, b, 2, 2] * vz
                 if translate:
-                    rx += t[n, b, 0]
-                    ry += t[n, b, 1]
-                    rz += t[n, b, 2]
+                    rx, ry, rz = rigid_apply(Rn, tn, b, vx, vy, vz)
+                else:
+                    rx, ry, rz = mat_apply(Rn, b, vx, vy, vz)
                 x += ww * rx
                 y += ww * ry
                 z += ww * rz

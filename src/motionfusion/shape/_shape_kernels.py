@@ -4,7 +4,8 @@ for a subset of vertices, and the per-vertex 3×3 accumulation of the normal equ
 Plain-Python twins are in ``tests/shape/test_shape_kernels.py``. The full-mesh Jacobians of
 :class:`~motionfusion.body.BodyModel` are the reference (they are dense over all vertices and
 all 96 channels, ~0.4 s per pose; these kernels touch only the vertices that have a
-correspondence and only the DOFs being fitted, ~1 ms).
+correspondence and only the DOFs being fitted, ~1 ms). R_c x + t_c and a × (x − o) are the shared
+helpers of :mod:`motionfusion._quat_kernels`.
 """
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+
+from .._quat_kernels import cross, mat_apply, rigid_apply
 
 
 class PosedJacobianParams(NamedTuple):
@@ -47,7 +50,6 @@ def _posed_jacobian(rest, basis, skin_index, skin_weight, R, t, G, dof_bone, dof
     K = skin_index.shape[1]
     X = np.zeros((n, 3))
     J = np.zeros((n, 3, Rn + D))
-    U = np.empty(3)
     for s in range(n):
         p = subset[s]
         for k in range(K):
@@ -55,26 +57,26 @@ def _posed_jacobian(rest, basis, skin_index, skin_weight, R, t, G, dof_bone, dof
             if w == 0.0:
                 continue
             c = skin_index[p, k]
-            for i in range(3):
-                U[i] = R[c, i, 0] * rest[p, 0] + R[c, i, 1] * rest[p, 1] + R[c, i, 2] * rest[p, 2] + t[c, i]
-                X[s, i] += w * U[i]
+            ux, uy, uz = rigid_apply(R, t, c, rest[p, 0], rest[p, 1], rest[p, 2])
+            X[s, 0] += w * ux
+            X[s, 1] += w * uy
+            X[s, 2] += w * uz
             # shape: w R_c Φ_p + w G_c
             for r in range(Rn):
-                for i in range(3):
-                    J[s, i, r] += w * (R[c, i, 0] * basis[p, 0, r] + R[c, i, 1] * basis[p, 1, r]
-                                       + R[c, i, 2] * basis[p, 2, r] + G[c, i, r])
+                jx, jy, jz = mat_apply(R, c, basis[p, 0, r], basis[p, 1, r], basis[p, 2, r])
+                J[s, 0, r] += w * (jx + G[c, 0, r])
+                J[s, 1, r] += w * (jy + G[c, 1, r])
+                J[s, 2, r] += w * (jz + G[c, 2, r])
             # pose: Σ over DOFs whose bone is c or above c
             for d in range(D):
                 if not desc[dof_bone[d], c]:
                     continue
                 if dof_rot[d]:
-                    ax, ay, az = dof_axis[d, 0], dof_axis[d, 1], dof_axis[d, 2]
-                    vx = U[0] - dof_pivot[d, 0]
-                    vy = U[1] - dof_pivot[d, 1]
-                    vz = U[2] - dof_pivot[d, 2]
-                    J[s, 0, Rn + d] += w * (ay * vz - az * vy)
-                    J[s, 1, Rn + d] += w * (az * vx - ax * vz)
-                    J[s, 2, Rn + d] += w * (ax * vy - ay * vx)
+                    cx, cy, cz = cross(dof_axis[d, 0], dof_axis[d, 1], dof_axis[d, 2],
+                                       ux - dof_pivot[d, 0], uy - dof_pivot[d, 1], uz - dof_pivot[d, 2])
+                    J[s, 0, Rn + d] += w * cx
+                    J[s, 1, Rn + d] += w * cy
+                    J[s, 2, Rn + d] += w * cz
                 else:
                     for i in range(3):
                         J[s, i, Rn + d] += w * dof_axis[d, i]
@@ -98,8 +100,10 @@ def _posed_positions(rest, skin_index, skin_weight, R, t, subset):
             if w == 0.0:
                 continue
             c = skin_index[p, k]
-            for i in range(3):
-                X[s, i] += w * (R[c, i, 0] * rest[p, 0] + R[c, i, 1] * rest[p, 1] + R[c, i, 2] * rest[p, 2] + t[c, i])
+            ux, uy, uz = rigid_apply(R, t, c, rest[p, 0], rest[p, 1], rest[p, 2])
+            X[s, 0] += w * ux
+            X[s, 1] += w * uy
+            X[s, 2] += w * uz
     return X
 
 

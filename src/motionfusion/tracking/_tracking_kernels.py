@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from .._quat_kernels import fk_axes as _fk_axes
-from .._quat_kernels import qmatrix
+from .._quat_kernels import cross, mat_apply, qmatrix, rigid_apply
 
 
 class GraphParams(NamedTuple):
@@ -294,18 +294,14 @@ def skin_subset(V, Nr, idx, wts, R, t):
             if ww == 0.0:
                 continue
             b = idx[p, k]
-            for i in range(3):
-                r = R[b, i, 0] * V[p, 0] + R[b, i, 1] * V[p, 1] + R[b, i, 2] * V[p, 2] + t[b, i]
-                rn = R[b, i, 0] * Nr[p, 0] + R[b, i, 1] * Nr[p, 1] + R[b, i, 2] * Nr[p, 2]
-                if i == 0:
-                    x += ww * r
-                    nx += ww * rn
-                elif i == 1:
-                    y += ww * r
-                    ny += ww * rn
-                else:
-                    z += ww * r
-                    nz += ww * rn
+            rx, ry, rz = rigid_apply(R, t, b, V[p, 0], V[p, 1], V[p, 2])
+            mx, my, mz = mat_apply(R, b, Nr[p, 0], Nr[p, 1], Nr[p, 2])
+            x += ww * rx
+            y += ww * ry
+            z += ww * rz
+            nx += ww * mx
+            ny += ww * my
+            nz += ww * mz
         out[p, 0] = x
         out[p, 1] = y
         out[p, 2] = z
@@ -329,6 +325,8 @@ def pose_jacobian_subset(V, idx, wts, R, t, A, O, dof_kind, dof_bone, desc, cols
     S, K = idx.shape
     M = cols.shape[0]
     J = np.zeros((S, 3, M))
+    # the posed vertex in a 3-array, not three scalars: LLVM schedules the DOF loop below 25 %
+    # slower with the scalars live across it
     U = np.empty(3)
     for p in range(S):
         for k in range(K):
@@ -336,20 +334,17 @@ def pose_jacobian_subset(V, idx, wts, R, t, A, O, dof_kind, dof_bone, desc, cols
             if ww == 0.0:
                 continue
             b = idx[p, k]
-            for i in range(3):
-                U[i] = R[b, i, 0] * V[p, 0] + R[b, i, 1] * V[p, 1] + R[b, i, 2] * V[p, 2] + t[b, i]
+            U[0], U[1], U[2] = rigid_apply(R, t, b, V[p, 0], V[p, 1], V[p, 2])
             for m in range(M):
                 d = cols[m]
                 if desc[dof_bone[d], b] == 0.0:
                     continue
                 ax, ay, az = A[d, 0], A[d, 1], A[d, 2]
                 if dof_kind[d] == 0:
-                    ux = U[0] - O[d, 0]
-                    uy = U[1] - O[d, 1]
-                    uz = U[2] - O[d, 2]
-                    J[p, 0, m] += ww * (ay * uz - az * uy)
-                    J[p, 1, m] += ww * (az * ux - ax * uz)
-                    J[p, 2, m] += ww * (ax * uy - ay * ux)
+                    cx, cy, cz = cross(ax, ay, az, U[0] - O[d, 0], U[1] - O[d, 1], U[2] - O[d, 2])
+                    J[p, 0, m] += ww * cx
+                    J[p, 1, m] += ww * cy
+                    J[p, 2, m] += ww * cz
                 else:
                     J[p, 0, m] += ww * ax
                     J[p, 1, m] += ww * ay
