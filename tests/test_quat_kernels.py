@@ -17,6 +17,8 @@ rng = np.random.default_rng(11)
 N = 500
 # products and rotations of unit quaternions: a few ulps of the unit scale
 TOL = 1e-14
+#: the same for vectors of length up to ~20 (v ~ 5·N(0, 1))
+TOL_V = TOL * 50
 
 
 def unit_quats(n):
@@ -24,24 +26,29 @@ def unit_quats(n):
 
 
 @numba.njit
-def _apply_all(a, b, raw, v, axis, angle, rv):
-    """Every helper over arrays: a ∘ b, ā, raw/|raw|, a[v], (axis, angle), exp(rv), R(a)."""
+def _apply_all(a, b, raw, v, axis, angle, rv, R, t):
+    """Every helper over arrays: a ∘ b, ā, raw/|raw|, a[v], (axis, angle), exp(rv), R(a),
+    R_i v, R_i v + t_i, axis × v."""
     n = a.shape[0]
     mul, conj, unit, aa, ex = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
-    rv_ = np.empty((n, 3))
+    rot_v = np.empty((n, 3))
     mat = np.empty((n, 3, 3))
+    mat_v, rig, cr = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     for i in range(n):
         aw, ax, ay, az = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
         mul[i, 0], mul[i, 1], mul[i, 2], mul[i, 3] = QK.qmul(aw, ax, ay, az, b[i, 0], b[i, 1], b[i, 2], b[i, 3])
         conj[i, 0], conj[i, 1], conj[i, 2], conj[i, 3] = QK.qconj(aw, ax, ay, az)
         unit[i, 0], unit[i, 1], unit[i, 2], unit[i, 3] = QK.qnormalize(raw[i, 0], raw[i, 1], raw[i, 2], raw[i, 3])
-        rv_[i, 0], rv_[i, 1], rv_[i, 2] = QK.qrot(aw, ax, ay, az, v[i, 0], v[i, 1], v[i, 2])
+        rot_v[i, 0], rot_v[i, 1], rot_v[i, 2] = QK.qrot(aw, ax, ay, az, v[i, 0], v[i, 1], v[i, 2])
         aa[i, 0], aa[i, 1], aa[i, 2], aa[i, 3] = QK.qaxis_angle(axis[i, 0], axis[i, 1], axis[i, 2], angle[i])
         ex[i, 0], ex[i, 1], ex[i, 2], ex[i, 3] = QK.qexp(rv[i, 0], rv[i, 1], rv[i, 2])
         m = QK.qmatrix(aw, ax, ay, az)
         for j in range(9):
             mat[i, j // 3, j % 3] = m[j]
-    return mul, conj, unit, rv_, aa, ex, mat
+        mat_v[i, 0], mat_v[i, 1], mat_v[i, 2] = QK.mat_apply(R, i, v[i, 0], v[i, 1], v[i, 2])
+        rig[i, 0], rig[i, 1], rig[i, 2] = QK.rigid_apply(R, t, i, v[i, 0], v[i, 1], v[i, 2])
+        cr[i, 0], cr[i, 1], cr[i, 2] = QK.cross(axis[i, 0], axis[i, 1], axis[i, 2], v[i, 0], v[i, 1], v[i, 2])
+    return mul, conj, unit, rot_v, aa, ex, mat, mat_v, rig, cr
 
 
 def _inputs():
@@ -53,7 +60,8 @@ def _inputs():
     angle = rng.uniform(-2 * np.pi, 2 * np.pi, N)
     # rotation vectors on both sides of the series switch (|r| = 0.01 rad), down to 1e-9 rad
     mag = np.concatenate([10 ** rng.uniform(-9, -2, N // 2), rng.uniform(0.01, 3.0, N - N // 2)])
-    return a, b, raw, v, axis, angle, axis * mag[:, None]
+    R = rot.to_matrix(unit_quats(N))
+    return a, b, raw, v, axis, angle, axis * mag[:, None], R, rng.normal(size=(N, 3))
 
 
 def test_product_conjugate_and_normalize_equal_rotations():
@@ -68,15 +76,23 @@ def test_product_conjugate_and_normalize_equal_rotations():
 
 def test_rotate_and_matrix_equal_rotations():
     a, b, raw, v, *rest = _inputs()
-    got, _, _, mat = _apply_all(a, b, raw, v, *rest)[3:]
-    np.testing.assert_allclose(got, rot.rotate(a, v), rtol=0, atol=TOL * 5.0 * 10)
+    got, _, _, mat = _apply_all(a, b, raw, v, *rest)[3:7]
+    np.testing.assert_allclose(got, rot.rotate(a, v), rtol=0, atol=TOL_V)
     np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(v, axis=1), rtol=1e-14)
     np.testing.assert_allclose(mat, rot.to_matrix(a), rtol=0, atol=TOL)
 
 
+def test_rigid_transforms_and_cross_equal_numpy():
+    a, b, raw, v, axis, angle, rv, R, t = _inputs()
+    Rv, rig, cr = _apply_all(a, b, raw, v, axis, angle, rv, R, t)[7:]
+    np.testing.assert_allclose(Rv, np.einsum("nij,nj->ni", R, v), rtol=0, atol=TOL_V)
+    np.testing.assert_allclose(rig, np.einsum("nij,nj->ni", R, v) + t, rtol=0, atol=TOL_V)
+    np.testing.assert_allclose(cr, np.cross(axis, v), rtol=0, atol=TOL_V)
+
+
 def test_axis_angle_and_rotation_vector_equal_rotations():
-    a, b, raw, v, axis, angle, rv = _inputs()
-    aa, ex = _apply_all(a, b, raw, v, axis, angle, rv)[4:6]
+    a, b, raw, v, axis, angle, rv, R, t = _inputs()
+    aa, ex = _apply_all(a, b, raw, v, axis, angle, rv, R, t)[4:6]
     np.testing.assert_allclose(aa, rot.from_axis_angle(axis, angle), rtol=0, atol=TOL)
     np.testing.assert_allclose(ex, rot.from_rotvec(rv), rtol=0, atol=TOL)
     np.testing.assert_allclose(np.linalg.norm(ex, axis=1), 1.0, atol=TOL)
