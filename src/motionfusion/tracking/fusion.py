@@ -71,7 +71,39 @@ LOOKUPS = ("hybrid", "depth", "inertial")
 
 
 class FusionOptions(NamedTuple):
-    """Options of the fusion tracker (lengths in metres, angles in radians)."""
+    """Options of the fusion tracker (lengths in metres, angles in radians).
+
+    Parameters
+    ----------
+    lookup : {"hybrid", "depth", "inertial"}
+        hDB (eq. 6.8, the thesis), dDB or iDB.
+    orientation : bool
+        Add the IMU orientation term to the local optimization.
+    heading : {"imu", "depth"}
+        Heading from the trunk IMU (eq. 6.1) or estimated from the torso points.
+    visibility : bool
+        Optimize χ_act only (False: every channel the depth tracker moves).
+    tau1 : float
+        ε threshold of eq. 6.8 (m).
+    tau2 : float
+        Δ threshold of eq. 6.8 (rad).
+    tau3 : float
+        Visible-part threshold (§6.2).
+    orientation_weight : float
+        λ_o of the orientation term (m² per unit-vector residual²).
+    orientation_alpha : float
+        Share of λ_o that visible parts keep.
+    fill_hidden : bool
+        Channels outside χ_act from χ_S^DB (§6.5); False keeps the start pose's.
+    tracker : TrackerOptions
+        The depth tracker's options (extrema, optimizer, floor).
+
+    Examples
+    --------
+    >>> o = FusionOptions(lookup="depth")
+    >>> o.lookup, o.tau1, o.tracker.mode
+    ('depth', 1.15, 'fusion')
+    """
 
     lookup: str = "hybrid"  #: hybrid (hDB, eq. 6.8) | depth (dDB) | inertial (iDB)
     orientation: bool = False  #: add the IMU orientation term to the local optimization
@@ -88,6 +120,22 @@ class FusionOptions(NamedTuple):
 
 def fusion_options(mode: str = "select", **kw) -> FusionOptions:
     """Options for the CLI's ``--fusion`` modes: select (thesis), energy (term + depth lookup), both.
+
+    Parameters
+    ----------
+    mode : {"select", "energy", "both"}
+        The CLI mode.
+    **kw
+        Further :class:`FusionOptions` fields (they win over the mode's).
+
+    Returns
+    -------
+    options : FusionOptions
+
+    Raises
+    ------
+    ParameterError
+        An unknown mode.
 
     Examples
     --------
@@ -107,7 +155,28 @@ def fusion_options(mode: str = "select", **kw) -> FusionOptions:
 @dataclass
 class SensorRig:
     """The six ``thesis-ch6`` virtual sensors on the body skeleton (role order: root, larm, rarm,
-    lleg, rleg, head): bone index, mounting (sensor → bone) and the visibility part of each."""
+    lleg, rleg, head): bone index, mounting (sensor → bone) and the visibility part of each.
+
+    Parameters
+    ----------
+    bones : ndarray of int, shape (6,)
+        The bone each sensor sits on.
+    mount : ndarray, shape (6, 4)
+        Mountings, sensor → bone.
+    parts : ndarray of int, shape (6,)
+        Index into :data:`~motionfusion.body.PART_NAMES` of each sensor's part.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> body = load()
+    >>> sr = SensorRig.build(body)
+    >>> [body.bone_names[b] for b in sr.bones]
+    ['thorax', 'lradius', 'rradius', 'ltibia', 'rtibia', 'head']
+    >>> Q, _ = body.skeleton().forward_kinematics(np.zeros((1, body.n_channels)))
+    >>> sr.orientations(Q[0]).shape
+    (6, 4)
+    """
 
     bones: np.ndarray
     mount: np.ndarray
@@ -115,6 +184,19 @@ class SensorRig:
 
     @classmethod
     def build(cls, body, phi=None, sensors="thesis-ch6") -> "SensorRig":
+        """The sensors of layout ``sensors`` resolved on ``body.skeleton(phi)``, in role order.
+
+        Parameters
+        ----------
+        body : BodyModel
+        phi : array_like, shape (R,), optional
+        sensors : str
+            A six-sensor layout with the thesis's roles.
+
+        Returns
+        -------
+        rig : SensorRig
+        """
         specs = resolve_layout(body.skeleton(phi), sensors)
         specs = [specs[i] for i in sensor_order([s.name for s in specs])]
         parts = np.array([PART_NAMES.index(p) for p in ("body", "larm", "rarm", "lleg", "rleg", "body")])
@@ -143,6 +225,13 @@ def orientation_term(sensors: SensorRig, Q, A, dof_bone, dof_kind, desc, cols, q
         Calibrated IMU orientations (virtual-sensor equivalent, world), role order.
     weights : (6,) array
         w_b per sensor; NaN sensors are switched off.
+
+    Returns
+    -------
+    r : ndarray, shape (36,)
+        √w_b (R_χ,b e_i − R_S,b e_i) for the six sensors and i ∈ {x, y}, stacked.
+    J : ndarray, shape (36, k)
+        ∂r/∂θ for the DOF columns ``cols``.
 
     Examples
     --------
@@ -184,6 +273,55 @@ def optimize_pose_imu(rig, ch0, fd: FrameData, *, sensors: SensorRig, q_target, 
     Same correspondences, robust weights, damping, step limit and joint limits; the rows of
     :func:`orientation_term` are stacked under the depth rows (``extra_rows``). Returns the energy
     of eq. 6.3 (the depth part only, so that results with and without the term compare).
+
+    Parameters
+    ----------
+    rig : BodyRig
+    ch0 : array_like, shape (C,)
+        Start pose, finite.
+    fd : FrameData
+    sensors : SensorRig, keyword-only
+    q_target : array_like, shape (6, 4), keyword-only
+        Calibrated IMU orientations (world, role order); a NaN row switches that sensor off.
+    weights : array_like, shape (6,), keyword-only
+        w_b per sensor.
+    vis : ndarray of bool, shape (S,), optional, keyword-only
+        Visibility of the samples (computed at ``ch0`` if None).
+    active : array_like of int, optional, keyword-only
+        Channels to optimize (default all).
+    lo, hi : array_like, shape (C,), optional, keyword-only
+        Joint limits.
+    options : OptimOptions, keyword-only
+
+    Returns
+    -------
+    result : OptimResult
+
+    Raises
+    ------
+    ParameterError
+        NaN in the start pose.
+
+    Examples
+    --------
+    Without any depth correspondence the IMU rows alone turn the left forearm to its sensor:
+
+    >>> from motionfusion import rotations as rot
+    >>> from motionfusion.body import load
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.extrema import FrameGrid
+    >>> from motionfusion.tracking.optimize import BodyRig
+    >>> body, n = load(), 160 * 120
+    >>> rig, sr, ch = BodyRig.build(body, None, n_model=300), SensorRig.build(body), np.zeros(body.n_channels)
+    >>> bent = ch.copy(); bent[body.channel_names.index("lradius.rx")] = 0.6          # the elbow bent
+    >>> target = sr.orientations(rig.transforms(bent)[0])
+    >>> nothing = FrameGrid(np.full((n, 3), np.nan), np.zeros(n, bool), np.full(n, np.inf), 160, 120, 2, np.zeros(3))
+    >>> fd = FrameData.make(nothing, np.zeros((0, 3)), np.zeros(0), preset("kinect_v1_320x240"),
+    ...                     look_at([3.0, 0, 1.0], [0, 0, 0.8]))
+    >>> r = optimize_pose_imu(rig, ch, fd, sensors=sr, q_target=target, weights=np.ones(6),
+    ...                       vis=np.zeros(300, bool), options=OptimOptions(iterations=10))
+    >>> bool(rot.angle_between(sr.orientations(rig.transforms(r.channels)[0])[1], target[1]) < 1e-3)
+    True
     """
     ch = np.array(ch0, dtype=float)
     if not np.all(np.isfinite(ch)):
@@ -202,7 +340,31 @@ def optimize_pose_imu(rig, ch0, fd: FrameData, *, sensors: SensorRig, q_target, 
 # ------------------------------------------------------------------------------------ tracker
 @dataclass
 class FusionFrame:
-    """Fusion details of one frame: which lookup won, ε, Δ, the heading, visible parts."""
+    """Fusion details of one frame: which lookup won, ε, Δ, the heading, visible parts.
+
+    Parameters
+    ----------
+    lookup : {"depth", "inertial", ""}
+        The lookup whose pose was used ("" none).
+    eps : float
+        ε (eq. 6.6, m; inf without a reference or extrema).
+    delta : float
+        Δ (eq. 6.7, rad; inf without both lookups).
+    heading : float
+        The front's yaw (rad).
+    active_parts : tuple of str
+        The visible parts whose channels were optimized.
+    db_depth, db_inertial : int
+        Database poses of the two lookups (−1 none).
+    chi_depth, chi_inertial : ndarray, shape (C,), optional
+        The placed hypotheses χ_I^DB and χ_S^DB.
+
+    Examples
+    --------
+    >>> f = FusionFrame()
+    >>> f.lookup, f.eps, f.db_depth
+    ('', inf, -1)
+    """
 
     lookup: str = ""  # "depth" | "inertial" | ""
     eps: float = np.inf
@@ -235,6 +397,32 @@ class FusionTracker:
     calibration_pose : (C,) array, optional
         The pose during the IMU calibration, with ``q_calibration`` (6, 4) the calibrated IMU
         orientations then (role order): eq. 6.1's t₀. Without them the first tracked frame is t₀.
+    q_calibration : (6, 4) array, optional
+        See ``calibration_pose``.
+    sensors : str
+        The six-sensor layout (``thesis-ch6``).
+
+    Raises
+    ------
+    ParameterError
+        An unknown lookup or heading source.
+
+    Examples
+    --------
+    A database of one pose (the body's standard pose); a frame without a person fails:
+
+    >>> from motionfusion.body import load
+    >>> from motionfusion.motion import Motion
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.posedb import build_posedb
+    >>> body = load()
+    >>> db = build_posedb([Motion(body.skeleton(), np.zeros((2, body.n_channels)), 30.0)], body, render_offset=False)
+    >>> ft = FusionTracker(body, None, db, preset("kinect_v1_320x240"), look_at([3.0, 0, 1.0], [0, 0, 0.8]))
+    >>> res, info = ft.step(np.full((240, 320), np.nan), None)
+    >>> res.failed, info.lookup, len(ft.inertial)                 # the inertial index holds the database's poses
+    (True, '', 2)
+
+    :func:`track_fused` runs it over a sequence (example there).
     """
 
     def __init__(self, body, phi, posedb: PoseDatabase, intrinsics, camera_pose,
@@ -272,6 +460,7 @@ class FusionTracker:
         self.t0 = (self.sensors.orientations(Q)[0], np.asarray(q_imu[0], float), self._front_of(pose))
 
     def imu_front(self, q_imu) -> np.ndarray:
+        """The body's horizontal front (3,) from the trunk IMU of ``q_imu`` (6, 4) (eq. 6.1)."""
         qv0, qs0, f0 = self.t0
         qv = rot.multiply(qv0, rot.multiply(rot.conjugate(qs0), q_imu[0]))
         f = rot.rotate(rot.multiply(qv, rot.conjugate(qv0)), f0)
@@ -304,7 +493,19 @@ class FusionTracker:
     def step(self, z, q_imu=None):
         """Track one depth frame (H, W) [m] with calibrated IMU orientations (6, 4) (world, role order).
 
-        Returns the depth tracker's :class:`.tracker.FrameResult` and a :class:`FusionFrame`.
+        Parameters
+        ----------
+        z : array_like, shape (H, W)
+            Depth in metres, NaN = none.
+        q_imu : array_like, shape (6, 4), optional
+            Calibrated IMU orientations (world, role order); None or NaN: depth only.
+
+        Returns
+        -------
+        result : FrameResult
+            The depth tracker's per-frame result.
+        info : FusionFrame
+            Which lookup won, ε, Δ, the heading, the active parts.
         """
         t_start = time.perf_counter()
         o, b = self.o, self.base
@@ -441,16 +642,42 @@ def track_fused(seq, body, phi, posedb: PoseDatabase, q_imu=None, *, options: Fu
         Calibrated IMU orientations at the depth frames (world, role order root, larm, rarm, lleg,
         rleg, head): :func:`.imu_calibration.apply_imu_calibration` then
         :func:`.imu_calibration.imu_at_times`. None: depth only.
-    options : FusionOptions
-    eps_ref, calibration_pose, q_calibration
+    options : FusionOptions, keyword-only
+    eps_ref, calibration_pose, q_calibration : keyword-only
         See :class:`FusionTracker`.
+    progress : bool or callable, keyword-only
+        Progress over the frames.
 
     Returns
     -------
-    TrackResult
+    result : TrackResult
         The depth tracker's result (``mode = "fusion-<lookup>[+orientation]"``) with per-frame
         fusion details in ``meta["fusion"]``: ``lookup`` (which lookup won), ``eps``, ``delta``,
         ``heading`` [rad].
+
+    Examples
+    --------
+    Two frames of the standard pose with their IMUs, the thesis's selection plus the orientation term:
+
+    >>> from motionfusion.sensors.depth_sequence import DepthSequence
+    >>> from motionfusion.body import load
+    >>> from motionfusion.motion import Motion
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.inertial import pose_sensor_orientations
+    >>> from motionfusion.tracking.posedb import build_posedb
+    >>> from motionfusion.tracking.visibility import render_visibility
+    >>> body = load()
+    >>> db = build_posedb([Motion(body.skeleton(), np.zeros((2, body.n_channels)), 30.0)], body, render_offset=False)
+    >>> intr, cam = preset("kinect_v1_320x240"), look_at([3.0, 0, 1.0], [0, 0, 0.8])
+    >>> z = render_visibility(body, None, np.zeros(body.n_channels), intr, cam).depth    # the standard pose
+    >>> q = pose_sensor_orientations(body, None, np.zeros(body.n_channels))[0]          # its six IMUs (6, 4)
+    >>> seq = DepthSequence(np.stack([z, z]), intr, rate=30.0, pose=cam)
+    >>> out = track_fused(seq, body, None, db, np.stack([q, q]), options=fusion_options("both",
+    ...                   tracker=TrackerOptions(floor=None)))
+    >>> out.mode, out.meta["fusion"]["lookup"], out.failed.tolist()
+    ('fusion-hybrid+orientation', ['inertial', 'inertial'], [False, False])
+    >>> bool(np.linalg.norm(out.joints - body.joints(), axis=-1).mean() < 0.03)            # < 3 cm
+    True
     """
     tr = FusionTracker(body, phi, posedb, seq.intrinsics, seq.pose, options, eps_ref=eps_ref,
                        calibration_pose=calibration_pose, q_calibration=q_calibration)
@@ -485,7 +712,22 @@ def track_fused(seq, body, phi, posedb: PoseDatabase, q_imu=None, *, options: Fu
 
 def add_fusion_args(sp) -> None:
     """Add ``--imu [IMU_FILE]``, ``--imu-offset S``, ``--imu-calibration JSON`` and ``--fusion`` to the
-    depth tracker's ``track`` sub-parser."""
+    depth tracker's ``track`` sub-parser.
+
+    Parameters
+    ----------
+    sp : argparse.ArgumentParser
+        The parser to extend (also ``--imu-still S``).
+
+    Examples
+    --------
+    >>> import argparse
+    >>> p = argparse.ArgumentParser()
+    >>> add_fusion_args(p)
+    >>> a = p.parse_args(["--imu", "--fusion", "both"])
+    >>> a.imu, a.fusion, a.imu_still                       # --imu without a value: the recording's /imu
+    ('', 'both', 1.0)
+    """
     sp.add_argument("--imu", nargs="?", const="", default=None, metavar="IMU_FILE",
                     help="fuse IMUs (thesis ch. 6): from the recording's /imu group (no value) or a separate IMU file")
     sp.add_argument("--imu-offset", type=float, default=None, metavar="S",
