@@ -54,7 +54,41 @@ _ARRAYS = {"channels": "rad, m", "joints": "m", "energy": "m", "energy_previous"
 
 
 def write_track(path, result: TrackResult, *, body=None, force: bool = False, sources=()) -> None:
-    """Write a :class:`TrackResult` (atomic; ``body`` also writes ``/motion``)."""
+    """Write a :class:`TrackResult` (atomic; ``body`` also writes ``/motion``).
+
+    Parameters
+    ----------
+    path : path
+        The TRACK.h5 file to write (layout in the module notes).
+    result : TrackResult
+    body : BodyModel, optional, keyword-only
+        With it the tracked channels are also written as ``/motion`` on ``body.skeleton(phi)``.
+    force : bool, keyword-only
+        Replace an existing file.
+    sources : sequence of str, keyword-only
+        Source files recorded in the container.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` exists and ``force`` is false.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> N, z = 2, np.zeros(2)
+    >>> r = TrackResult(np.zeros((N, 6)), np.zeros((N, 1, 3)), z, z, z, np.array([2, 1], np.int8), np.ones((N, 5)),
+    ...                 np.zeros((N, 5), np.int8), np.zeros((N, 5, 2)), np.zeros((N, 5, 3)), z, z > 1, z > 1,
+    ...                 z.astype(int), ["root.tx", "root.ty", "root.tz", "root.rx", "root.ry", "root.rz"], ["root"],
+    ...                 np.zeros(13), 30.0)
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> write_track(os.path.join(tmp.name, "track.h5"), r)
+    >>> back = read_track(os.path.join(tmp.name, "track.h5"))
+    >>> back.n_frames, back.rate, back.winner.tolist(), back.channel_names == r.channel_names
+    (2, 30.0, [2, 1], True)
+    >>> tmp.cleanup()
+    """
     from ..body.model import PART_NAMES
     from ..io import hdf5
 
@@ -82,7 +116,37 @@ def write_track(path, result: TrackResult, *, body=None, force: bool = False, so
 
 
 def read_track(path) -> TrackResult:
-    """Read TRACK.h5 (see the module notes)."""
+    """Read TRACK.h5 (see the module notes).
+
+    Parameters
+    ----------
+    path : path
+        A file written by :func:`write_track`.
+
+    Returns
+    -------
+    result : TrackResult
+
+    Raises
+    ------
+    FormatError
+        No ``/tracking`` group, another ``tracking_format``, or missing datasets.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from motionfusion.errors import FormatError
+    >>> from motionfusion.io import hdf5
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "other.h5")
+    >>> with hdf5.create(p) as f:
+    ...     _ = f.create_group("motion")
+    >>> try:
+    ...     read_track(p)
+    ... except FormatError as e:
+    ...     print("tracking" in str(e))
+    True
+    >>> tmp.cleanup()
+    """
     from ..io import hdf5
 
     with hdf5.open_checked(path, "tracking") as f:
