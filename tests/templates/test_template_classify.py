@@ -176,7 +176,9 @@ def test_contact_segmentation_of_jumps(shared):
     tset = tset_without_tr()
     hop = next(r for r in bundled_clips() if r["actor"] == "bd" and r["hdm05_class"] == "hopBothLegs1hops")
     s = motion_stream(load_clip_motion(hop))
-    assert classify_stream(s, tset, "contact", tau=35.0) == []  # floor hops stay below the trampoline τ
+    # the clip is cut at the push-off and the landing, both above the trampoline τ at the clip's ends
+    # (the virtual sensors' ends no longer flatten them, sensors.virtual): at most the one hop
+    assert len(classify_stream(s, tset, "contact", tau=35.0)) <= 1
     res = classify_stream(s, tset, "contact", tau=15.0, flight_below=3.0)
     assert len(res) == 1 and 0.3 < (res[0].stop - res[0].start) / s.rate < 0.8
     d = shared / "mocap_cmu_exercises"

@@ -14,7 +14,20 @@ signs continuous); at the two ends q̇ uses second-order one-sided differences a
 its neighbour (one-sided second differences amplify marker noise about fivefold). Optional smoothing
 ``smooth_hz``: a zero-phase 4th-order Butterworth low-pass (``scipy.signal.filtfilt``) applied to
 positions and quaternion components before differencing; raw second differences of 120 Hz mocap
-are dominated by marker noise above ~10 Hz. **The default is 10 Hz everywhere** —
+are dominated by marker noise above ~10 Hz. At both ends the signal is continued by the quadratic
+fitted (least squares) to its first / last half cut-off period of samples, for as many samples as
+the filter needs to settle (:func:`_settle_samples`), and the continuation is cut off again after
+filtering. A body at rest, at constant velocity or at constant acceleration thus reads the same
+at the first and last sample as in the middle (filtfilt's own padding — an odd reflection of 15
+samples, started from a constant-signal state — read 0.9 m/s² too much at the first sample of a
+1.3 m/s walk, 1.7 m/s² at the last, and flips a constant acceleration at the ends). On real clips
+the ends stay about as far from what the uncut clip reads there as before (scripted check):
+median / 95th percentile of that error at a cut clip's first sample 0.89 / 5.6 → 0.77 / 3.9 m/s²
+on HDM05 (where the half period was chosen), 2.2 / 8.6 → 2.5 / 8.0 on CMU and 1.9 / 12.1 →
+2.1 / 12.1 on Bandai Namco (30 Hz), both held out; at the last sample 1.0 / 6.2 → 0.7 / 3.9,
+2.4 / 8.8 → 2.1 / 7.4 and 1.7 / 12.7 → 1.7 / 13.0.
+
+**The low-pass default is 10 Hz everywhere** —
 :data:`DEFAULT_SMOOTH_HZ`, used by :func:`simulate_imu`, :func:`simulate_imu_from_markers`, the
 retrieval database, the templates and the CLI (``--smooth-hz 10``; ``smooth_hz=None`` or 0 /
 ``--smooth-hz 0`` turns it off). On real markers the raw second differences double the hip's
@@ -90,17 +103,40 @@ def _first_derivative(x: np.ndarray, dt: float) -> np.ndarray:
     return np.gradient(x, dt, axis=0, edge_order=2)
 
 
+def _settle_samples(a) -> int:
+    """Samples the filter with denominator ``a`` needs for its slowest pole to decay to 1e-13."""
+    r = float(np.max(np.abs(np.roots(a))))
+    return int(np.ceil(np.log(1e-13) / np.log(r)))
+
+
+def _quadratic_continuation(y: np.ndarray, k: int, pad: int) -> np.ndarray:
+    """``y`` (n, c) with ``pad`` samples before and after it from the quadratics fitted (least
+    squares) to its first and last ``k`` samples (3 ≤ k ≤ n)."""
+    t = np.arange(k, dtype=float)
+    fit = np.linalg.pinv(np.stack([np.ones(k), t, t * t], axis=1))  # (3, k): coefficients at sample 0
+    j = np.arange(1, pad + 1, dtype=float)
+    out_of = np.stack([np.ones(pad), -j, j * j], axis=1)            # j samples beyond the end
+    head = (out_of @ (fit @ y[:k]))[::-1]
+    tail = out_of @ (fit @ y[::-1][:k])
+    return np.concatenate([head, y, tail])
+
+
 def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     """Zero-phase Butterworth low-pass along time; every NaN-free run of every sensor (axis 1,
-    when ``x`` is (N, S, c)) is filtered on its own, runs under 4 samples are left as they are."""
+    when ``x`` is (N, S, c)) is filtered on its own, runs under 4 samples are left as they are.
+    The ends are continued by quadratics (module docstring), so polynomials up to degree 2 pass
+    unchanged up to the first and last sample."""
     if not 0 < cutoff < rate / 2:
         raise ParameterError(f"smooth_hz must lie in (0, {rate / 2:.6g}) for a {rate:.6g} Hz stream, got {cutoff:g} "
                              "(--smooth-hz 0 turns the low-pass off)")
     b, a = signal.butter(4, cutoff / (rate / 2))
+    pad = _settle_samples(a)
+    fit_len = max(3, int(round(rate / (2 * cutoff))))  # half a cut-off period
 
     def filt(y):
-        padlen = min(3 * max(len(a), len(b)), y.shape[0] - 1)
-        return signal.filtfilt(b, a, y, axis=0, padlen=padlen)
+        n = y.shape[0]
+        ext = _quadratic_continuation(y.reshape(n, -1), min(n, fit_len), pad)
+        return signal.filtfilt(b, a, ext, axis=0, padtype=None)[pad:pad + n].reshape(y.shape)
 
     if np.all(np.isfinite(x)):
         return filt(x)
@@ -170,8 +206,7 @@ def chunk_overlap(rate: float, smooth_hz: float | None) -> int:
     if not 0 < smooth_hz < rate / 2:
         return 4  # _lowpass raises the error
     b, a = signal.butter(4, smooth_hz / (rate / 2))
-    r = float(np.max(np.abs(np.roots(a))))
-    return 4 + 3 * max(len(a), len(b)) + 2 * int(np.ceil(np.log(1e-13) / np.log(r)))
+    return 4 + 3 * max(len(a), len(b)) + 2 * _settle_samples(a)
 
 
 def _imu_arrays(q, p, rate, smooth_hz, gravity, earth_field) -> dict:
