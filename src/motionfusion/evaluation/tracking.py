@@ -66,8 +66,32 @@ def _bone_lookup(names):
 def semantic_joints(bone_names, positions, rotations=None):
     """Semantic joints of a skeleton's joint positions (N, B, 3) [and rotations (N, B, 4)].
 
-    Returns (names (J,), positions (N, J, 3), rotations (N, J, 4) or None) for the
-    :data:`SEMANTIC_JOINTS` the skeleton has (by ASF name, or the CMU rig name).
+    Parameters
+    ----------
+    bone_names : sequence of str, shape (B,)
+        The skeleton's bones (ASF names, or the CMU rig names of the body model).
+    positions : array_like, shape (N, B, 3)
+        Joint positions (m).
+    rotations : array_like, shape (N, B, 4), optional
+        Bone world rotations.
+
+    Returns
+    -------
+    names : list of str
+        The J semantic joints the skeleton has, in :data:`SEMANTIC_JOINTS` order.
+    positions : ndarray, shape (N, J, 3)
+    rotations : ndarray, shape (N, J, 4) or None
+
+    Raises
+    ------
+    ParameterError
+        The skeleton has none of the semantic joints.
+
+    Examples
+    --------
+    >>> names, P, Q = semantic_joints(["root", "lowerback", "head", "lfemur", "xyz"], np.zeros((2, 5, 3)))
+    >>> names, P.shape, Q
+    (['lower_back', 'head', 'lhip'], (2, 3, 3), None)
     """
     look = _bone_lookup(list(bone_names))
     pick = [(s, look[a]) for s, a in SEMANTIC_JOINTS if a in look]
@@ -80,7 +104,31 @@ def semantic_joints(bone_names, positions, rotations=None):
 
 
 def local_offsets(tracked, truth, truth_q) -> np.ndarray:
-    """o_j = mean_t R_j(t)ᵀ (p̂_j(t) − p_j(t)) over the frames where both are finite, (J, 3)."""
+    """o_j = mean_t R_j(t)ᵀ (p̂_j(t) − p_j(t)) over the frames where both are finite, (J, 3).
+
+    Parameters
+    ----------
+    tracked : array_like, shape (N, J, 3)
+        Tracked joint positions p̂ (m; NaN for failed frames).
+    truth : array_like, shape (N, J, 3)
+        Ground-truth joint positions p.
+    truth_q : array_like, shape (N, J, 4)
+        Ground-truth bone world rotations R_j(t).
+
+    Returns
+    -------
+    offsets : ndarray, shape (J, 3)
+        The mean displacement in each ground-truth bone's local frame (m).
+
+    Examples
+    --------
+    A 2 cm offset along world +y on bones turned 90° about z is +x in their frame:
+
+    >>> from motionfusion import rotations as rot
+    >>> truth, q = np.zeros((3, 1, 3)), np.tile(rot.from_axis_angle([0, 0, 1], np.pi / 2), (3, 1, 1))
+    >>> np.round(local_offsets(truth + [0.0, 0.02, 0.0], truth, q), 6).tolist()
+    [[0.02, 0.0, 0.0]]
+    """
     d = np.asarray(tracked, float) - np.asarray(truth, float)
     loc = rot.rotate(rot.conjugate(np.asarray(truth_q, float)), d)
     return np.nanmean(np.where(np.isfinite(loc), loc, np.nan), axis=0)
@@ -89,8 +137,33 @@ def local_offsets(tracked, truth, truth_q) -> np.ndarray:
 def joint_errors(tracked, truth, truth_q=None, *, normalize: bool = True) -> np.ndarray:
     """Per-frame, per-joint errors (N, J) in metres (NaN where either side is missing).
 
-    ``tracked``, ``truth`` (N, J, 3); ``truth_q`` (N, J, 4) the ground-truth bones' world rotations
-    (needed for ``normalize``, the local offset normalization of §5.3.2).
+    Parameters
+    ----------
+    tracked : array_like, shape (N, J, 3)
+        Tracked joint positions (m).
+    truth : array_like, shape (N, J, 3)
+        Ground-truth joint positions.
+    truth_q : array_like, shape (N, J, 4), optional
+        The ground-truth bones' world rotations (needed for ``normalize``).
+    normalize : bool, keyword-only
+        Subtract the local offsets o_j first (§5.3.2, :func:`local_offsets`).
+
+    Returns
+    -------
+    errors : ndarray, shape (N, J)
+        ‖p̃_j − p_j‖ in metres.
+
+    Raises
+    ------
+    ParameterError
+        Shapes differ, or ``normalize`` without ``truth_q``.
+
+    Examples
+    --------
+    >>> truth, q = np.zeros((2, 1, 3)), np.tile([1.0, 0, 0, 0], (2, 1, 1))
+    >>> tracked = truth + np.array([[[0.01, 0, 0]], [[0.03, 0, 0]]])      # 1 and 3 cm off, 2 cm on average
+    >>> joint_errors(tracked, truth, normalize=False).round(6).tolist(), joint_errors(tracked, truth, q).round(6).tolist()
+    ([[0.01], [0.03]], [[0.01], [0.01]])
     """
     P = np.asarray(tracked, float)
     T = np.asarray(truth, float)
@@ -105,7 +178,41 @@ def joint_errors(tracked, truth, truth_q=None, *, normalize: bool = True) -> np.
 
 
 def foreground_points(depth, intrinsics, pose, *, floor_distance: float = 0.04, rng=None, plane=None):
-    """World points (M, 3) of the foreground of one frame (measured, above the floor plane) and the plane."""
+    """World points (M, 3) of the foreground of one frame (measured, above the floor plane) and the plane.
+
+    Parameters
+    ----------
+    depth : array_like, shape (H, W)
+        Depth in metres, NaN = none.
+    intrinsics : CameraIntrinsics
+    pose : CameraPose
+        Camera → world.
+    floor_distance : float, keyword-only
+        Points closer to the floor plane are removed (m).
+    rng : numpy.random.Generator, optional, keyword-only
+        For the RANSAC floor fit.
+    plane : (ndarray, float) or False, optional, keyword-only
+        A floor plane from an earlier frame (False: none in view); default: fit one (needs > 500
+        points and a pose).
+
+    Returns
+    -------
+    points : ndarray, shape (M, 3)
+        World points (m).
+    plane : (ndarray, float), False or None
+        The floor plane used (normal, offset), False if none was found.
+
+    Examples
+    --------
+    >>> from motionfusion.body import load
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.visibility import render_visibility
+    >>> body, intr, cam = load(), preset("kinect_v1_320x240"), look_at([3.0, 0, 1.0], [0, 0, 0.8])
+    >>> z = render_visibility(body, None, np.zeros(body.n_channels), intr, cam).depth   # a body, no floor
+    >>> pts, plane = foreground_points(z, intr, cam)
+    >>> len(pts) == int(np.isfinite(z).sum()), plane
+    (True, False)
+    """
     from ..sensors.depth import depth_to_points, fit_plane_ransac, plane_distance
 
     pts = depth_to_points(depth, intrinsics, pose, flat=True)
@@ -124,8 +231,37 @@ def foreground_points(depth, intrinsics, pose, *, floor_distance: float = 0.04, 
 def surface_errors(points_per_frame, vertices, faces, *, quantile: float = 0.97, k: int = 8):
     """Surface error per frame: the ``quantile`` of the distances of the foreground points to the mesh.
 
-    ``points_per_frame`` list of (M_t, 3); ``vertices`` (N, P, 3) the tracked mesh per frame
-    (NaN frames give NaN); ``faces`` (F, 3). Returns (N,) metres.
+    Parameters
+    ----------
+    points_per_frame : sequence of ndarray, shape (M_t, 3)
+        Foreground points of each frame (m).
+    vertices : array_like, shape (N, P, 3)
+        The tracked mesh per frame (a frame with NaN vertices gives NaN).
+    faces : array_like of int, shape (F, 3)
+    quantile : float, keyword-only
+        The quantile of the distance map (thesis: 97 %).
+    k : int, keyword-only
+        Nearest vertices whose triangles are searched.
+
+    Returns
+    -------
+    errors : ndarray, shape (N,)
+        Metres; NaN for frames without points or mesh.
+
+    Examples
+    --------
+    The body's points against its own mesh, and against the mesh lifted by 2 cm:
+
+    >>> from motionfusion.body import load
+    >>> from motionfusion.sensors.depth_camera import look_at, preset
+    >>> from motionfusion.tracking.visibility import render_visibility
+    >>> body, intr, cam = load(), preset("kinect_v1_320x240"), look_at([3.0, 0, 1.0], [0, 0, 0.8])
+    >>> V = body.pose(None, np.zeros(body.n_channels)).vertices
+    >>> pts = foreground_points(render_visibility(body, None, np.zeros(body.n_channels), intr, cam, vertices=V).depth,
+    ...                         intr, cam)[0]
+    >>> e = surface_errors([pts, pts, np.zeros((0, 3))], np.stack([V, V + [0, 0, 0.02], V]), body.decimated.faces)
+    >>> bool(e[0] < 1e-9), bool(0.005 < e[1] <= 0.02), bool(np.isnan(e[2]))
+    (True, True, True)
     """
     from scipy.spatial import cKDTree
 
@@ -155,24 +291,52 @@ def evaluate_tracking(track, truth_joints, truth_q, truth_bone_names, *, body=No
     Parameters
     ----------
     track : TrackResult
-    truth_joints : (N, B', 3) ground-truth joint positions at the track's frames (world frame).
-    truth_q : (N, B', 4) ground-truth bone world rotations.
-    truth_bone_names : (B',) bone names of the truth skeleton.
-    body : BodyModel, optional
+    truth_joints : array_like, shape (N, B', 3)
+        Ground-truth joint positions at the track's frames (world frame, m).
+    truth_q : array_like, shape (N, B', 4)
+        Ground-truth bone world rotations.
+    truth_bone_names : sequence of str, shape (B',)
+        Bone names of the truth skeleton.
+    body : BodyModel, optional, keyword-only
         Needed (with ``depth``) for the surface error: the tracked mesh.
-    depth : DepthSequence, optional
+    depth : DepthSequence, optional, keyword-only
         The tracked depth frames (the foreground points of the distance maps).
-    normalize : bool, optional
+    normalize : bool, optional, keyword-only
         Local offset normalization; default: on unless the truth skeleton is the tracker's
         (same bone names and count).
+    progress : bool or callable, keyword-only
+        Progress over the distance maps.
 
     Returns
     -------
-    dict
+    figures : dict
         ``joint_error_mm`` (mean over joints and tracked frames), ``per_joint_mm`` {joint: mm},
         ``surface_error_q97_mm`` (mean over frames, NaN without depth), ``frames``,
         ``failed_frames``, ``lost_frames``, ``normalized``, and per-frame lists
-        ``joint_error_per_frame_mm``, ``surface_error_per_frame_mm``, ``winner``.
+        ``joint_error_per_frame_mm``, ``surface_error_per_frame_mm``, ``winner``; also ``joints``
+        (the semantic joints compared), ``winner_counts`` and ``rate``.
+
+    Raises
+    ------
+    ParameterError
+        The truth has fewer frames than the track.
+
+    Examples
+    --------
+    A track of the body's standard pose 1 cm off along x, against the truth on the same skeleton:
+
+    >>> from motionfusion.body import load
+    >>> from motionfusion.tracking.tracker import TrackResult
+    >>> body, N, z = load(), 2, np.zeros(2)
+    >>> Q, P = body.skeleton().forward_kinematics(np.zeros((N, body.n_channels)))
+    >>> tr = TrackResult(np.zeros((N, body.n_channels)), P + [0.01, 0, 0], z, z, z, np.array([2, 1], np.int8),
+    ...                  np.ones((N, 5)), np.full((N, 5), -2, np.int8), np.zeros((N, 5, 2)), np.zeros((N, 5, 3)), z,
+    ...                  z > 1, z > 1, z.astype(int), body.channel_names, body.bone_names, np.zeros(body.n_shape), 30.0)
+    >>> r = evaluate_tracking(tr, P, Q, body.bone_names)
+    >>> r["joint_error_mm"], r["normalized"], len(r["joints"]), r["winner_counts"]["database"]
+    (10.0, False, 20, 1)
+    >>> evaluate_tracking(tr, P, Q, body.bone_names, normalize=True)["joint_error_mm"]   # a constant offset
+    0.0
     """
     from ..progress import track as _progress
     from ..tracking.tracker import WINNERS
