@@ -213,17 +213,19 @@ def orientation_term(sensors: SensorRig, Q, A, dof_bone, dof_kind, desc, cols, q
     Parameters
     ----------
     sensors : SensorRig
-    Q : (B, 4) array
-        Bone world rotations of the current pose; ``A`` (D, 3) the DOFs' world axes
-        (:meth:`.optimize.BodyRig.transforms`).
-    dof_bone, dof_kind : (D,) int
-        Bone and kind (0 revolving) of every DOF; ``desc`` (B, B) with desc[b, c] = 1 if bone c is
-        b or below b.
-    cols : (k,) int
+    Q : array_like, shape (B, 4)
+        Bone world rotations of the current pose (:meth:`.optimize.BodyRig.transforms`).
+    A : array_like, shape (D, 3)
+        The DOFs' world axes at that pose.
+    dof_bone, dof_kind : array_like of int, shape (D,)
+        Bone and kind (0 revolving) of every DOF.
+    desc : array_like, shape (B, B)
+        ``desc[b, c] = 1`` if bone c is b or below b.
+    cols : array_like of int, shape (k,)
         The DOFs optimized.
-    q_target : (6, 4) array
+    q_target : array_like, shape (6, 4)
         Calibrated IMU orientations (virtual-sensor equivalent, world), role order.
-    weights : (6,) array
+    weights : array_like, shape (6,)
         w_b per sensor; NaN sensors are switched off.
 
     Returns
@@ -383,7 +385,7 @@ class FusionTracker:
     Parameters
     ----------
     body : BodyModel
-    phi : (R,) array or None
+    phi : array_like, shape (R,), or None
         Shape of the tracked person.
     posedb : PoseDatabase
         The depth tracker's database for the same φ (:func:`.posedb.build_posedb`); the inertial
@@ -391,15 +393,15 @@ class FusionTracker:
     intrinsics, camera_pose
         The depth camera (camera → world).
     options : FusionOptions
-    eps_ref : (5,) array, optional
+    eps_ref : array_like, shape (5,), optional, keyword-only
         ε̄ of the subject (:func:`.inertial.extrema_reference`); without it ε = +inf, so the hybrid
         selection always takes the inertial lookup.
-    calibration_pose : (C,) array, optional
+    calibration_pose : array_like, shape (C,), optional, keyword-only
         The pose during the IMU calibration, with ``q_calibration`` (6, 4) the calibrated IMU
         orientations then (role order): eq. 6.1's t₀. Without them the first tracked frame is t₀.
-    q_calibration : (6, 4) array, optional
+    q_calibration : array_like, shape (6, 4), optional, keyword-only
         See ``calibration_pose``.
-    sensors : str
+    sensors : str, keyword-only
         The six-sensor layout (``thesis-ch6``).
 
     Raises
@@ -638,7 +640,7 @@ def track_fused(seq, body, phi, posedb: PoseDatabase, q_imu=None, *, options: Fu
     seq : DepthSequence
     body, phi, posedb
         As for :func:`.tracker.track`.
-    q_imu : (N, 6, 4) array, optional
+    q_imu : array_like, shape (N, 6, 4), optional
         Calibrated IMU orientations at the depth frames (world, role order root, larm, rarm, lleg,
         rleg, head): :func:`.imu_calibration.apply_imu_calibration` then
         :func:`.imu_calibration.imu_at_times`. None: depth only.
