@@ -110,15 +110,10 @@ def evaluate_shape(body, phi, truth_vertices, *, compensate: bool = True, iterat
 
     Parameters
     ----------
-    body : BodyModel
-    phi : array_like, shape (R,) or None
-        The fitted shape (raw PCA coefficients; None: the mean body).
-    truth_vertices : array_like, shape (P, 3)
-        The true body's full rest mesh (model vertex order), metres.
-    compensate : bool, keyword-only
-        Compensate the pose with φ fixed first (the thesis's protocol).
-    iterations : int, keyword-only
-        LM iterations of the compensation.
+    body, phi, truth_vertices
+        As in :func:`vertex_errors`; ``truth_vertices`` is the true body's full rest mesh.
+    compensate, iterations : keyword-only
+        As in :func:`vertex_errors` (pose compensation first, as in the thesis).
 
     Returns
     -------

@@ -192,13 +192,15 @@ def rank_matches(db: Database, delta, start, K: int, top: int | None = 10, max_c
 
     Examples
     --------
+    A hand-made Δ with three finite ends; the one at 305 lies within half a query length of the
+    better one at 300 and is excluded:
+
     >>> from motionfusion.retrieval.database import bundled_database
-    >>> db = Database(bundled_database())          # clips GF, GF, EK (frames 235–287), EK
-    >>> X = db.features("ghat", 240, 280)          # 0.8 s of the first EK clip as the query
-    >>> delta, start = distance_function(db, X, "ghat")
-    >>> best = rank_matches(db, delta, start, len(X), top=2)[0]
-    >>> best.rank, best.start, best.end, best.label, round(best.cost, 6)
-    (1, 240, 279, 'EK', 0.0)
+    >>> db = Database(bundled_database())          # clips GF 0–100, GF 101–234, EK 235–287, EK 288–365
+    >>> delta = np.full(db.n_frames, np.inf); delta[[50, 300, 305]] = [0.2, 0.1, 0.15]
+    >>> ms = rank_matches(db, delta, np.arange(db.n_frames) - 10, K=20)
+    >>> [(m.rank, m.label, m.clip, m.start, m.end) for m in ms]
+    [(1, 'EK', 3, 290, 300), (2, 'GF', 0, 40, 50)]
     >>> db.close()
     """
     if top is not None and int(top) < 1:

@@ -63,10 +63,8 @@ def write_track(path, result: TrackResult, *, body=None, force: bool = False, so
     result : TrackResult
     body : BodyModel, optional, keyword-only
         With it the tracked channels are also written as ``/motion`` on ``body.skeleton(phi)``.
-    force : bool, keyword-only
-        Replace an existing file.
-    sources : sequence of str, keyword-only
-        Source files recorded in the container.
+    force, sources : keyword-only
+        Replace an existing file; the source files to record (:func:`motionfusion.io.hdf5.create`).
 
     Raises
     ------
@@ -142,8 +140,8 @@ def read_track(path) -> TrackResult:
     ...     _ = f.create_group("motion")
     >>> try:
     ...     read_track(p)
-    ... except FormatError as e:
-    ...     print("tracking" in str(e))
+    ... except FormatError as err:
+    ...     print("tracking" in str(err))
     True
     >>> tmp.cleanup()
     """

@@ -508,6 +508,9 @@ def write_posedb(path, db: PoseDatabase, *, force: bool = False, sources=()) -> 
     >>> with h5py.File(p) as f:
     ...     int(f["posedb"].attrs["n_poses"]), f["posedb/effectors"].attrs["units"]
     (2, 'm')
+    >>> back = read_posedb(p, kdtree="scipy")                                  # and back
+    >>> np.array_equal(back.effectors, e), back.channel_names == names, int(back.query(e[1].ravel())[1][0])
+    (True, True, 1)
     >>> tmp.cleanup()
     """
     from ..io import hdf5
@@ -552,16 +555,19 @@ def read_posedb(path, *, kdtree: str = "auto") -> PoseDatabase:
 
     Examples
     --------
+    A container without ``/posedb`` is refused (a round trip is in :func:`write_posedb`):
+
     >>> import os, tempfile
-    >>> names = ["root.tx", "root.ty", "root.tz", "root.rx", "root.ry", "root.rz"]     # a root-only body
-    >>> e = np.zeros((2, 5, 3)); e[:, 0, 2] = 0.7; e[1] += 0.1                           # two poses
-    >>> db = PoseDatabase(np.zeros((2, 6)), e, np.tile([0.1, 0, -0.2], (2, 1)), np.zeros(2), np.zeros(2, int),
-    ...                   ["clip"], names, np.zeros(13), 30.0, np.arange(5), np.full(6, -np.inf), np.full(6, np.inf))
-    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "posedb.h5")
-    >>> write_posedb(p, db)
-    >>> back = read_posedb(p, kdtree="scipy")
-    >>> np.array_equal(back.effectors, e), back.channel_names == names, int(back.query(e[1].ravel())[1][0])
-    (True, True, 1)
+    >>> from motionfusion.errors import FormatError
+    >>> from motionfusion.io import hdf5
+    >>> tmp = tempfile.TemporaryDirectory(); p = os.path.join(tmp.name, "track.h5")
+    >>> with hdf5.create(p) as f:
+    ...     _ = f.create_group("tracking")
+    >>> try:
+    ...     read_posedb(p)
+    ... except FormatError as err:
+    ...     print("posedb" in str(err))
+    True
     >>> tmp.cleanup()
     """
     from ..io import hdf5
