@@ -98,6 +98,28 @@ def test_axis_angle_and_rotation_vector_equal_rotations():
     np.testing.assert_allclose(np.linalg.norm(ex, axis=1), 1.0, atol=TOL)
 
 
+@numba.njit
+def _skin_all(V, idx, w, R, t):
+    out = np.empty((V.shape[0], 6))
+    for p in range(V.shape[0]):
+        out[p, 0], out[p, 1], out[p, 2] = QK.skin_point(V, p, idx, w, R, t, True)
+        out[p, 3], out[p, 4], out[p, 5] = QK.skin_point(V, p, idx, w, R, t, False)
+    return out
+
+
+def test_skin_point_is_the_weighted_blend_of_the_bone_transforms():
+    B, K = 12, 4
+    V = rng.normal(size=(N, 3))
+    idx = rng.integers(0, B, (N, K))
+    w = rng.random((N, K))
+    w[rng.random((N, K)) < 0.3] = 0.0  # skipped, and a vertex may have no weight at all
+    R, t = rot.to_matrix(unit_quats(B)), rng.normal(size=(B, 3))
+    got = _skin_all(V, idx, w, R, t)
+    moved = np.einsum("nkij,nj->nki", R[idx], V)
+    np.testing.assert_allclose(got[:, :3], np.einsum("nk,nki->ni", w, moved + t[idx]), rtol=0, atol=TOL_V)
+    np.testing.assert_allclose(got[:, 3:], np.einsum("nk,nki->ni", w, moved), rtol=0, atol=TOL_V)
+
+
 # ----------------------------------------------------------------------------- forward kinematics
 def fk_twin(ch, parents, offsets, rest_q, dof_ptr, dof_kind, dof_axis, dof_channel):
     """Plain-Python twin of ``fk_axes``: a bone's joint is P[parent] + Q[parent][r_b], its rotation

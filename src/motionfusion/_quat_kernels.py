@@ -15,6 +15,7 @@ quaternions (w, x, y, z), passed and returned as four scalars so that nothing is
 * :func:`qmatrix` — the 3 × 3 rotation matrix, row by row;
 * :func:`mat_apply`, :func:`rigid_apply`, :func:`cross` — R_b v and R_b v + t_b for bone b of
   stacked skinning transforms (linear blend skinning and its Jacobians), a × b;
+  :func:`skin_point` — the weighted blend of one vertex (or normal) over its bones;
 * :func:`fk_pose_into` — forward kinematics of one pose of a chain (parents first, a joint
   ``(q_b, r_b)`` followed by its DOFs in product order, as :class:`motionfusion.skeleton.Skeleton`),
   optionally with every DOF's world axis and pivot; :func:`fk_axes` allocates its outputs.
@@ -126,6 +127,30 @@ def rigid_apply(R, t, b, x, y, z):
     """R[b] v + t[b], the skinning transform x ↦ R_b x + t_b of bone b (R (B, 3, 3), t (B, 3))."""
     rx, ry, rz = mat_apply(R, b, x, y, z)
     return rx + t[b, 0], ry + t[b, 1], rz + t[b, 2]
+
+
+@numba.njit(inline="always")
+def skin_point(V, p, idx, w, R, t, translate):
+    """Linear blend skinning of point p: Σ_k w[p, k] (R_b V[p] + t_b) over its bones b = idx[p, k]
+    (zero weights skipped, k in order); without ``translate`` (a constant) the rotations only,
+    as for normals (``t`` is then not read)."""
+    vx, vy, vz = V[p, 0], V[p, 1], V[p, 2]
+    x = 0.0
+    y = 0.0
+    z = 0.0
+    for k in range(idx.shape[1]):
+        ww = w[p, k]
+        if ww == 0.0:
+            continue
+        b = idx[p, k]
+        if translate:
+            rx, ry, rz = rigid_apply(R, t, b, vx, vy, vz)
+        else:
+            rx, ry, rz = mat_apply(R, b, vx, vy, vz)
+        x += ww * rx
+        y += ww * ry
+        z += ww * rz
+    return x, y, z
 
 
 @numba.njit(inline="always")

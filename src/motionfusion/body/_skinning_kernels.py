@@ -6,7 +6,7 @@
   eq. 5.10 (:func:`~motionfusion.body.model.skin_normals`).
 
 Both are one loop (:func:`_blend`, inlined with constant flags so each compiles without the
-branches of the other; R_b x + t_b is the shared :func:`motionfusion._quat_kernels.rigid_apply`).
+branches of the other; the blend of one vertex is the shared :func:`motionfusion._quat_kernels.skin_point`).
 They take contiguous float64 arrays and int32 bone indices (the wrappers convert); zero weights
 are skipped. The plain-Python twins are in
 ``tests/body/test_body_model.py``. Shapes: N frames, P vertices, B bones, K weights per vertex.
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .._quat_kernels import mat_apply, rigid_apply
+from .._quat_kernels import skin_point
 
 
 @numba.njit(inline="always", fastmath=False)
@@ -25,28 +25,12 @@ def _blend(V, idx, w, R, t, translate, normalize):
     (N, B, 3, 3) and, if ``translate``, the translations ``t`` (N, B, 3); returns (N, P, 3)."""
     N = R.shape[0]
     P = V.shape[0]
-    K = idx.shape[1]
     out = np.empty((N, P, 3))
     for n in range(N):
         Rn = R[n]
         tn = t[n]
         for p in range(P):
-            vx, vy, vz = V[p, 0], V[p, 1], V[p, 2]
-            x = 0.0
-            y = 0.0
-            z = 0.0
-            for k in range(K):
-                ww = w[p, k]
-                if ww == 0.0:
-                    continue
-                b = idx[p, k]
-                if translate:
-                    rx, ry, rz = rigid_apply(Rn, tn, b, vx, vy, vz)
-                else:
-                    rx, ry, rz = mat_apply(Rn, b, vx, vy, vz)
-                x += ww * rx
-                y += ww * ry
-                z += ww * rz
+            x, y, z = skin_point(V, p, idx, w, Rn, tn, translate)
             if normalize:
                 s = np.sqrt(x * x + y * y + z * z)
                 x /= s

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .._quat_kernels import cross, mat_apply, rigid_apply
+from .._quat_kernels import cross, mat_apply, rigid_apply, skin_point
 
 
 class PosedJacobianParams(NamedTuple):
@@ -91,19 +91,9 @@ def posed_jacobian(prm: PosedJacobianParams):
 @numba.njit(cache=True)
 def _posed_positions(rest, skin_index, skin_weight, R, t, subset):
     n = subset.shape[0]
-    K = skin_index.shape[1]
-    X = np.zeros((n, 3))
+    X = np.empty((n, 3))
     for s in range(n):
-        p = subset[s]
-        for k in range(K):
-            w = skin_weight[p, k]
-            if w == 0.0:
-                continue
-            c = skin_index[p, k]
-            ux, uy, uz = rigid_apply(R, t, c, rest[p, 0], rest[p, 1], rest[p, 2])
-            X[s, 0] += w * ux
-            X[s, 1] += w * uy
-            X[s, 2] += w * uz
+        X[s, 0], X[s, 1], X[s, 2] = skin_point(rest, subset[s], skin_index, skin_weight, R, t, True)
     return X
 
 
