@@ -23,10 +23,14 @@ quaternions (w, x, y, z), passed and returned as four scalars so that nothing is
 Why our own and not a library: these run inside other numba kernels, one scalar at a time
 (numpy-quaternion and scipy's Rotation work on arrays from Python and cannot be called there).
 
-Every helper is ``inline="always"``: numba pastes it into the calling kernel before type
-inference, so the caller's options apply (``fastmath``, ``error_model``) and the compiled code
-is the one a copy written in the caller gave — same operations in the same order, same results
-to the bit, same speed (a real call would pass the arrays of :func:`fk_pose_into` as structs).
+Every helper but :func:`fk_axes` is ``inline="always"``: numba pastes it into the calling kernel
+before type inference, so the caller's options apply (``fastmath``, ``error_model``) and the
+compiled code is the one a copy written in the caller gave — same operations in the same order,
+same results to the bit, same speed (a real call would pass the arrays of :func:`fk_pose_into` as
+structs). One change of order came with the merge: the skeleton's FK composed a bone's local
+transform first, q_p ∘ (q_b ∘ dofs), while :func:`fk_pose_into` composes from the parent on,
+(q_p ∘ q_b) ∘ dofs, as the trackers' FK did — equal in exact arithmetic, ≤ 4e-15 apart in floating
+point on random chains.
 
 Caching: numba's on-disk cache of a kernel is keyed to the kernel's own file only, so after
 editing this module delete the stale caches (``find src -name '*.nbi' -delete``) or the rooms'
