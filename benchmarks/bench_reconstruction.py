@@ -7,7 +7,12 @@ Protocol
   clips) are the test input: virtual sensors simulated on that actor's own skeleton, low-passed
   at 10 Hz, the noise model on (``NoiseModel()``: white noise, turn-on bias, bias walk), and the
   orientations *re-estimated by our filter* (``orient_stream(..., "ours")`` on the noisy
-  acc/gyr/mag) — the exact virtual orientations are never used on the test side. Output on the
+  acc/gyr/mag) — the exact virtual orientations are never used on the test side. Each test
+  recording starts with ``--lead-in`` (3 s) of rest in the clip's first pose, as IMU recordings
+  start with the subject standing still (Xsens' N-pose, DIP's calibration): sensors and filter
+  run through it, and it is cut before the reconstruction (``simulate_layout(lead_in=…)``). The
+  ``*_cold`` rows start the filter at the clip's first frame instead (the HDM05 cuts begin in
+  mid-movement, so a cold filter is 17° off in relative orientation and 7° in inclination). Output on the
   held-out actor's skeleton (the peers use the true body shape too). Evaluation subsample: the
   first ``--max-frames`` frames (default 150 = 2.5 s) of each test clip.
 * Variants, all in the same code: 4 accelerometers at wrists and ankles (``tautges2011``) with
@@ -25,9 +30,14 @@ Protocol
   knee, ankle, elbow and wrist against their markers are reported after a per-frame rotation
   about the vertical and translation. No peer exists for this figure.
 
-Tuning: the prior weights (``ReconstructionParams`` defaults) were chosen on fold ``bd`` of the
-v_a variant (a 3×2×2 grid, take-1 clips) and are used unchanged for every other fold, variant and
-data set. Timings run on one core (``sched_setaffinity``) of a machine shared with other jobs.
+Tuning: the prior weights (``ReconstructionParams`` defaults) were chosen on fold ``bd`` (take-1
+clips, 3 s lead-in; n_synth, σ_reg, σ_vel, σ_acc, σ_ctrl, K, window looked at for v_a, v_ĝ and
+the 6-IMU variant) and are used unchanged for every other fold, variant and data set; the
+``w/o bd`` column (``joint_position_error_cm_untuned``) is the mean over the four folds nothing
+was chosen on — that is the figure to quote. ``oracle_kb_frame`` is a bound, not a method: per
+test frame the knowledge-base frame nearest to the *true* pose, i.e. the best any retrieval of
+whole frames could do with this knowledge base. Timings run on one core (``sched_setaffinity``)
+of a machine shared with other jobs.
 
 ``python benchmarks/bench_reconstruction.py [--max-frames 150] [--quick]`` — JSON on the last line.
 """
@@ -101,13 +111,27 @@ def _aggregate(rows):
     return {k: float(np.sum(f * np.array([r[k] for r in rows])) / f.sum()) for k in METRICS} | {"frames": int(f.sum())}
 
 
+def oracle_frame_motion(prepared, rate, truth):
+    """A bound, not a method: per truth frame the knowledge-base frame closest to it in root-aligned
+    joint positions (the evaluation's alignment), i.e. the best any frame-retrieval can return."""
+    from motionfusion.evaluation.motion import root_aligned
+    from motionfusion.motion import Motion
+
+    kbm = Motion(prepared.skeleton, prepared.channels, rate)
+    Pk = root_aligned(kbm)[0].reshape(kbm.n_frames, -1)
+    Pt = root_aligned(truth)[0].reshape(truth.n_frames, -1)
+    d2 = np.einsum("ij,ij->i", Pt, Pt)[:, None] - 2 * Pt @ Pk.T + np.einsum("ij,ij->i", Pk, Pk)[None]
+    return Motion(prepared.skeleton, prepared.channels[np.argmin(d2, axis=1)], rate, name="oracle frames")
+
+
 def run_loao(kb, groups, tests_by_group, variants, max_frames, label, tuned_on=None):
     """Leave-one-group-out over ``groups``: kb clips of the group are removed, its test clips reconstructed.
 
     With ``tuned_on`` (the group the defaults were chosen on) every variant also gets
     ``joint_position_error_cm_untuned``: the mean over the other groups' folds only."""
     per_var = {v: [] for v in variants}
-    groups_of = {v: [] for v in list(variants) + ["mean_pose"]}
+    groups_of = {v: [] for v in list(variants) + ["mean_pose", "oracle_kb_frame"]}
+    per_var["oracle_kb_frame"] = []
     per_var["mean_pose"] = []
     secs = {v: [] for v in variants}
     for g in groups:
@@ -134,6 +158,8 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label, tuned_on=N
             mp = mean_pose_motion(sub, truth.n_frames, prepared=prepared)
             per_var["mean_pose"].append(motion_errors(mp, truth))
             groups_of["mean_pose"].append(g)
+            per_var["oracle_kb_frame"].append(motion_errors(oracle_frame_motion(prepared, sub.rate, truth), truth))
+            groups_of["oracle_kb_frame"].append(g)
             for v in variants:
                 lay, feat, _ = VARIANTS[v]
                 key = lay + OTHER_Q.get(v, "")
@@ -286,11 +312,11 @@ def index_timing(kb, n_queries=300, k=64):
         row = {"dims": int(X.shape[1]), "frames": int(len(X))}
         for name in ("kdtree", "pykdtree", "brute"):
             rec = Reconstructor(kb, lay, feat, params=ReconstructionParams(index=name, k=k))
-            rec._prev = None
+            rec.reset()
             t0 = time.perf_counter()
             for q in Q:
                 rec._lookup(q)
-                rec._prev = None
+                rec.reset()
             row[name + "_ms"] = 1e3 * (time.perf_counter() - t0) / n_queries
         out[f"{lay}/{feat}"] = row
     return out

@@ -200,6 +200,48 @@ class Motion:
             labels = np.full(self.n_frames, labels)
         return self._replace(self.channels, labels=labels, t=self.t)
 
+    def with_rest(self, seconds: float) -> "Motion":
+        """The motion preceded by ``seconds`` of rest in its first pose.
+
+        Recordings with body-worn IMUs start with the subject standing still (the sensors'
+        filters settle, systems calibrate); clips cut from longer takes begin in mid-movement.
+        A motion with time stamps is resampled to its rate first.
+
+        Parameters
+        ----------
+        seconds : float
+            Length of the rest (≥ 0), rounded to whole frames.
+
+        Returns
+        -------
+        motion : Motion
+            ``round(seconds · rate)`` more frames; the labels of the first frame continue.
+
+        Raises
+        ------
+        ParameterError
+            For a negative or non-finite length.
+
+        Examples
+        --------
+        >>> from motionfusion.datasets import bundled
+        >>> from motionfusion.io.asf_amc import read_amc, read_asf
+        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+        >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+        >>> r = m.with_rest(0.5)
+        >>> r.n_frames - m.n_frames, bool((r.channels[:60] == m.channels[0]).all())
+        (60, True)
+        """
+        if not (np.isfinite(seconds) and seconds >= 0):
+            raise ParameterError(f"rest before the motion: expected seconds ≥ 0, got {seconds}")
+        n = int(round(seconds * self.rate))
+        if n == 0:
+            return self
+        m = self.resample(self.rate) if self.t is not None else self
+        ch = np.concatenate([np.repeat(m.channels[:1], n, axis=0), m.channels])
+        lab = None if m.labels is None else np.concatenate([np.repeat(m.labels[:1], n), m.labels])
+        return m._replace(ch, labels=lab)
+
     def local_rotations(self) -> np.ndarray:
         """Joint rotations in the parent frame.
 

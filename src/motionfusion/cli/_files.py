@@ -133,6 +133,9 @@ def cmd_simulate_imu(a) -> int:
                     raise
                 raise UserError(f"{a.motion}: a BIDS recording of IMUs, not of markers or a motion: there is "
                                 "nothing to simulate (its sensors are real; see `motionfusion info`)") from None
+        if a.rest_before:
+            raise UserError(f"{a.motion}: --rest-before works on motions (AMC, BVH, HDF5), not on marker "
+                            "trajectories")
         if not a.markers:
             what = "a BIDS motion recording of markers" if bids else "a C3D file holds markers"
             raise UserError(f"{a.motion}: {what}; name the marker groups of the sensors with "
@@ -164,6 +167,8 @@ def cmd_simulate_imu(a) -> int:
     else:
         m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
         _apply_bone_map(m, a.bone_map)
+        if a.rest_before:
+            m = m.with_rest(check_positive("--rest-before", a.rest_before, allow_zero=True))
         s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed),
                          progress=True)
     if s.n_samples > 100_000:
@@ -228,5 +233,9 @@ def register(sub, verb) -> None:
                          "learn; 0: off)")
     sp.add_argument("--noise", type=float, default=0.0, help="add sensor noise, scaled (1 = Xsens-MTx-like)")
     sp.add_argument("--seed", type=seed_arg, default=0, help="random seed of the noise")
+    sp.add_argument("--rest-before", type=float, default=0.0, metavar="SECONDS",
+                    help="prepend this much rest in the first pose (motion input; the stored motion gets it too), "
+                         "as real recordings start with the subject standing still — an orientation filter run on "
+                         "the output then settles before the movement")
     sp.add_argument("--force", action="store_true", help="overwrite existing outputs")
 

@@ -16,7 +16,7 @@ import lazy_loader as _lazy
 
 _SUBMODULES = ["knowledge", "features", "online", "alignment"]
 _ATTRS = {
-    "knowledge": ["KnowledgeBase", "Prepared", "LAYOUTS", "simulate_layout", "with_rest"],
+    "knowledge": ["KnowledgeBase", "Prepared", "LAYOUTS", "simulate_layout"],
     "features": ["FEATURES", "frame_features", "stack_window"],
     "online": ["ReconstructionParams", "Reconstructor", "ReconstructionResult", "reconstruct", "mean_pose_motion",
                "match_stream_sensors"],

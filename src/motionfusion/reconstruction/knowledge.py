@@ -50,7 +50,7 @@ from ..sensors.virtual import simulate_imu
 from .features import frame_features, heading_angle, root_sensor_index, yaw_quat
 
 __all__ = ["KnowledgeBase", "Prepared", "LAYOUTS", "motion_root", "onto_skeleton", "layout_entries", "layout_features", "DEFAULT_RATE",
-           "DEFAULT_WINDOW", "rest_forward", "simulate_layout", "with_rest"]
+           "DEFAULT_WINDOW", "rest_forward", "simulate_layout"]
 
 DEFAULT_RATE = 60.0  # Hz
 DEFAULT_SMOOTH_HZ = 10.0
@@ -104,31 +104,6 @@ def rest_forward(skeleton) -> np.ndarray:
     return _forward(skeleton, _rest_frame(skeleton)[1])
 
 
-def with_rest(motion: Motion, seconds: float) -> Motion:
-    """``motion`` preceded by ``seconds`` of rest in its first pose (evenly spaced frames).
-
-    Examples
-    --------
-    >>> from motionfusion.datasets import bundled
-    >>> from motionfusion.io.asf_amc import read_amc, read_asf
-    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
-    >>> r = with_rest(m, 0.5)
-    >>> r.n_frames - m.n_frames, bool((r.channels[:60] == m.channels[0]).all())
-    (60, True)
-    """
-    if seconds < 0 or not np.isfinite(seconds):
-        raise ParameterError(f"rest before the motion: expected seconds ≥ 0, got {seconds}")
-    n = int(round(seconds * motion.rate))
-    if n == 0:
-        return motion
-    if motion.t is not None:
-        motion = motion.resample(motion.rate)
-    ch = np.concatenate([np.repeat(motion.channels[:1], n, axis=0), motion.channels])
-    labels = None if motion.labels is None else np.concatenate([np.repeat(motion.labels[:1], n), motion.labels])
-    return Motion(motion.skeleton, ch, motion.rate, labels, motion.name, dict(motion.meta))
-
-
 def simulate_layout(motion: Motion, layout_name, *, rate: float, smooth_hz=DEFAULT_SMOOTH_HZ, noise=None, rng=None,
                     estimate: str | None = None, lead_in: float = 0.0):
     """Virtual IMUs of ``layout_name`` on ``motion`` at ``rate`` (optionally noisy, orientations re-estimated).
@@ -169,7 +144,7 @@ def simulate_layout(motion: Motion, layout_name, *, rate: float, smooth_hz=DEFAU
     (True, ['pelvis', 'forearm_l'])
     """
     specs = resolve_layout(motion.skeleton, layout_entries(layout_name))
-    src = with_rest(motion, lead_in) if lead_in else motion
+    src = motion.with_rest(lead_in) if lead_in else motion
     s = simulate_imu(src, specs, smooth_hz=smooth_hz, noise=noise, rng=rng)
     if estimate:
         from ..sensors.orientation import orient_stream
