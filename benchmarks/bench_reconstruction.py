@@ -205,7 +205,7 @@ def hdm05(args, variants):
             continue
         streams, truth = _test_inputs(m, kb.rate, args.max_frames, seed=i, lead_in=args.lead_in)
         tests[r["actor"]].append((m, streams, truth))
-    return run_loao(kb, actors, tests, variants, args.max_frames, "HDM05", tuned_on="bd"), kb.n_frames, t_kb
+    return run_loao(kb, actors, tests, variants, args.max_frames, "HDM05", tuned_on="bd"), kb.n_frames, t_kb, kb
 
 
 def bandai_walks():
@@ -322,6 +322,43 @@ def index_timing(kb, n_queries=300, k=64):
     return out
 
 
+def figures(out_dir, kb, h, lead_in, max_frames):
+    """A bar chart of the HDM05 variants and a video of one held-out reconstruction against its truth."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from motionfusion.viz.motion import save_motion_video
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = [v for v in h if "joint_position_error_cm_untuned" in h[v]]
+    vals = [h[v]["joint_position_error_cm_untuned"] for v in names]
+    fig, ax = plt.subplots(figsize=(8, 0.32 * len(names) + 1.2))
+    ax.barh(range(len(names)), vals, color=["0.6" if v in ("mean_pose", "oracle_kb_frame") else "C0" for v in names])
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.invert_yaxis()
+    ax.axvline(5.0, color="C3", lw=1, ls="--", label="aim with 6 IMUs (5 cm)")
+    ax.set_xlabel("joint position error, cm (HDM05, four held-out actors the defaults were not chosen on)")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out_dir / "reconstruction_errors.png", dpi=110)
+    plt.close(fig)
+    # one held-out take (actor bk, a kick) with 6 IMUs, against its truth
+    rows = read_clip_list(SHARED / "mocap_hdm05_cut" / "labels.csv", "hdm05_class")
+    i = next(j for j, r in enumerate(rows) if r["actor"] == "bk" and r["hdm05_class"] == "kickLFront1Reps")
+    m = load_clip(rows[i])
+    sub = kb.subset(np.array([c["group"] != "bk" for c in kb.clips]))
+    s, _ = simulate_layout(m, "dip6", rate=kb.rate, noise=NoiseModel(), rng=np.random.default_rng(i), estimate="ours",
+                           lead_in=lead_in)
+    res = reconstruct(s[:max_frames], sub, layout="dip6", feature="orientation", skeleton=m.skeleton,
+                      params=ReconstructionParams.for_feature("orientation", index="brute"))
+    save_motion_video(out_dir / "6imu_bk_kick.gif", res.motion, truth=m.resample(kb.rate)[:max_frames], force=True, align="frame",
+                      labels=("reconstruction (6 IMUs)", "truth"))
+    return [str(out_dir / "reconstruction_errors.png"), str(out_dir / "6imu_bk_kick.gif")]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--max-frames", type=int, default=150, help="frames per test clip at the KB rate")
@@ -330,6 +367,8 @@ def main():
                     help="seconds of rest in the first pose before each test motion, through which the sensors "
                          "and the orientation filter run (cut before reconstruction; default 3)")
     ap.add_argument("--no-bandai", action="store_true")
+    ap.add_argument("--figures", metavar="DIR", help="also write a bar chart of the variants and a GIF of one "
+                                                      "held-out reconstruction against its truth here")
     a = ap.parse_args()
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -337,7 +376,7 @@ def main():
         pass
     variants = list(QUICK if a.quick else VARIANTS)
     t0 = time.perf_counter()
-    h, kb_frames, t_kb = hdm05(a, variants)
+    h, kb_frames, t_kb, kb_h = hdm05(a, variants)
     print(f"\nHDM05 leave-one-actor-out (5 folds; KB {kb_frames} frames at 60 Hz, built in {t_kb:.1f} s; "
           f"test: first take of each class of the held-out actor, first {a.max_frames} frames, noise on, filter orientations)")
     print(f"{'variant':33s} {'JPE cm':>7s} {'w/o bd':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} "
@@ -349,6 +388,9 @@ def main():
     print(f"(JPE w/o bd: mean over the four folds the defaults were not tuned on; truth jitter "
           f"{np.mean([r['jitter_truth_km_s3'] for r in h.values()]):.3f} km/s³)")
     out = {"hdm05_loao": h}
+    if a.figures:
+        out["figures"] = figures(a.figures, kb_h, h, a.lead_in, a.max_frames)
+        print("figures: " + ", ".join(out["figures"]))
     kb_full = KnowledgeBase.from_motions([load_clip(r) for r in read_clip_list(SHARED / "mocap_hdm05_cut" /
                                                                                 "labels.csv", "hdm05_class")])
     it = index_timing(kb_full)
