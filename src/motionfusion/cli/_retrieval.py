@@ -5,7 +5,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ._common import UserError, kv_rows, log, motion_opts, print_table
+from ._common import UserError, count_arg, kv_rows, log, motion_opts, print_table
 from ._files import seed_arg
 
 EXAMPLES = {'db': 'motionfusion db build ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch3 -o hdm05.h5\n'
@@ -25,8 +25,9 @@ def cmd_db_build(a) -> int:
     kw = dict(sensors=a.sensors, rate=a.rate, smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz,
               noise=NoiseModel().scaled(a.noise) if a.noise else None, seed=a.seed, force=a.force,
               sources=[a.clips])
-    if a.shard_clips or a.scheduler:
-        out = build_sharded_database(rows, a.output, a.label_column, shard_clips=a.shard_clips or 64,
+    if a.shard_clips is not None or a.scheduler is not None:
+        out = build_sharded_database(rows, a.output, a.label_column,
+                                     shard_clips=64 if a.shard_clips is None else a.shard_clips,
                                      scheduler=a.scheduler, progress=True, **kw)
     else:
         check_suffix(a.output, (".h5", ".hdf5"), "the database (HDF5; --shard-clips writes a folder)")
@@ -167,8 +168,9 @@ def register(sub, verb) -> None:
     sp.add_argument("--seed", type=seed_arg, default=0)
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
-    sp.add_argument("--shard-clips", type=int, default=None,
-                    help="write a sharded database: -o names a folder of shard files with this many clips each")
+    sp.add_argument("--shard-clips", type=count_arg, default=None,
+                    help="write a sharded database: -o names a folder of shard files with this many clips each "
+                         "(a whole number ≥ 1; default 64 when only --scheduler is given)")
     sp.add_argument("--scheduler", default=None,
                     help="build the shards on local[:N] (a Dask LocalCluster) or tcp://HOST:PORT (implies sharding)")
 

@@ -122,7 +122,7 @@ def read_clip_list(csv_path, label_column: str) -> list[dict]:
     return rows
 
 
-def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: float | None = DEFAULT_SMOOTH_HZ,
+def clip_stream(motion: Motion, sensors, *, rate: float = DEFAULT_RATE, smooth_hz: float | None = DEFAULT_SMOOTH_HZ,
                 noise: NoiseModel | None = None, rng=None, speed: float = 1.0,
                 estimate_orientation: str | None = None, progress=False) -> ImuStream:
     """Virtual IMUs of a clip at the retrieval rate.
@@ -148,7 +148,7 @@ def clip_stream(motion: Motion, sensors, rate: float = DEFAULT_RATE, smooth_hz: 
     return s
 
 
-def stream_features(s: ImuStream, features=FEATURES) -> dict[str, np.ndarray]:
+def stream_features(s: ImuStream, *, features=FEATURES) -> dict[str, np.ndarray]:
     """The retrieval features of an IMU stream (:func:`motionfusion.features.inertial.compute`).
 
     Parameters
@@ -266,8 +266,8 @@ def build_database(rows: list[dict], out, label_column: str, *, sensors="thesis-
         def within(done, total, desc, base=base, n=m.n_frames):  # kinematics chunks of this clip
             bar.update(min(n, done * FK_CHUNK) - (bar.done - base))
 
-        s = clip_stream(m, sensors, rate, smooth_hz, noise, np.random.default_rng([seed, clip_offset + len(clips)]),
-                        progress=within if progress else False)
+        s = clip_stream(m, sensors, rate=rate, smooth_hz=smooth_hz, noise=noise,
+                        rng=np.random.default_rng([seed, clip_offset + len(clips)]), progress=within if progress else False)
         bar.update(m.n_frames - (bar.done - base))
         for f, v in stream_features(s).items():
             feats[f].append(v.astype(np.float32))
@@ -471,7 +471,7 @@ class Database:
             raise UnknownNameError(f"{self.path}: no feature {name!r} (has {', '.join(self._g['features'])})")
         return self._g["features"][name][start:stop]
 
-    def iter_features(self, name: str, chunk: int = 1 << 20):
+    def iter_features(self, name: str, *, chunk: int = 1 << 20):
         """Feature rows in consecutive chunks (for searching databases larger than memory)."""
         for s in range(0, self.n_frames, chunk):
             yield self.features(name, s, min(s + chunk, self.n_frames))

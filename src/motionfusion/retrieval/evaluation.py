@@ -124,7 +124,7 @@ def quality_measures(delta: np.ndarray, clips, K: int) -> tuple[float, float, fl
     return mu_t, float(fa.mean()), float(low.mean())
 
 
-def max_f_measure(matches, db: Database, label: str, T: list[int], max_rank: int = 100) -> float:
+def max_f_measure(matches, db: Database, label: str, T: list[int], *, max_rank: int = 100) -> float:
     """Maximum F-measure over ranks 1…max_rank (each true clip counted at most once).
 
     Parameters
@@ -174,7 +174,7 @@ def max_f_measure(matches, db: Database, label: str, T: list[int], max_rank: int
     return best
 
 
-def evaluate_query(db: Database, X: np.ndarray, label: str, feature: str, name: str = "",
+def evaluate_query(db: Database, X: np.ndarray, label: str, feature: str, *, name: str = "",
                    self_clip: int | None = None, exclude_self: bool = False, max_rank: int = 100,
                    delta_start=None) -> tuple[QueryResult, np.ndarray]:
     """All measures for one query. ``self_clip`` is the query's own clip in the database (if any).
@@ -214,7 +214,7 @@ def evaluate_query(db: Database, X: np.ndarray, label: str, feature: str, name: 
     >>> db = Database(bundled_database())                      # clips GF, GF, EK, EK
     >>> row = read_clip_list(bundled("hdm05", "clips.csv"), "thesis_class")[7]   # EK, another actor
     >>> X = query_features(db, load_query_motion(row))["ghat"]
-    >>> res, delta = evaluate_query(db, X, "EK", "ghat", "EK dg")
+    >>> res, delta = evaluate_query(db, X, "EK", "ghat", name="EK dg")
     >>> res.max_f, res.top_labels[:2], bool(res.alpha < 1)        # both EK clips found first
     (1.0, ['EK', 'EK'], True)
     >>> db.close()
@@ -232,7 +232,7 @@ def evaluate_query(db: Database, X: np.ndarray, label: str, feature: str, name: 
         T = [i for i in T if i != self_clip]
     mu_t, mu_f, mu_f5 = quality_measures(delta, [(db.clips[i].start, db.clips[i].stop) for i in T], K)
     matches = rank_matches(db, delta, start, K, top=max_rank)
-    mf = max_f_measure(matches, db, label, T, max_rank)
+    mf = max_f_measure(matches, db, label, T, max_rank=max_rank)
     res = QueryResult(name, label, feature, mu_t, mu_f, mu_f5, mu_t / mu_f if mu_f else np.nan,
                       mu_t / mu_f5 if mu_f5 else np.nan, mf, [m.label for m in matches[:10]],
                       [m.label == label for m in matches])

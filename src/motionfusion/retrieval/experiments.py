@@ -27,7 +27,7 @@ from .evaluation import QueryResult, evaluate_query
 load_query_motion = load_clip  # one implementation, in motionfusion.io.formats
 
 
-def query_features(db: Database, motion: Motion, noise: NoiseModel | None = None, rng=None,
+def query_features(db: Database, motion: Motion, *, noise: NoiseModel | None = None, rng=None,
                    speed: float = 1.0, smooth_hz="db", estimate_orientation: str | None = None,
                    progress=False) -> dict[str, np.ndarray]:
     """A query clip's features under the database's settings (layout, rate, smoothing).
@@ -67,7 +67,8 @@ def query_features(db: Database, motion: Motion, noise: NoiseModel | None = None
     >>> db.close()
     """
     sm = db.smooth_hz if smooth_hz == "db" else smooth_hz
-    s = clip_stream(motion, db.layout, db.rate, sm, noise, rng, speed, estimate_orientation, progress=progress)
+    s = clip_stream(motion, db.layout, rate=db.rate, smooth_hz=sm, noise=noise, rng=rng, speed=speed,
+                    estimate_orientation=estimate_orientation, progress=progress)
     return stream_features(s)
 
 
@@ -142,17 +143,17 @@ def evaluate_queries(db: Database, rows: list[dict], label_column: str, *, featu
             skipped.append(r)
             continue
         m = load_query_motion(r)
-        X = query_features(db, m, noise, rng, smooth_hz=smooth_hz, estimate_orientation=estimate_orientation)
+        X = query_features(db, m, noise=noise, rng=rng, smooth_hz=smooth_hz, estimate_orientation=estimate_orientation)
         sc = _self_clip(db, r)
         for f in features:
-            res, d = evaluate_query(db, X[f], lab, f, r.get("file", str(i)), self_clip=sc,
+            res, d = evaluate_query(db, X[f], lab, f, name=r.get("file", str(i)), self_clip=sc,
                                     exclude_self=exclude_self, max_rank=max_rank)
             results.append(res)
             deltas[(i, f)] = d
     return results, skipped, deltas
 
 
-def speed_experiment(db_rows: list[dict], instance_row: dict, label_column: str, sensors="thesis-ch3",
+def speed_experiment(db_rows: list[dict], instance_row: dict, label_column: str, *, sensors="thesis-ch3",
                      speeds=(0.5, 0.75, 1.0, 1.5, 2.0), rate: float = 50.0, smooth_hz: float | None = 10.0,
                      features=FEATURES) -> dict:
     """Cost of re-timed instances of one motion, relative to the false-alarm mean (per feature).
@@ -208,22 +209,22 @@ def speed_experiment(db_rows: list[dict], instance_row: dict, label_column: str,
     parts, spans, pos = {f: [] for f in features}, [], 0
     distract = [load_query_motion(r) for r in db_rows]
     for k, sp in enumerate(speeds):
-        s = clip_stream(inst, sensors, rate, smooth_hz, speed=sp)
+        s = clip_stream(inst, sensors, rate=rate, smooth_hz=smooth_hz, speed=sp)
         F = stream_features(s)
         for f in features:
             parts[f].append(F[f])
         spans.append((pos, pos + s.n_samples))
         pos += s.n_samples
         if k < len(distract):
-            D = stream_features(clip_stream(distract[k], sensors, rate, smooth_hz))
+            D = stream_features(clip_stream(distract[k], sensors, rate=rate, smooth_hz=smooth_hz))
             for f in features:
                 parts[f].append(D[f])
             pos += D[features[0]].shape[0]
     for d in distract[len(speeds):]:
-        D = stream_features(clip_stream(d, sensors, rate, smooth_hz))
+        D = stream_features(clip_stream(d, sensors, rate=rate, smooth_hz=smooth_hz))
         for f in features:
             parts[f].append(D[f])
-    Q = stream_features(clip_stream(inst, sensors, rate, smooth_hz))
+    Q = stream_features(clip_stream(inst, sensors, rate=rate, smooth_hz=smooth_hz))
     out = {}
     for f in features:
         Y = np.concatenate(parts[f])

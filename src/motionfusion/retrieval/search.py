@@ -76,8 +76,7 @@ class RankedMatch:
     clip: int  # index of the clip holding the match
 
 
-def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis", chunk: int = 1 << 20, *,
-                      progress=False):
+def distance_function(db: Database, X: np.ndarray, feature: str, *, steps="thesis", chunk: int = 1 << 20, progress=False):
     """Δ and a_ℓ of query features ``X (K, d)`` over the database, clip by clip.
 
     Paths never cross a clip boundary (the search is reset at every clip start), so
@@ -125,7 +124,7 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
     if X.ndim != 2 or X.shape[0] < 2:
         raise ParameterError(f"query features must be (frames ≥ 2, d), got shape {X.shape}")
     if hasattr(db, "shard_distance_functions"):  # a sharded database: shard by shard, on its scheduler
-        return db.shard_distance_functions(X, feature, steps)
+        return db.shard_distance_functions(X, feature, steps=steps)
     search = SubsequenceDTW(X, step_sizes_sigma=steps)
     # a clip shorter than the shortest possible match (a third of the query with the thesis
     # steps) is passed over: its Δ is +∞ whatever the DTW, and a long query is cheap to refuse
@@ -140,7 +139,7 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
     piece = max(1000, int(1e8 // max(1, X.shape[0])))
     bar = meter(progress=progress, total=db.n_frames, desc="searching", unit="frame")
     try:
-        for Y in db.iter_features(feature, chunk):
+        for Y in db.iter_features(feature, chunk=chunk):
             if Y.shape[1] != X.shape[1]:
                 raise ParameterError(f"query has {X.shape[1]} feature dimensions, database feature {feature!r} has "
                                      f"{Y.shape[1]} (a different sensor layout?)")
@@ -163,7 +162,7 @@ def distance_function(db: Database, X: np.ndarray, feature: str, steps="thesis",
     return np.concatenate(ds), np.concatenate(ss)
 
 
-def rank_matches(db: Database, delta, start, K: int, top: int | None = 10, max_cost=None) -> list[RankedMatch]:
+def rank_matches(db: Database, delta, start, K: int, *, top: int | None = 10, max_cost=None) -> list[RankedMatch]:
     """Ranked, disjoint matches with their clip and its label (``delta`` from :func:`distance_function`).
 
     Parameters
@@ -216,7 +215,7 @@ def rank_matches(db: Database, delta, start, K: int, top: int | None = 10, max_c
     return out
 
 
-def no_match_reason(db: Database, delta, K: int, max_cost=None) -> str:
+def no_match_reason(db: Database, delta, K: int, *, max_cost=None) -> str:
     """Why ``delta`` gives no match: the query is too long for every clip, NaN features block
     every path, or nothing is below ``max_cost``."""
     finite = np.isfinite(delta)
@@ -231,8 +230,7 @@ def no_match_reason(db: Database, delta, K: int, max_cost=None) -> str:
     return f"no match below --max-cost {max_cost:g} (the best match costs {best:.4g})"
 
 
-def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=None, steps="thesis", *,
-             progress=False):
+def retrieve(db: Database, X: np.ndarray, feature: str, *, top: int = 10, max_cost=None, steps="thesis", progress=False):
     """Ranked matches of a query: ``(matches, delta)``.
 
     :func:`distance_function` followed by :func:`rank_matches`.
@@ -286,10 +284,10 @@ def retrieve(db: Database, X: np.ndarray, feature: str, top: int = 10, max_cost=
     """
     if max_cost is not None and not float(max_cost) >= 0:
         raise ParameterError(f"--max-cost must be a number >= 0, got {max_cost}")
-    delta, start = distance_function(db, X, feature, steps, progress=progress)
-    matches = rank_matches(db, delta, start, len(X), top, max_cost)
+    delta, start = distance_function(db, X, feature, steps=steps, progress=progress)
+    matches = rank_matches(db, delta, start, len(X), top=top, max_cost=max_cost)
     if not matches:
-        raise NoMatchError(no_match_reason(db, delta, len(X), max_cost))
+        raise NoMatchError(no_match_reason(db, delta, len(X), max_cost=max_cost))
     return matches, delta
 
 

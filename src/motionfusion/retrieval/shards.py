@@ -305,16 +305,16 @@ class ShardedDatabase:
                 parts.append(d.features(name, a - off, b - off))
         return np.concatenate(parts) if parts else np.empty((0, 0), np.float32)
 
-    def iter_features(self, name: str, chunk: int = 1 << 20):
+    def iter_features(self, name: str, *, chunk: int = 1 << 20):
         """Feature rows in consecutive chunks, shard by shard (a chunk never spans two shards)."""
         for d in self.shards:
-            yield from d.iter_features(name, chunk)
+            yield from d.iter_features(name, chunk=chunk)
 
     def class_names(self) -> list[str]:
         """The distinct clip labels, sorted."""
         return sorted({c.label for c in self.clips})
 
-    def shard_distance_functions(self, X, feature: str, steps="thesis"):
+    def shard_distance_functions(self, X, feature: str, *, steps="thesis"):
         """Δ and start indices (global frames) of every shard, computed on the scheduler."""
         from ..batch.scheduler import executor
 
@@ -348,7 +348,7 @@ def _shard_delta(job):
     db = _OPEN.get(key)
     if db is None:
         db = _OPEN[key] = Database(path)
-    return distance_function(db, X, feature, steps)
+    return distance_function(db, X, feature, steps=steps)
 
 
 def open_database(path, *, scheduler=None):
