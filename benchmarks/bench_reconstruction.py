@@ -294,8 +294,22 @@ def kiel(files, motions):
     errs = marker_errors(res.motion, mk, jm, time_offset=lag)
     mp = mean_pose_motion(kb, res.motion.n_frames)
     errs_mean = marker_errors(mp, mk, jm, time_offset=lag)
+    # reference: accelerometers computed from Kiel's own marker clusters (exact kinematics on the
+    # marker clock, mounting estimated the same way) — separates the real sensors from the
+    # knowledge base's coverage of this motion
+    from motionfusion.sensors.virtual import simulate_imu_from_markers
+
+    groups = {names[0]: ["lElbl", "lFrm", "lWrr", "lWru"], names[1]: ["rElbl", "rFrm", "rWrr", "rWru"],
+              names[2]: ["lSk1", "lSk2", "lSk3", "lSk4", "lAnk"], names[3]: ["rSk1", "rSk2", "rSk3", "rSk4", "rAnk"]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        v4 = simulate_imu_from_markers(mk, mk.rate, groups).select(names)
+    v4, _ = align_sensor_frames(v4, kb_acc)
+    res_v = reconstruct(v4, kb, layout="tautges2011", feature="a", params=ReconstructionParams(index="brute"))
+    errs_v = marker_errors(res_v.motion, mk, jm)
     return {"marker_error_cm": errs["marker_error_cm"], "per_joint_cm": errs["per_joint_cm"],
             "mean_pose_marker_error_cm": errs_mean["marker_error_cm"], "frames": errs["frames"],
+            "virtual_from_markers_marker_error_cm": errs_v["marker_error_cm"],
             "time_offset_s": float(lag), "time_offset_corr": float(corr), "fps": res.fps,
             "kb_frames": kb.n_frames, "skeleton_scale": scale, "sensors": names}
 
@@ -415,7 +429,8 @@ def main():
     if have_bandai and (SHARED / "bids_motion_kiel_sample").is_dir():
         k = kiel(files, motions)
         print(f"\nKiel (real accelerometers, forearms+ankles, v_a; KB: Bandai walks): marker error "
-              f"{k['marker_error_cm']:.1f} cm (mean pose {k['mean_pose_marker_error_cm']:.1f} cm) over "
+              f"{k['marker_error_cm']:.1f} cm (mean pose {k['mean_pose_marker_error_cm']:.1f} cm; accelerometers "
+              f"simulated from its own markers {k['virtual_from_markers_marker_error_cm']:.1f} cm) over "
               f"{k['frames']} frames; clock offset {k['time_offset_s']:+.3f} s (corr {k['time_offset_corr']:.2f})")
         print("  per joint (cm): " + ", ".join(f"{j} {e:.1f}" for j, e in k["per_joint_cm"].items()))
         out["kiel"] = k
