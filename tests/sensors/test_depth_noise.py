@@ -226,3 +226,19 @@ def test_structured_light_needs_rng_for_random_effects():
     # the ideal model has no random effect: no generator needed, only quantization remains
     out = simulate_structured_light(z, cam, None, StructuredLightModel().ideal())
     np.testing.assert_allclose(out, quantize_depth(z), rtol=1e-12)
+
+
+def test_noise_model_names_are_the_ones_every_room_takes():
+    """One name → model table serves render (body.recording) and scan (shape.scan)."""
+    from motionfusion.body import recording
+    from motionfusion.errors import ParameterError
+    from motionfusion.sensors.depth_noise import NOISES, noise_model
+    from motionfusion.shape import scan
+
+    assert noise_model("structured-light") == StructuredLightModel() and noise_model("tof") == TofModel()
+    assert noise_model("none") is None and noise_model(None) is None
+    assert recording.NOISES == scan.NOISES == NOISES
+    assert recording.noise_model is noise_model and scan.sensor_model is noise_model
+    with pytest.raises(ParameterError, match="expected one of none, structured-light, tof"):
+        noise_model("lidar")
+    assert scan.camera_preset("Kinect1-320") == recording.camera_intrinsics("kinect1-320")

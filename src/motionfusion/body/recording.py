@@ -62,7 +62,7 @@ from ..motion import Motion
 from ..progress import track
 from ..sensors.depth_camera import (CAMERA_ALIASES, CameraIntrinsics, CameraPose, depth_to_mm, look_at,
                                     points_to_pixels)
-from ..sensors.depth_noise import StructuredLightModel, TofModel, simulate_depth_sensor
+from ..sensors.depth_noise import NOISES, noise_model, simulate_depth_sensor
 from ..sensors.depth_sequence import DepthSequence
 from ..sensors.imu import ImuStream
 from ..sensors.raster import render_depth
@@ -74,7 +74,6 @@ __all__ = ["Recording", "CameraPlacement", "render_recording", "render_to_file",
            "body_views", "floor_mesh", "NOISES", "CAMERAS"]
 
 CAMERAS = CAMERA_ALIASES  # short camera names (kinect1, kinect1-320, sr4000)
-NOISES = ("none", "structured-light", "tof")
 _CHUNK = 32  # frames posed at once (the skinning kernel is batched; memory stays ~ chunk × mesh)
 
 
@@ -84,17 +83,6 @@ def camera_intrinsics(name) -> CameraIntrinsics:
     from ..io.depth import read_intrinsics
 
     return read_intrinsics(name)
-
-
-def noise_model(name: str):
-    """The sensor model of ``--noise`` (``none`` → None)."""
-    if name in (None, "none"):
-        return None
-    if name == "structured-light":
-        return StructuredLightModel()
-    if name == "tof":
-        return TofModel()
-    raise ParameterError(f"unknown depth noise {name!r}; expected one of {', '.join(NOISES)}")
 
 
 @dataclass

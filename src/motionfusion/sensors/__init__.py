@@ -45,7 +45,7 @@ _ATTRS = {
     "depth_sequence": ["DepthSequence"],
     "point_cloud": ["PointCloud"],
     "raster": ["render_depth", "label_visibility"],
-    "depth_noise": ["StructuredLightModel", "TofModel", "simulate_depth_sensor"],
+    "depth_noise": ["StructuredLightModel", "TofModel", "simulate_depth_sensor", "noise_model"],
     "depth": ["segment_foreground", "fit_plane_ransac"],
 }
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submodules=_SUBMODULES, submod_attrs=_ATTRS)

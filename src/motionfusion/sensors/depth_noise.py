@@ -109,8 +109,11 @@ __all__ = [
     "quantize_depth", "depth_quantization_step", "structured_light_sigma",
     "projector_shadow_mask", "depth_discontinuities", "correlated_noise",
     "simulate_tof", "tof_phase", "tof_samples", "tof_demodulate", "tof_distance",
-    "unambiguous_range", "tof_range_sigma", "tof_amplitude",
+    "unambiguous_range", "tof_range_sigma", "tof_amplitude", "noise_model", "NOISES",
 ]
+
+#: names of the sensor models :func:`noise_model` makes (the CLI's ``--noise``)
+NOISES = ("none", "structured-light", "tof")
 
 
 # =========================================================================== structured light
@@ -621,6 +624,39 @@ def _cam(c: CameraIntrinsics) -> "_k.CamParams":
 
 
 # =========================================================================== switch
+def noise_model(name: str | None):
+    """The sensor model of a ``--noise`` name, with its default parameters.
+
+    Parameters
+    ----------
+    name : {"none", "structured-light", "tof"} or None
+        One of :data:`NOISES`.
+
+    Returns
+    -------
+    model : StructuredLightModel, TofModel or None
+        None (an ideal sensor) for ``"none"`` or None.
+
+    Raises
+    ------
+    ParameterError
+        For any other name.
+
+    Examples
+    --------
+    >>> from motionfusion.sensors.depth_noise import noise_model
+    >>> type(noise_model("tof")).__name__, noise_model("none")
+    ('TofModel', None)
+    """
+    if name in (None, "none"):
+        return None
+    if name == "structured-light":
+        return StructuredLightModel()
+    if name == "tof":
+        return TofModel()
+    raise ParameterError(f"unknown depth noise {name!r}; expected one of {', '.join(NOISES)}")
+
+
 def simulate_depth_sensor(depth, intrinsics: CameraIntrinsics, model, rng: np.random.Generator,
                           **kwargs):
     """Apply the sensor ``model`` to an ideal depth image.

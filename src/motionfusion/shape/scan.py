@@ -40,32 +40,21 @@ import numpy as np
 
 from ..errors import FormatError, ParameterError
 from ..sensors.depth_camera import (
-    CameraIntrinsics, CameraPose, depth_from_mm, depth_to_mm, look_at, preset,
+    CAMERA_ALIASES, CameraIntrinsics, CameraPose, depth_from_mm, depth_to_mm, look_at, preset,
 )
-from ..sensors.depth_noise import StructuredLightModel, TofModel, simulate_depth_sensor
+from ..sensors.depth_noise import NOISES, noise_model, simulate_depth_sensor
 from ..sensors.raster import render_depth
 
 __all__ = ["Scan", "CAMERAS", "NOISES", "camera_preset", "sensor_model", "scan_body", "calibration_poses",
            "skeleton_shape", "write_scan", "read_scan", "read_body_set"]
 
-CAMERAS = {"kinect1": "kinect_v1_640x480", "kinect1-640": "kinect_v1_640x480", "kinect1-320": "kinect_v1_320x240",
-           "sr4000": "sr4000", "tof": "sr4000"}
-NOISES = ("none", "structured-light", "tof")
+CAMERAS = CAMERA_ALIASES  # short camera names (kinect1, kinect1-320, sr4000)
+sensor_model = noise_model  # the sensor model of ``--noise`` (``none`` → None)
 
 
 def camera_preset(name: str) -> CameraIntrinsics:
     """``kinect1`` (640×480), ``kinect1-320``, ``sr4000`` or a full preset name."""
-    return preset(CAMERAS.get(str(name).lower(), name))
-
-
-def sensor_model(name: str | None):
-    if name in (None, "none"):
-        return None
-    if name == "structured-light":
-        return StructuredLightModel()
-    if name == "tof":
-        return TofModel()
-    raise ParameterError(f"unknown depth noise {name!r}; expected one of {', '.join(NOISES)}")
+    return preset(name)
 
 
 @dataclass
