@@ -7,7 +7,7 @@ import io
 import json
 import sys
 
-__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "count_arg", "FORMATS"]
+__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "count_arg", "seed_arg", "FORMATS"]
 
 FORMATS = ("table", "csv", "json")
 
@@ -51,17 +51,25 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr)
 
 
-def count_arg(text: str) -> int:
-    """argparse type of every count option (``--max-frames``, ``--preview-frames``, ``--max-poses``):
-    a whole number ≥ 1; anything else is argparse's exit 2 naming the option."""
+def _whole_number(text: str, least: int) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {v}")
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ {least}, got {text!r}") from None
+    if v < least:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ {least}, got {v}")
     return v
 
+
+def count_arg(text: str) -> int:
+    """argparse type of every count option (``--max-frames``, ``--preview-frames``, ``--max-poses``):
+    a whole number ≥ 1; anything else is argparse's exit 2 naming the option."""
+    return _whole_number(text, 1)
+
+
+def seed_arg(text: str) -> int:
+    """argparse type of ``--seed``: a whole number ≥ 0 (NumPy's generators refuse negative seeds)."""
+    return _whole_number(text, 0)
 
 
 

@@ -3,24 +3,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import UserError, count_arg, kv_rows, log, motion_opts, print_table  # noqa: F401 (count_arg: re-exported)
+from ._common import UserError, count_arg, kv_rows, log, motion_opts, print_table, seed_arg  # noqa: F401 (count_arg, seed_arg: re-exported)
 
 EXAMPLES = {'info': 'motionfusion info ../shared/data/mocap_hdm05_cut/amc/squat1Reps/HDM_bd_squat1Reps_001_120.amc\n  motionfusion info ../shared/data/depth_kinect_skeltrack/ --size 640x480',
     'convert': 'motionfusion convert clip.amc clip.bvh --asf HDM_bd.asf\n  motionfusion convert clip.bvh clip.amc --target-asf HDM_bd.asf\n  motionfusion convert depth_pngs/ seq.h5 --camera kinect1 --rate 30\n  motionfusion convert seq.h5 depth_pngs_out/',
     'simulate-imu': 'motionfusion simulate-imu clip.amc --asf HDM_bd.asf --sensors thesis-ch3 -o clip_imu.h5 --plot clip_imu.png'}
-
-
-def seed_arg(text: str) -> int:
-    """argparse type of ``--seed``: a whole number ≥ 0 (NumPy's generators refuse negative seeds)."""
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 0, got {v}")
-    return v
 
 
 def _apply_bone_map(motion, path) -> None:
