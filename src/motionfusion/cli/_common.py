@@ -7,7 +7,8 @@ import io
 import json
 import sys
 
-__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "count_arg", "seed_arg", "FORMATS"]
+__all__ = ["UserError", "print_table", "kv_rows", "log", "motion_opts", "count_arg", "seed_arg", "verb_group",
+           "action", "FORMATS"]
 
 FORMATS = ("table", "csv", "json")
 
@@ -71,6 +72,24 @@ def seed_arg(text: str) -> int:
     """argparse type of ``--seed``: a whole number ≥ 0 (NumPy's generators refuse negative seeds)."""
     return _whole_number(text, 0)
 
+
+def verb_group(sub, name: str, help_: str, example: str | None = None):
+    """A verb with actions (``motionfusion NAME ACTION …``); without an action it prints its help
+    (exit 2). Returns the actions' sub-parsers (the action is stored as ``NAME_verb``)."""
+    kw = {} if example is None else {"epilog": "example:\n  " + example,
+                                     "formatter_class": argparse.RawDescriptionHelpFormatter}
+    gp = sub.add_parser(name, help=help_, description=help_, **kw)
+    gp.set_defaults(func=lambda a: gp.print_help() or 2)
+    return gp.add_subparsers(dest=f"{name}_verb", metavar="ACTION")
+
+
+def action(actions, name: str, help_: str, func, example: str, description: str | None = None):
+    """One action of a :func:`verb_group`, with its example under ``--help``; the description is
+    ``help_`` unless given."""
+    sp = actions.add_parser(name, help=help_.replace("%", "%%"), description=description or help_,
+                            epilog="example:\n  " + example, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp.set_defaults(func=func)
+    return sp
 
 
 def motion_opts(sp: argparse.ArgumentParser) -> None:

@@ -1,12 +1,10 @@
 """CLI verbs — Body model and depth recordings (thesis §5.2, §2.3): render, body show, body build."""
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from ._common import UserError, count_arg, kv_rows, log, motion_opts, print_table
-from ._files import seed_arg
+from ._common import UserError, action, count_arg, kv_rows, log, motion_opts, print_table, seed_arg, verb_group
 
 EXAMPLES = {'render': 'motionfusion render clip.amc --asf HDM_bd.asf --camera kinect1 --noise structured-light --imu thesis-ch6 -o seq.h5 --preview seq.png\n  motionfusion render clip.amc --camera-azimuth 90 --camera-distance 2.5 --body subject.obj -o side.h5',
     'body': 'motionfusion body show --shape 2,-1 -o body.png\n  motionfusion body build --force   (needs the [body] extra)'}
@@ -184,26 +182,17 @@ def register(sub, verb) -> None:
     sp.add_argument("--preview", default=None, help="PNG strip of colour-coded depth frames")
     sp.add_argument("--force", action="store_true")
 
-    bp = sub.add_parser("body", help="The parametric body model (thesis §5.2).",
-                        description="The parametric body model (thesis §5.2).",
-                        epilog="example:\n  " + EXAMPLES["body"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    bp.set_defaults(func=lambda a: bp.print_help() or 2)
-    bsub = bp.add_subparsers(dest="body_verb", metavar="ACTION")
-    sp = bsub.add_parser("show", help="Render the body of a given shape (front and side) as PNG.",
-                         description="Render the body of a given shape (front and side) as PNG.",
-                         epilog="example:\n  motionfusion body show --shape 2,-1 -o body.png",
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    sp.set_defaults(func=cmd_body_show)
+    bsub = verb_group(sub, "body", "The parametric body model (thesis §5.2).", EXAMPLES["body"])
+    sp = action(bsub, "show", "Render the body of a given shape (front and side) as PNG.", cmd_body_show,
+                "motionfusion body show --shape 2,-1 -o body.png")
     sp.add_argument("--shape", default=None, help="σ of the first PCA components, a .npy φ, or a SHAPE.h5")
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--format", choices=("table", "csv", "json"), default="table")
-    sp = bsub.add_parser("build", help="Rebuild the body model from anny (needs the [body] extra).",
-                         description="Rebuild the body model by PCA over anny/MakeHuman bodies (needs "
-                                     "pip install 'motionfusion[body]').",
-                         epilog="example:\n  ANNY_CACHE_DIR=/tmp/anny_cache motionfusion body build --out body.npz",
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    sp.set_defaults(func=cmd_body_build)
+    sp = action(bsub, "build", "Rebuild the body model from anny (needs the [body] extra).", cmd_body_build,
+                "ANNY_CACHE_DIR=/tmp/anny_cache motionfusion body build --out body.npz",
+                description="Rebuild the body model by PCA over anny/MakeHuman bodies (needs "
+                            "pip install 'motionfusion[body]').")
     sp.add_argument("--out", default=None)
     sp.add_argument("--force", action="store_true")
 

@@ -5,8 +5,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ._common import UserError, kv_rows, log, print_table
-from ._files import seed_arg
+from ._common import UserError, action, kv_rows, log, print_table, seed_arg, verb_group
 
 EXAMPLES = {
     "scan": "motionfusion scan --body BODY.obj -o scan.h5 --camera kinect1 --noise structured-light "
@@ -255,17 +254,12 @@ def register(sub, verb) -> None:
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--force", action="store_true")
 
-    gp = sub.add_parser("shape", help="Personal body shape from depth images (thesis §5.2.3).",
-                        description="Personal body shape from depth images (thesis §5.2.3).",
-                        epilog="example:\n  " + EXAMPLES["shape"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    gp.set_defaults(func=lambda a: gp.print_help() or 2)
-    gsub = gp.add_subparsers(dest="shape_verb", metavar="ACTION")
-    sp = gsub.add_parser("fit", help="Fit shape φ and one pose per view to SCAN.h5 or K depth images / clouds.",
-                         description="Fit the body model's shape φ (shared) and one pose per view to the depth "
-                                     "views of a person turning in front of one camera (Levenberg-Marquardt ICP "
-                                     "on the point/plane energy of thesis eq. 5.8).",
-                         epilog="example:\n  " + EXAMPLES["shape"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    sp.set_defaults(func=cmd_shape_fit)
+    gsub = verb_group(sub, "shape", "Personal body shape from depth images (thesis §5.2.3).", EXAMPLES["shape"])
+    sp = action(gsub, "fit", "Fit shape φ and one pose per view to SCAN.h5 or K depth images / clouds.", cmd_shape_fit,
+                EXAMPLES["shape"],
+                description="Fit the body model's shape φ (shared) and one pose per view to the depth views of a "
+                            "person turning in front of one camera (Levenberg-Marquardt ICP on the point/plane "
+                            "energy of thesis eq. 5.8).")
     sp.add_argument("inputs", nargs="+", help="SCAN.h5, or FRONT BACK [...]: depth images (16-bit PNG, raw, .npy) "
                                               "or PLY/OBJ clouds, one per view")
     sp.add_argument("--camera", default=None, help="camera preset or intrinsics JSON of depth images")
@@ -297,14 +291,12 @@ def register(sub, verb) -> None:
     if bp is not None:
         acts = [x for x in bp._actions if isinstance(x, argparse._SubParsersAction)]
         if acts:
-            sp = acts[0].add_parser(
-                "sample", help="Draw a random adult body from anny (not on the PCA space; needs the [body] extra).",
+            sp = action(
+                acts[0], "sample", "Draw a random adult body from anny (not on the PCA space; needs the [body] extra).",
+                cmd_body_sample, "motionfusion body sample --seed 7 -o body7.obj",
                 description="Draw a random adult body from anny with phenotypes and local changes, NOT projected "
                             "onto the PCA space (a test subject the model cannot reproduce exactly). The PCA's "
-                            "own seeds are refused; --seed alone reproduces a body.",
-                epilog="example:\n  motionfusion body sample --seed 7 -o body7.obj",
-                formatter_class=argparse.RawDescriptionHelpFormatter)
-            sp.set_defaults(func=cmd_body_sample)
+                            "own seeds are refused; --seed alone reproduces a body.")
             sp.add_argument("--seed", type=seed_arg, required=True)
             sp.add_argument("-o", "--output", required=True, help="OBJ or PLY")
             sp.add_argument("--force", action="store_true")

@@ -1,9 +1,7 @@
 """CLI verbs — Motion templates (thesis ch. 4): templates learn, classify."""
 from __future__ import annotations
 
-import argparse
-
-from ._common import log, print_table
+from ._common import action, log, print_table, verb_group
 
 EXAMPLES = {'templates': 'motionfusion templates learn ../shared/data/mocap_hdm05_cut/labels.csv --label-column hdm05_class --sensors thesis-ch4 --features I5A3W -o templates.h5 --plot templates/',
     'classify': 'motionfusion classify routine.h5 --templates templates.h5 --segment templates --truth truth.csv --plot timeline.png'}
@@ -37,13 +35,9 @@ def cmd_classify(a) -> int:
 
 def register(sub, verb) -> None:
     """Add this module's verbs to the ``motionfusion`` sub-parsers (``verb`` adds one verb)."""
-    tp = sub.add_parser("templates", help="Motion templates (thesis ch. 4).", description="Motion templates (thesis ch. 4).",
-                        epilog="example:\n  " + EXAMPLES["templates"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    tp.set_defaults(func=lambda a: tp.print_help() or 2)
-    tsub = tp.add_subparsers(dest="templates_verb", metavar="ACTION")
-    sp = tsub.add_parser("learn", help="Learn one real-valued motion template per class from labelled clips.",
-                         epilog="example:\n  " + EXAMPLES["templates"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    sp.set_defaults(func=cmd_templates_learn)
+    tsub = verb_group(sub, "templates", "Motion templates (thesis ch. 4).", EXAMPLES["templates"])
+    sp = action(tsub, "learn", "Learn one real-valued motion template per class from labelled clips.",
+                cmd_templates_learn, EXAMPLES["templates"])
     sp.add_argument("clips", help="clip CSV: file (relative to the CSV), optional asf, a label column")
     sp.add_argument("--label-column", required=True)
     sp.add_argument("--sensors", default="thesis-ch4")

@@ -2,11 +2,10 @@
 evaluate-tracking, calibrate-tracker."""
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from ._common import UserError, count_arg, kv_rows, log, print_table
+from ._common import UserError, action, count_arg, kv_rows, log, print_table, verb_group
 
 EXAMPLES = {
     "posedb": "motionfusion posedb build ../shared/data/mocap_hdm05_cut/labels.csv --exclude-actor tr --shape SHAPE.h5 -o posedb.h5",
@@ -257,17 +256,12 @@ def _depth_opts(sp):
 
 def register(sub, verb) -> None:
     """Add this module's verbs to the ``motionfusion`` sub-parsers (``verb`` adds one verb)."""
-    bp = sub.add_parser("posedb", help="Pose database of the depth tracker (thesis §5.3).",
-                        description="Pose database of the depth tracker (thesis §5.3).",
-                        epilog="example:\n  " + EXAMPLES["posedb"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    bp.set_defaults(func=lambda a: bp.print_help() or 2)
-    bsub = bp.add_subparsers(dest="posedb_verb", metavar="ACTION")
-    sp = bsub.add_parser("build", help="Retarget mocap clips onto the subject's body; end-effector features; k-d trees.",
-                         description="Build the pose database: every clip of CLIPS.csv (columns: file relative to "
-                                     "the CSV, optional asf, actor, rate) resampled to --rate, retargeted onto the "
-                                     "body of --shape, thinned to --max-poses.",
-                         epilog="example:\n  " + EXAMPLES["posedb"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    sp.set_defaults(func=cmd_posedb_build)
+    bsub = verb_group(sub, "posedb", "Pose database of the depth tracker (thesis §5.3).", EXAMPLES["posedb"])
+    sp = action(bsub, "build", "Retarget mocap clips onto the subject's body; end-effector features; k-d trees.",
+                cmd_posedb_build, EXAMPLES["posedb"],
+                description="Build the pose database: every clip of CLIPS.csv (columns: file relative to the CSV, "
+                            "optional asf, actor, rate) resampled to --rate, retargeted onto the body of --shape, "
+                            "thinned to --max-poses.")
     sp.add_argument("clips", help="CSV list of mocap clips (HDM05 labels.csv style)")
     sp.add_argument("--shape", default=None, help="SHAPE.h5 (shape fit), σ values or .npy φ; default: the mean body")
     sp.add_argument("--rate", type=float, default=30.0, help="sample poses at this rate (Hz, default 30)")
