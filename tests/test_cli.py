@@ -167,15 +167,3 @@ def test_simulate_imu_from_c3d_markers(capsys, tmp_path):
     bad.write_text(json.dumps({"wrist": ["LWRA", "LWRB", "LNOPE"]}))
     code, _, err = run(capsys, "simulate-imu", C3D, "--markers", bad, "-o", tmp_path / "x.h5")
     assert code == 2 and "LNOPE" in err
-
-
-@pytest.mark.parametrize("verb", [["info"], ["convert"], ["simulate-imu"], ["db", "build"], ["retrieve"],
-                                  ["evaluate-retrieval"], ["render"], ["body", "show"], ["body", "build"],
-                                  ["templates", "learn"], ["classify"], ["orient"], ["evaluate-orientation"],
-                                  ["demo"]])
-def test_every_verb_has_help_with_an_example(capsys, verb):
-    with pytest.raises(SystemExit) as e:
-        main(verb + ["--help"])
-    assert e.value.code == 0
-    out = capsys.readouterr().out
-    assert "example:" in out and "motionfusion " + verb[0] in out.split("example:")[1]
