@@ -15,6 +15,7 @@ from motionfusion.shape.scan import read_body_set, scan_body
 
 DATA = Path(__file__).resolve().parents[2] / "benchmarks" / "data" / "anny_bodies.npz"
 SEED = 37  # held out: the fit's options were tuned on seeds 1-10, the benchmark reports 11-30
+SEED4 = 31  # held out too; its K = 4 side views split into several image regions (view 3)
 
 
 @pytest.fixture(scope="module")
@@ -105,3 +106,41 @@ def test_camera_frame_obj_clouds_with_floor_and_wall(tmp_path, body, scanned, ca
     ev = json.loads(capsys.readouterr().out)
     e0 = evaluate_shape(body, None, Vt)["mean_mm_no_head"]
     assert ev["mean_mm_no_head"] < 0.3 * e0
+
+
+@pytest.fixture(scope="module")
+def scanned4(body):
+    Vt = read_body_set(DATA, body)[SEED4]
+    sc = scan_body(body, rest_vertices=Vt, views=4, noise="structured-light", jitter_deg=15.0, seed=SEED4)
+    return Vt, sc
+
+
+def _posed_truth(body, rest, pose):
+    """The scanned body's full mesh in one of its scan poses (as scan_body poses it)."""
+    from motionfusion.body.model import BodyModel, skin_vertices
+    from motionfusion.shape.scan import skeleton_shape
+
+    sk = BodyModel.load(body.source or None, n_shape=body.n_shape_max)
+    R, t, _, _ = sk.bone_transforms(skeleton_shape(sk, rest), pose)
+    return skin_vertices(rest, body.full.skin_index, body.full.skin_weight, R, t)[0]
+
+
+def test_side_views_keep_the_whole_body(body, scanned4):
+    """In profile the near arm hides a band of the torso and the far leg is behind a depth jump:
+    the body is several image regions. All of them belong to the person (the largest alone lost
+    head and upper torso)."""
+    from scipy.spatial import cKDTree
+
+    Vt, sc = scanned4
+    for k in (1, 3):
+        V = _posed_truth(body, Vt, sc.truth["poses"][k])
+        P = person_cloud(sc.depth[k], sc.intrinsics, sc.pose)
+        # top of the head seen within the depth noise (sigma_z ~ 10 mm at 2.7 m; head top is grazing)
+        assert abs(P[:, 2].max() - V[:, 2].max()) < 0.03
+        # feet down to the removed 4 cm floor band
+        assert P[:, 2].min() < 0.06
+        # nothing that is not the body (3 sigma_z plus the 2 cm mesh spacing at grazing angles)
+        assert cKDTree(V).query(P)[0].max() < 0.05
+        # every visible body part: the near arm reaches towards the camera
+        near = V[:, 0] > np.percentile(V[:, 0], 95)
+        assert cKDTree(P).query(V[near])[0].mean() < 0.03

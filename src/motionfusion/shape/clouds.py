@@ -3,10 +3,16 @@
 From a depth image (:func:`person_cloud`): back-projection (:func:`~motionfusion.sensors.depth_camera.depth_to_points`),
 the floor removed by RANSAC (:func:`~motionfusion.sensors.depth.segment_foreground`, optional
 background frame), flying pixels removed (a pixel needs 4 of its 8 neighbours on the same
-surface, |Δz| < ``jump``), then the person is the largest depth-connected region (neighbours
-joined when |Δz| < ``jump``) that is person-sized (narrower than 1.6 m, taller than 0.8 m):
-walls and furniture behind a depth jump are other regions. Pieces cut off by a hole (a hand)
-are kept when they lie within 0.25 m of the person's bounding box and not behind it.
+surface, |Δz| < ``jump``), then the image is cut into depth-connected regions (neighbours
+joined when |Δz| < ``jump``), regions wider than a person (walls) are dropped, and the rest are
+joined into 3-D clusters (:func:`_cluster_3d`: 4 cm voxels closer than ``merge`` = 12 cm). The
+person is the largest person-sized cluster (narrower than 1.6 m, taller than 0.8 m). Joining in
+3-D matters in side views: the near arm reaches towards the camera in front of the torso and
+hides a band of it, and the far leg is behind a depth jump, so the body falls into four or five
+image regions up to 8 cm apart in 3-D; the largest one alone (a leg and the lower torso) lost
+the head and upper torso (measured: the side views of K = 4 kept 1.33 of 1.70 m of the body,
+seed 10). Pieces cut off by a hole (a hand) are kept when they lie within
+0.25 m of the person's bounding box and not behind it.
 
 From a point-cloud file (:func:`read_points_file`, through :mod:`motionfusion.io.pointcloud`):
 points in the camera frame (x right, y down, z forward) by default, as PDT13's OBJ depth views
@@ -47,6 +53,21 @@ def _neighbour_counts(z, jump):
     return cnt
 
 
+def _cluster_3d(P, radius, voxel: float = 0.02):
+    """Cluster label (N,) of points (N, 3): ``voxel``-sized cells whose representatives are closer
+    than ``radius`` are joined (connected components of that graph)."""
+    from scipy.spatial import cKDTree
+    import scipy.sparse as sp
+
+    key = np.floor(P / voxel).astype(np.int64)
+    _, vox, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    C = P[vox]
+    pairs = cKDTree(C).query_pairs(radius, output_type="ndarray")
+    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(C.shape[0],) * 2)
+    _, lab_v = connected_components(G, directed=False)
+    return lab_v[inv.reshape(-1)]
+
+
 def _components(z, mask, jump):
     """Label image of depth-connected regions of ``mask`` (4-neighbours with |Δz| < jump)."""
     H, W = z.shape
@@ -76,7 +97,8 @@ def _components(z, mask, jump):
 
 
 def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jump: float = 0.08,
-                 floor: bool = True, floor_distance: float = 0.04, name: str = "", return_floor: bool = False):
+                 floor: bool = True, floor_distance: float = 0.04, name: str = "", return_floor: bool = False,
+                 merge: float = 0.12):
     """The person's points (N, 3) in the world frame (z up) from one depth image.
 
     Parameters
@@ -100,6 +122,8 @@ def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jum
         For error messages.
     return_floor : bool
         Also return the floor as ``(normal, offset, floor_distance)`` (None if none was found).
+    merge : float
+        Image regions whose points come closer than this (m, in 3-D) belong to one object.
 
     Returns
     -------
@@ -133,20 +157,35 @@ def person_cloud(depth, intrinsics, pose=None, *, rng=None, background=None, jum
     mask = mask & (_neighbour_counts(np.where(mask, z, np.nan), jump) >= 4)
     pts = depth_to_points(z, intrinsics, pose)
     lab = _components(z, mask, jump)
-    best = -1
-    labels, counts = np.unique(lab[lab >= 0], return_counts=True)
-    for L, n in sorted(zip(labels, counts), key=lambda x: -x[1]):
-        if n < MIN_POINTS:
-            break
-        P = pts[lab == L]
-        ext = np.ptp(P, axis=0)
-        if max(ext[0], ext[1]) < 1.6 and ext[2] > 0.8:
-            best = L
-            break
-    if best < 0:
+    # regions wider than a person (walls, the floor's far band) are background; the others are
+    # joined by 3-D proximity: the body of a side view is several image regions
+    labels, inv = np.unique(lab.reshape(-1), return_inverse=True)
+    inv = inv.reshape(lab.shape)
+    lo_r = np.full((labels.size, 3), np.inf)
+    hi_r = np.full((labels.size, 3), -np.inf)
+    fg = lab >= 0
+    np.minimum.at(lo_r, inv[fg], pts[fg])
+    np.maximum.at(hi_r, inv[fg], pts[fg])
+    ext_r = hi_r - lo_r
+    narrow = (labels >= 0) & (np.maximum(ext_r[:, 0], ext_r[:, 1]) < 1.6)
+    cand = fg & narrow[inv]
+    best = None
+    if cand.any():
+        group = _cluster_3d(pts[cand], merge, voxel=merge / 3)
+        glab, gcnt = np.unique(group, return_counts=True)
+        for G in glab[np.argsort(-gcnt)]:
+            sel = group == G
+            if sel.sum() < MIN_POINTS:
+                break
+            ext = np.ptp(pts[cand][sel], axis=0)
+            if max(ext[0], ext[1]) < 1.6 and ext[2] > 0.8:
+                best = np.zeros(lab.shape, bool)
+                best[cand] = sel
+                break
+    if best is None:
         raise ParameterError(f"{name or 'depth'}: no person-sized region (≥ {MIN_POINTS} points, taller than "
                              "0.8 m, narrower than 1.6 m) after removing floor and background")
-    keep = lab == best
+    keep = best
     P = pts[keep]
     lo, hi = P.min(axis=0) - 0.25, P.max(axis=0) + 0.25
     zmax = np.nanmax(z[keep]) + 0.1
@@ -164,8 +203,6 @@ def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 
     """The person in an unorganised world-frame (z up) cloud: the floor plane removed (if there is
     one), then the largest ``radius``-connected cluster that is person-sized (narrower than 1.6 m,
     taller than 0.8 m) — walls behind a gap are other clusters."""
-    from scipy.spatial import cKDTree
-
     P = np.asarray(points, dtype=float).reshape(-1, 3)
     P = P[np.all(np.isfinite(P), axis=1)]
     if P.shape[0] < MIN_POINTS:
@@ -184,16 +221,7 @@ def person_from_points(points, *, up=(0.0, 0.0, 1.0), rng=None, radius: float = 
     if P.shape[0] < MIN_POINTS:
         raise ParameterError(f"{name or 'cloud'}: only {P.shape[0]} points off the floor; no person in it")
     # cluster 2 cm voxels (a 640x480 view has ~300k points), then keep the largest person-sized cluster
-    key = np.floor(P / 0.02).astype(np.int64)
-    _, vox, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
-    C = P[vox]
-    pairs = cKDTree(C).query_pairs(radius, output_type="ndarray")
-    import scipy.sparse as sp
-
-    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(C.shape[0],) * 2)
-    _, lab_v = connected_components(G, directed=False)
-    lab = lab_v[inv]
+    lab = _cluster_3d(P, radius)
     labels, counts = np.unique(lab, return_counts=True)
     for L in labels[np.argsort(-counts)]:
         out = P[lab == L]
