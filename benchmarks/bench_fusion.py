@@ -246,7 +246,7 @@ def track(seq, body, phi_track, db, variant, eps_ref, **override):
         res = [tr.step(z) for z in seq["depth"]]
     else:
         opts = FusionOptions(tracker=TRACKER, **kw)
-        tr = FusionTracker(body, phi_track, db, seq["intr"], seq["cam"], opts, eps_ref=eps_ref,
+        tr = FusionTracker(body, phi_track, db, seq["intr"], seq["cam"], options=opts, eps_ref=eps_ref,
                            calibration_pose=seq["cal_pose"], q_calibration=seq["q_cal"])
         res = []
         for n in range(seq["depth"].shape[0]):

@@ -290,7 +290,7 @@ def main():
         t = time.process_time()
         for ch0 in (lk[0], res["fusion"].channels[max(i - 1, 0)]):
             if np.all(np.isfinite(ch0)):
-                vis, _ = visible_samples(trk.rig, ch0, seq.intrinsics, seq.pose, 0.25)
+                vis, _ = visible_samples(trk.rig, ch0, seq.intrinsics, seq.pose, scale=0.25)
                 optimize_pose(trk.rig, ch0, fd, vis=vis, active=trk.active, lo=trk.lo, hi=trk.hi)
         t_opt += time.process_time() - t
         n += 1

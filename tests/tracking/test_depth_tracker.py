@@ -87,7 +87,7 @@ def test_active_subset_leaves_other_channels_alone(world, recording):
     cloud = g.points[g.valid]
     fd = FrameData.make(g, cloud[::5], np.ones(len(cloud[::5])), recording.intrinsics, recording.pose)
     ch0 = recording.motion.channels[0] + 0.05
-    act = active_channels(rig.channel_names, ("lhumerus", "lradius"))
+    act = active_channels(rig.channel_names, bones=("lhumerus", "lradius"))
     r = optimize_pose(rig, ch0, fd, active=act)
     moved = np.flatnonzero(np.abs(r.channels - ch0) > 0)
     assert len(moved) and set(moved) <= set(act)

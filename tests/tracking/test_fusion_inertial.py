@@ -56,10 +56,10 @@ def test_features_are_the_bone_directions_in_the_trunk_sensor_frame(body):
 
 
 def test_head_axis_choice(body):
-    ax = bone_axes({"head": "y", "larm": [0, 0, 2.0]})
+    ax = bone_axes(axes={"head": "y", "larm": [0, 0, 2.0]})
     assert np.allclose(ax[4], [0, 1, 0]) and np.allclose(ax[0], [0, 0, 1]) and np.allclose(ax[1], [1, 0, 0])
     with pytest.raises(ParameterError):
-        bone_axes({"head": "w"})
+        bone_axes(axes={"head": "w"})
 
 
 def test_inertial_index_finds_database_poses_and_near_neighbours(body, poses):

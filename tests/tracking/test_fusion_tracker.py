@@ -97,13 +97,13 @@ def test_the_orientation_term_drives_a_limb_depth_cannot_see(body, rig):
 
 
 def test_fusion_options_and_validation(body):
-    assert fusion_options("select") == FusionOptions(lookup="hybrid", orientation=False)
-    assert fusion_options("energy").lookup == "depth" and fusion_options("energy").orientation
+    assert fusion_options(mode="select") == FusionOptions(lookup="hybrid", orientation=False)
+    assert fusion_options(mode="energy").lookup == "depth" and fusion_options(mode="energy").orientation
     with pytest.raises(ParameterError):
-        fusion_options("late")
+        fusion_options(mode="late")
     db = build_posedb(_clips(actors=("bk",)), body, None, rate=10.0, render_offset=False)
     with pytest.raises(ParameterError):
-        FusionTracker(body, None, db, INTR, CAM, FusionOptions(lookup="magic"))
+        FusionTracker(body, None, db, INTR, CAM, options=FusionOptions(lookup="magic"))
 
 
 def _clips(cls="kickLFront1Reps", actors=("bk", "dg", "mm", "tr")):
@@ -129,7 +129,7 @@ def test_track_fused_follows_a_held_out_motion(body, hdm05_bd):
                                    cull_backfaces=True)[0] for c in ch])
     seq = DepthSequence(depth, INTR, rate=30.0, pose=cam)
     q = pose_sensor_orientations(body, None, ch)
-    opts = fusion_options("both", tracker=TrackerOptions(floor=None))
+    opts = fusion_options(mode="both", tracker=TrackerOptions(floor=None))
     res = track_fused(seq, body, None, db, q, options=opts, calibration_pose=bm.channels[60], q_calibration=q[0])
     J = body.pose(None, ch).joint_positions
     idx = [body.bone_index(n) for n in THESIS_JOINTS]

@@ -88,7 +88,7 @@ def run_track_fused(a, seq, body, phi, db) -> int:
     t_depth = seq.times
     cal = Calibration.read(a.imu_calibration) if a.imu_calibration else None
     offset = a.imu_offset if a.imu_offset is not None else (cal.offset_s if cal is not None else 0.0)
-    opts = fusion_options(a.fusion, tracker=TrackerOptions(mode=getattr(a, "mode", "fusion")))
+    opts = fusion_options(mode=a.fusion, tracker=TrackerOptions(mode=getattr(a, "mode", "fusion")))
     stand = None
     if cal is None:
         r0 = Tracker(body, phi, db, seq.intrinsics, seq.pose, options=opts.tracker).step(seq.frame(0))

@@ -359,12 +359,12 @@ def geodesic_extrema(depth, intrinsics: CameraIntrinsics, pose=None, mask=None, 
     if label:
         up = np.array([0.0, 0.0, 1.0]) if as_pose(pose) is not None else np.array([0.0, -1.0, 0.0])
         cam = as_pose(pose).t if as_pose(pose) is not None else np.zeros(3)
-        f = heading if heading is not None else estimate_heading(grid, cam, up, options=options)
-        ex.labels = label_extrema(ex, f, up, options=options, predicted=predicted)
+        f = heading if heading is not None else estimate_heading(grid, cam, up=up, options=options)
+        ex.labels = label_extrema(ex, f, up=up, options=options, predicted=predicted)
     return ex
 
 
-def estimate_heading(grid: FrameGrid, camera_centre, up=(0.0, 0.0, 1.0), *, previous=None,
+def estimate_heading(grid: FrameGrid, camera_centre, *, up=(0.0, 0.0, 1.0), previous=None,
                      options: ExtremaOptions = ExtremaOptions()) -> np.ndarray:
     """Front direction (3,) of the body, horizontal unit vector.
 
@@ -419,7 +419,7 @@ def estimate_heading(grid: FrameGrid, camera_centre, up=(0.0, 0.0, 1.0), *, prev
     return front
 
 
-def label_extrema(ex: Extrema, front, up=(0.0, 0.0, 1.0), *, options: ExtremaOptions = ExtremaOptions(),
+def label_extrema(ex: Extrema, front, *, up=(0.0, 0.0, 1.0), options: ExtremaOptions = ExtremaOptions(),
                   predicted: dict | None = None, gate: float = 0.25) -> list[str]:
     """Labels (one of :data:`LABELS` or "") of the extrema of ``ex``.
 

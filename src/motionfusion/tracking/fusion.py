@@ -118,7 +118,7 @@ class FusionOptions(NamedTuple):
     tracker: TrackerOptions = TrackerOptions()  #: the depth tracker's options (extrema, optimizer, floor)
 
 
-def fusion_options(mode: str = "select", **kw) -> FusionOptions:
+def fusion_options(*, mode: str = "select", **kw) -> FusionOptions:
     """Options for the CLI's ``--fusion`` modes: select (thesis), energy (term + depth lookup), both.
 
     Parameters
@@ -139,7 +139,7 @@ def fusion_options(mode: str = "select", **kw) -> FusionOptions:
 
     Examples
     --------
-    >>> o = fusion_options("both")
+    >>> o = fusion_options(mode="both")
     >>> o.lookup, o.orientation
     ('hybrid', True)
     """
@@ -330,7 +330,7 @@ def optimize_pose_imu(rig, ch0, fd: FrameData, *, sensors: SensorRig, q_target, 
         raise ParameterError("optimize_pose_imu: the start pose has NaN channels")
     if vis is None:
         cam = CameraPose(rot.from_matrix(fd.cam_R), fd.cam_t)
-        vis = visible_samples(rig, ch, fd.intrinsics, cam, options.visibility_scale)[0]
+        vis = visible_samples(rig, ch, fd.intrinsics, cam, scale=options.visibility_scale)[0]
     active = np.asarray(active if active is not None else np.arange(rig.n_channels), np.int64)
 
     def imu_rows(Q, A, cols):
@@ -428,7 +428,7 @@ class FusionTracker:
     """
 
     def __init__(self, body, phi, posedb: PoseDatabase, intrinsics, camera_pose,
-                 options: FusionOptions = FusionOptions(), *, eps_ref=None, calibration_pose=None,
+                 *, options: FusionOptions = FusionOptions(), eps_ref=None, calibration_pose=None,
                  q_calibration=None, sensors="thesis-ch6"):
         o = options
         if o.lookup not in LOOKUPS:
@@ -525,7 +525,7 @@ class FusionTracker:
             if self.t0 is not None:
                 front = self.imu_front(q_imu)
         if front is None:
-            front = estimate_heading(grid, self.pose.t, b.up, previous=b.prev_front, options=o.tracker.extrema)
+            front = estimate_heading(grid, self.pose.t, up=b.up, previous=b.prev_front, options=o.tracker.extrema)
         pred = None
         if self.prev is not None:
             pe = self.rig.effector_points(self.prev)
@@ -542,7 +542,7 @@ class FusionTracker:
         k_imu, chi_s, qrel_s = -1, None, None
         if imu_ok and o.lookup in ("inertial", "hybrid"):
             qrel_s = relative_orientations(q_imu)
-            _, ii = self.inertial.query(inertial_features(q_imu, self.inertial.axes))
+            _, ii = self.inertial.query(inertial_features(q_imu, axes=self.inertial.axes))
             k_imu = int(ii[0, 0])
             if k_imu >= 0:
                 chi_s = self._inertial_hypothesis(k_imu, grid, q_imu[0])
@@ -582,7 +582,7 @@ class FusionTracker:
             return b._failed(t_start, ex), info
         # visibility model of χ^DB (or of the last pose when there is no database pose)
         ref = chi_db if chi_db is not None else self.prev
-        vis_s, vis_all = visible_samples(self.rig, ref, self.intr, self.pose, o.tracker.optim.visibility_scale)
+        vis_s, vis_all = visible_samples(self.rig, ref, self.intr, self.pose, scale=o.tracker.optim.visibility_scale)
         V_b = part_visibility(self.rig, vis_all)
         parts = tuple(p for p, v in zip(PART_NAMES, V_b) if v > o.tau3) if o.visibility else PART_NAMES
         parts = parts or ("body",)
@@ -674,14 +674,14 @@ def track_fused(seq, body, phi, posedb: PoseDatabase, q_imu=None, *, options: Fu
     >>> z = render_visibility(body, None, np.zeros(body.n_channels), intr, cam).depth    # the standard pose
     >>> q = pose_sensor_orientations(body, None, np.zeros(body.n_channels))[0]          # its six IMUs (6, 4)
     >>> seq = DepthSequence(np.stack([z, z]), intr, rate=30.0, pose=cam)
-    >>> out = track_fused(seq, body, None, db, np.stack([q, q]), options=fusion_options("both",
+    >>> out = track_fused(seq, body, None, db, np.stack([q, q]), options=fusion_options(mode="both",
     ...                   tracker=TrackerOptions(floor=None)))
     >>> out.mode, out.meta["fusion"]["lookup"], out.failed.tolist()
     ('fusion-hybrid+orientation', ['inertial', 'inertial'], [False, False])
     >>> bool(np.linalg.norm(out.joints - body.joints(), axis=-1).mean() < 0.03)            # < 3 cm
     True
     """
-    tr = FusionTracker(body, phi, posedb, seq.intrinsics, seq.pose, options, eps_ref=eps_ref,
+    tr = FusionTracker(body, phi, posedb, seq.intrinsics, seq.pose, options=options, eps_ref=eps_ref,
                        calibration_pose=calibration_pose, q_calibration=q_calibration)
     N = seq.n_frames
     E = options.tracker.extrema.n_extrema

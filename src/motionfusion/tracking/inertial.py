@@ -103,7 +103,7 @@ def sensor_order(names) -> list[int]:
     return [names.index(n) for n in match_sensor_names(names, wanted)]
 
 
-def bone_axes(axes=None) -> np.ndarray:
+def bone_axes(*, axes=None) -> np.ndarray:
     """The sensor axes d_b (5, 3) along the bones of (larm, rarm, lleg, rleg, head).
 
     Parameters
@@ -126,7 +126,7 @@ def bone_axes(axes=None) -> np.ndarray:
 
     Examples
     --------
-    >>> bone_axes({"head": "y"})[4].tolist()
+    >>> bone_axes(axes={"head": "y"})[4].tolist()
     [0.0, 1.0, 0.0]
     """
     if isinstance(axes, np.ndarray) and axes.shape == (len(ROLES), 3):
@@ -174,7 +174,7 @@ def relative_orientations(q) -> np.ndarray:
     return rot.multiply(rot.conjugate(q[..., :1, :]), q[..., 1:, :])
 
 
-def direction_features(q_rel, axes=None) -> np.ndarray:
+def direction_features(q_rel, *, axes=None) -> np.ndarray:
     """Stacked d̂_b = q̂_b[d_b], (…, 15), from relative orientations (…, 5, 4).
 
     Parameters
@@ -197,11 +197,11 @@ def direction_features(q_rel, axes=None) -> np.ndarray:
     [0.0, 1.0, 0.0]
     """
     q_rel = np.asarray(q_rel, dtype=float)
-    d = rot.rotate(q_rel, np.broadcast_to(bone_axes(axes), q_rel.shape[:-1] + (3,)))
+    d = rot.rotate(q_rel, np.broadcast_to(bone_axes(axes=axes), q_rel.shape[:-1] + (3,)))
     return d.reshape(q_rel.shape[:-2] + (3 * len(ROLES),))
 
 
-def inertial_features(q, axes=None) -> np.ndarray:
+def inertial_features(q, *, axes=None) -> np.ndarray:
     """Inertial query features (…, 15) from sensor orientations (…, 6, 4) (root first, role order).
 
     :func:`direction_features` of :func:`relative_orientations`.
@@ -225,7 +225,7 @@ def inertial_features(q, axes=None) -> np.ndarray:
     >>> inertial_features(q).reshape(5, 3)[:, 0].tolist()
     [1.0, 1.0, 1.0, 1.0, 1.0]
     """
-    return direction_features(relative_orientations(q), axes)
+    return direction_features(relative_orientations(q), axes=axes)
 
 
 def pose_sensor_orientations(body, phi, channels, *, sensors="thesis-ch6") -> np.ndarray:
@@ -353,7 +353,7 @@ class InertialIndex:
         17
         """
         ch = np.atleast_2d(np.asarray(channels, dtype=float))
-        ax = bone_axes(axes)
+        ax = bone_axes(axes=axes)
         feats, qrels = [], []
         for s in range(0, ch.shape[0], batch):
             qr = relative_orientations(pose_sensor_orientations(body, phi, ch[s:s + batch], sensors=sensors))

@@ -88,7 +88,7 @@ class OptimOptions(NamedTuple):
     radius: int = 5  #: model → data search window (grid cells each side of the projection)
 
 
-def active_channels(channel_names, bones=DEFAULT_ACTIVE_BONES) -> np.ndarray:
+def active_channels(channel_names, *, bones=DEFAULT_ACTIVE_BONES) -> np.ndarray:
     """Indices of the channels of ``bones`` (χ_act).
 
     Parameters
@@ -354,7 +354,7 @@ class FrameData(NamedTuple):
                    np.ascontiguousarray(pose.R), np.ascontiguousarray(pose.t, dtype=float), intrinsics, pose)
 
 
-def visible_samples(rig: BodyRig, ch, intrinsics, pose, scale: float = 0.25, tol: float = 0.03):
+def visible_samples(rig: BodyRig, ch, intrinsics, pose, *, scale: float = 0.25, tol: float = 0.03):
     """Boolean (S,) visibility of the sampled vertices at pose ``ch`` and the (P,) visibility of all
     decimated vertices: a vertex is visible if it is no more than ``tol`` behind the z-buffer of the
     posed mesh (:func:`motionfusion.sensors.raster.render_depth`, at ``scale`` × the resolution).
@@ -414,7 +414,7 @@ def _depth_test(V, zb, intr, pose, tol, two_sided: bool = False):
     return out
 
 
-def depth_energy(rig: BodyRig, ch, grid, intrinsics, pose, tau: float = 0.10) -> float:
+def depth_energy(rig: BodyRig, ch, grid, intrinsics, pose, *, tau: float = 0.10) -> float:
     """Mean truncated depth difference between the posed model rendered on the person's grid and the
     grid's measured depth, over the cells where either has the body (m). A limb where nothing
     was measured, or a measured limb the model misses, costs ``tau``; used to break ties in the
@@ -508,7 +508,7 @@ def _energy_from(vis, d1, d2, w2, gate):
     return m2d + d2m, m2d, d2m
 
 
-def energy(rig: BodyRig, ch, fd: FrameData, vis, gate: float = 0.2, radius: int = 5):
+def energy(rig: BodyRig, ch, fd: FrameData, vis, *, gate: float = 0.2, radius: int = 5):
     """Eq. 6.3 with distances truncated at ``gate``: (d, d_model→data, d_data→model) in metres.
 
     Parameters
@@ -616,7 +616,7 @@ def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo
     if vis is None:
         if fd.pose is None:
             raise ParameterError("optimize_pose: pass vis, or a FrameData with its camera pose")
-        vis = visible_samples(rig, ch, fd.intrinsics, fd.pose, o.visibility_scale)[0]
+        vis = visible_samples(rig, ch, fd.intrinsics, fd.pose, scale=o.visibility_scale)[0]
     if active is None:
         active = active_channels(rig.channel_names)
     active = np.asarray(active, np.int64)
@@ -670,7 +670,7 @@ def optimize_pose(rig: BodyRig, ch0, fd: FrameData, *, vis=None, active=None, lo
         ch[col_ch] = x
         if step < 1e-4:
             break
-    E, m2d, d2m = energy(rig, ch, fd, vis, o.gate, o.radius)
+    E, m2d, d2m = energy(rig, ch, fd, vis, gate=o.gate, radius=o.radius)
     return OptimResult(ch, E, it, m2d, d2m)
 
 

@@ -446,7 +446,7 @@ class Tracker:
         self.has_pose = as_pose(pose) is not None
         self.pose = as_pose(pose) if self.has_pose else default_camera_pose()
         self.rig = BodyRig.build(body, self.phi, n_model=self.o.optim.n_model, effectors=posedb.effector_ids)
-        self.active = active_channels(self.rig.channel_names, self.o.active_bones)
+        self.active = active_channels(self.rig.channel_names, bones=self.o.active_bones)
         self.rest_root = body.joints(self.phi)[0]
         self.prev = None  # channels of the last tracked frame
         self.prev2 = None  # and of the one before (constant-velocity start)
@@ -488,7 +488,7 @@ class Tracker:
             fronts.append(self.prev_front)
         best = None
         for f in fronts:
-            labels = label_extrema(ex, f, self.up, options=self.o.extrema, predicted=pred)
+            labels = label_extrema(ex, f, up=self.up, options=self.o.extrema, predicted=pred)
             lab = {lb: ex.points[k] for k, lb in enumerate(labels) if lb}
             psi = float(np.arctan2(f[1], f[0]))
             Rn = _rz(-psi)
@@ -547,7 +547,7 @@ class Tracker:
         if heading is not None:
             front = np.asarray(heading, float)
         else:
-            front = estimate_heading(grid, self.pose.t, self.up, previous=self.prev_front, options=o.extrema)
+            front = estimate_heading(grid, self.pose.t, up=self.up, previous=self.prev_front, options=o.extrema)
         pred = None
         if self.prev is not None:
             pe = self.rig.effector_points(self.prev)
@@ -582,9 +582,9 @@ class Tracker:
             return self._failed(t0, ex)
         results = {}
         for name, ch0 in hyp.items():
-            vis_s, vis_all = visible_samples(self.rig, ch0, self.intr, self.pose, o.optim.visibility_scale)
+            vis_s, vis_all = visible_samples(self.rig, ch0, self.intr, self.pose, scale=o.optim.visibility_scale)
             if o.mode == "db":
-                results[name] = (ch0, energy(self.rig, ch0, fd, vis_s, o.optim.gate, o.optim.radius)[0], vis_all)
+                results[name] = (ch0, energy(self.rig, ch0, fd, vis_s, gate=o.optim.gate, radius=o.optim.radius)[0], vis_all)
                 continue
             r = optimize_pose(self.rig, ch0, fd, vis=vis_s, active=self.active, lo=self.lo, hi=self.hi,
                               options=o.optim)

@@ -68,7 +68,7 @@ class Visibility:
         return visible_parts(self.fraction, tau3=tau3)
 
 
-def bone_parts(body: BodyModel, mesh: str = "decimated") -> np.ndarray:
+def bone_parts(body: BodyModel, *, mesh: str = "decimated") -> np.ndarray:
     """Part index (into :data:`PART_NAMES`) of every bone of the body skeleton, (B,) int.
 
     Parameters
@@ -105,7 +105,7 @@ def bone_parts(body: BodyModel, mesh: str = "decimated") -> np.ndarray:
     return out
 
 
-def part_channels(body: BodyModel, mesh: str = "decimated") -> dict[str, np.ndarray]:
+def part_channels(body: BodyModel, *, mesh: str = "decimated") -> dict[str, np.ndarray]:
     """χ_b: the channel indices of each part's bones, ``{part: (k,) int}`` (§6.3).
 
     Parameters
@@ -130,7 +130,7 @@ def part_channels(body: BodyModel, mesh: str = "decimated") -> dict[str, np.ndar
     >>> sum(len(v) for v in pc.values()) == body.n_channels
     True
     """
-    bp = bone_parts(body, mesh)
+    bp = bone_parts(body, mesh=mesh)
     sk = body.skeleton()
     owner = np.full(body.n_channels, -1, dtype=np.int64)
     owner[sk.dof_channel] = bp[sk.dof_bone]
@@ -170,7 +170,7 @@ def visible_parts(fraction, *, tau3: float = DEFAULT_TAU3) -> tuple[str, ...]:
     return tuple(p for p, v in zip(PART_NAMES, f) if np.isfinite(v) and v > tau3)
 
 
-def part_active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.ndarray:
+def part_active_channels(body: BodyModel, parts, *, mesh: str = "decimated") -> np.ndarray:
     """χ_act = ⋃_{b ∈ parts} χ_b as sorted channel indices (§6.3).
 
     Parameters
@@ -199,7 +199,7 @@ def part_active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.
     >>> "root.tx" in [body.channel_names[i] for i in act], "rradius.rx" in [body.channel_names[i] for i in act]
     (True, False)
     """
-    pc = part_channels(body, mesh)
+    pc = part_channels(body, mesh=mesh)
     idx = []
     for p in parts:
         if p not in pc:
@@ -208,7 +208,7 @@ def part_active_channels(body: BodyModel, parts, mesh: str = "decimated") -> np.
     return np.unique(np.concatenate(idx)) if idx else np.zeros(0, dtype=np.int64)
 
 
-def triangle_part_visibility(tri_index, body: BodyModel, mesh: str = "decimated") -> np.ndarray:
+def triangle_part_visibility(tri_index, body: BodyModel, *, mesh: str = "decimated") -> np.ndarray:
     """V_b (eq. 6.2) per part from a triangle-id image of the body mesh, (5,) float.
 
     Parameters
