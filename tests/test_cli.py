@@ -109,6 +109,12 @@ def test_demo_runs_and_respects_foreign_folders(capsys, tmp_path):
     checks = {c["check"]: c["value"] for c in d["checks on real data"]}
     assert 40 < checks["FK joint - C3D marker ltibia-LANK"] < 70
     assert (tmp_path / "d" / "kick_imu.png").is_file()
+    rec = next(v for k, v in d.items() if k.startswith("reconstruction"))
+    err = {r["sensors / features"]: r["joint error cm"] for r in rec}
+    # held-out actor, noisy sensors: 6 IMUs well below the mean pose, the accelerometers below it too
+    assert err["6 IMUs (DIP/TransPose/PIP layout)"] < 0.7 * err["mean pose (baseline)"]
+    assert max(v for k, v in err.items() if k.startswith("4 acc")) < err["mean pose (baseline)"]
+    assert (tmp_path / "d" / "reconstruction_6imu_kick.gif").stat().st_size > 10_000
     assert run(capsys, "demo", "--out", tmp_path / "d")[0] == 0  # re-running replaces its own files
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "thesis.tex").write_text("precious")

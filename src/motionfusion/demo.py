@@ -10,6 +10,9 @@
 6. Learns motion templates (thesis ch. 4) from the same four actors and classifies the fifth
    actor's clips.
 7. Renders a few frames of a clip on the body model through a simulated Kinect (thesis ch. 5–6).
+8. Reconstructs four of the fifth actor's clips online from noisy virtual body-worn sensors
+   (4 accelerometers as Tautges 2011, or the 6 IMUs of DIP/TransPose/PIP) with a knowledge base
+   of the other four actors (thesis §3.5), and writes a video of one against its truth.
 """
 from __future__ import annotations
 
@@ -159,6 +162,9 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
                  title=f"{m.name} on the mean body, simulated Kinect v1 (near red, far blue)")
     log(f"wrote {out / 'kick_depth.png'}")
 
+    # 8. full-body reconstruction from a few body-worn sensors (thesis §3.5), leave actor tr out
+    rec_rows, gif = _reconstruction_demo(out, clips, motions, log)
+
     classes = [{"class": k, "clips": v["clips"], "frames": v["frames"], "seconds": round(v["seconds"], 2)}
                for k, v in sorted(per_class.items())]
     checks = [{"check": f"FK joint - C3D marker {k}", "value": round(v, 1), "unit": "mm",
@@ -173,4 +179,50 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
             f"top 5 matches (v_ghat) for query {Path(q['file']).name.replace('.amc.gz', '')}": top_rows,
             "cross-actor retrieval, 11 queries by tr against bd/bk/dg/mm (thesis ch. 3)": retrieval_rows,
             f"motion templates learned from bd/bk/dg/mm, clips of tr ({correct}/{len(q_rows)} correct, thesis ch. 4)":
-                tpl_rows}
+                tpl_rows,
+            f"reconstruction of tr's clips from body-worn sensors, knowledge base bd/bk/dg/mm (§3.5; video {gif.name})":
+                rec_rows}
+
+
+#: the reconstruction demo's clips of the held-out actor and its variants (layout, feature, label)
+_REC_CLASSES = ("kickLFront1Reps", "squat1Reps", "jogLeftCircle4StepsRstart", "throwBasketball")
+_REC_VARIANTS = (("tautges2011", "a", "4 accelerometers, v_a (Tautges 2011)"),
+                 ("tautges2011", "ghat", "4 accelerometers, v_ghat"),
+                 ("dip6", "orientation", "6 IMUs (DIP/TransPose/PIP layout)"))
+
+
+def _reconstruction_demo(out, clips, motions, log):
+    """Noisy virtual sensors (after a 3 s rest, orientations by our filter) of four of tr's clips,
+    reconstructed online from a knowledge base of the other actors; errors and one video."""
+    from .evaluation.motion import motion_errors
+    from .reconstruction.knowledge import KnowledgeBase, simulate_layout
+    from .reconstruction.online import ReconstructionParams, mean_pose_motion, reconstruct
+    from .sensors.noise import NoiseModel
+    from .viz.motion import save_motion_video
+
+    kb_rows = [r for r in clips if r["actor"] != "tr"]
+    kb = KnowledgeBase.from_motions([motions[r["file"]] for r in kb_rows], layouts=("tautges2011", "dip6"),
+                                    rate=60.0, clips=[{"file": r["file"], "label": r["hdm05_class"],
+                                                       "actor": r["actor"]} for r in kb_rows])
+    tests = [r for r in clips if r["actor"] == "tr" and r["hdm05_class"] in _REC_CLASSES]
+    errs = {v[2]: [] for v in _REC_VARIANTS}
+    errs["mean pose (baseline)"] = []
+    gif = out / "reconstruction_6imu_kick.gif"
+    for i, r in enumerate(tests):
+        m = motions[r["file"]]
+        truth = m.resample(kb.rate)
+        errs["mean pose (baseline)"].append(motion_errors(mean_pose_motion(kb, truth.n_frames, skeleton=m.skeleton),
+                                                          truth))
+        for lay, feat, label in _REC_VARIANTS:
+            s, _ = simulate_layout(m, lay, rate=kb.rate, noise=NoiseModel(), rng=np.random.default_rng(i),
+                                   estimate="ours", lead_in=3.0)
+            res = reconstruct(s, kb, layout=lay, feature=feat, skeleton=m.skeleton,
+                              params=ReconstructionParams.for_feature(feat, index="brute"))
+            errs[label].append(motion_errors(res.motion, truth))
+            if lay == "dip6" and r["hdm05_class"].startswith("kick"):
+                save_motion_video(gif, res.motion, truth=truth, force=True, align="frame",
+                                  labels=("reconstruction, 6 IMUs", "truth (held-out actor tr)"))
+    rows = [{"sensors / features": k, "joint error cm": round(float(np.mean([e["joint_position_error_cm"] for e in v])), 1),
+             "SIP error °": round(float(np.mean([e["sip_error_deg"] for e in v])), 1)} for k, v in errs.items()]
+    log(f"reconstruction: {len(tests)} clips of tr from noisy virtual sensors; wrote {gif}")
+    return rows, gif
