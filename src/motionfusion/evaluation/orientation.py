@@ -204,7 +204,7 @@ def warmup():
     estimate_orientation(a, np.zeros((20, 3)), None, rate=100.0)
 
 
-def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
+def evaluate_trial(trial, *, methods=("ours", "vqf", "fusion"), params=None,
                    use_sensor_params: bool = True, keep_errors: bool = False):
     """Run estimators on one BROAD trial and score them with BROAD's metrics.
 
@@ -278,7 +278,7 @@ def evaluate_trial(trial, methods=("ours", "vqf", "fusion"), params=None,
     return (rows, errs) if keep_errors else rows
 
 
-def format_table(rows, methods=None) -> str:
+def format_table(rows, *, methods=None) -> str:
     """A plain-text table (trial × method: total / heading / inclination RMSE, rate).
 
     Parameters
@@ -321,7 +321,7 @@ def _moving_mean(x, n):
     return uniform_filter1d(x, size=max(1, int(n)), axis=0, mode="nearest")
 
 
-def rest_mask(stream: ImuStream, gyr_th: float = 0.1, acc_th: float = 0.5, window: float = 0.5,
+def rest_mask(stream: ImuStream, *, gyr_th: float = 0.1, acc_th: float = 0.5, window: float = 0.5,
               gravity: float = 9.81) -> np.ndarray:
     """Samples at which each sensor rests: (N, S) bool.
 
@@ -416,7 +416,7 @@ def _runs(mask, min_len):
     return [(a, b) for a, b in zip(st, en) if b - a >= min_len]
 
 
-def neighbour_rest_drift(stream: ImuStream, pairs, rest=None, min_rest: float = 5.0,
+def neighbour_rest_drift(stream: ImuStream, pairs, rest=None, *, min_rest: float = 5.0,
                          edge: float = 0.25) -> dict:
     """Drift (deg/min) of the relative orientation of neighbouring segments while both rest.
 
@@ -484,7 +484,7 @@ def neighbour_rest_drift(stream: ImuStream, pairs, rest=None, min_rest: float = 
     return out
 
 
-def body_sanity(stream: ImuStream, pairs=None) -> dict:
+def body_sanity(stream: ImuStream, *, pairs=None) -> dict:
     """Both body-worn checks on a stream with orientations: ``{"rest_inclination", "rest_drift"}``.
 
     Parameters
@@ -505,7 +505,7 @@ def body_sanity(stream: ImuStream, pairs=None) -> dict:
     >>> from motionfusion.sensors.imu import ImuStream
     >>> acc = np.zeros((1000, 2, 3)); acc[..., 2] = 9.81               # 10 s at 100 Hz, upright
     >>> q = np.zeros((1000, 2, 4)); q[..., 0] = 1.0
-    >>> r = body_sanity(ImuStream(["thigh", "shank"], rate=100.0, acc=acc, gyr=0 * acc, q=q), [("thigh", "shank")])
+    >>> r = body_sanity(ImuStream(["thigh", "shank"], rate=100.0, acc=acc, gyr=0 * acc, q=q), pairs=[("thigh", "shank")])
     >>> r["rest_inclination"]["shank"]["median"], float(r["rest_drift"]["thigh–shank"]["max_deg_per_min"])
     (0.0, 0.0)
     """

@@ -109,7 +109,8 @@ def evaluate_orientation_files(paths, *, methods=("ours", "vqf", "fusion"), out_
         trial = read_broad(p)
         if progress:
             progress(f"{trial.name}: {', '.join(methods)}")
-        rows, errs = evaluate_trial(trial, methods, params, use_sensor_params, keep_errors=True)
+        rows, errs = evaluate_trial(trial, methods=methods, params=params, use_sensor_params=use_sensor_params,
+                                    keep_errors=True)
         table += rows
         for name in ("madgwick", "mahony"):
             if name in refs and trial.name in refs[name]:
