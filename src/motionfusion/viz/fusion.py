@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import rotations as rot
-from ..errors import ParameterError
 
 __all__ = ["sensor_segments", "save_fusion_preview", "save_fusion_rerun"]
 
@@ -42,29 +41,18 @@ def sensor_segments(body, phi, channels, q_imu, length: float = _LEN):
 def save_fusion_preview(path, seq, track, body, q_imu, *, force: bool = False, max_frames: int = 150,
                         tau3: float = 0.10) -> Path:
     """GIF/MP4 preview of a fused track (``track.meta["fusion"]``) with the IMUs ``q_imu`` (N, 6, 4)."""
-    from PIL import Image, ImageDraw
+    from PIL import ImageDraw
 
     from ..sensors.depth_camera import points_to_pixels
-    from ..tracking.tracker import default_camera_pose
-    from .tracking import _check_new, preview_frame, write_video
+    from .tracking import _preview_plan, _write_preview
 
-    path = Path(path)
-    _check_new(path, force)
-    ext = path.suffix.lower()
-    if ext not in (".gif", ".mp4"):
-        raise ParameterError(f"--preview: expected a .gif or .mp4 file name, got {path.name}")
+    path, idx, pose = _preview_plan(path, seq, track, force, max_frames)
     fus = track.meta.get("fusion", {})
     N = track.n_frames
-    idx = np.arange(N) if N <= max_frames else np.linspace(0, N - 1, max_frames).astype(int)
-    pose = seq.pose if seq.pose is not None else default_camera_pose()
-    ch = np.where(np.isfinite(track.channels), track.channels, 0.0)
     a, e = sensor_segments(body, track.phi, track.channels, q_imu)
     part = np.array([4, 0, 1, 2, 3, 4])  # visibility column of each sensor (root, larm, rarm, lleg, rleg, head)
-    frames = []
-    for i in idx:
-        i = int(i)
-        V = body.pose(track.phi, ch[i]).vertices if not track.failed[i] else None
-        img = Image.fromarray(preview_frame(seq.frame(i), track, i, body, seq.intrinsics, pose, V))
+
+    def draw(img, i):
         d = ImageDraw.Draw(img)
         W = seq.intrinsics.width
         ua, va, _ = points_to_pixels(a[i], seq.intrinsics, pose)
@@ -81,39 +69,22 @@ def save_fusion_preview(path, seq, track, body, q_imu, *, force: bool = False, m
         txt = f"lookup: {lk}" + (f"  eps={eps:.2f}" if eps is not None else "")
         txt += f"  D={dl:.2f}" if dl is not None else ""
         d.text((W + 4, seq.intrinsics.height - 14), txt, fill=(255, 220, 0) if lk == "inertial" else (120, 200, 255))
-        frames.append(np.asarray(img))
-    return write_video(path, frames, float(track.rate) * len(idx) / max(N, 1), force=force)
+
+    return _write_preview(path, seq, track, body, idx, pose, force=force, draw=draw)
 
 
 def save_fusion_rerun(path, seq, track, body, q_imu, *, force: bool = False) -> Path:
     """A rerun recording of cloud, skeleton, the IMUs (arrows) and the winning lookup; needs ``rerun-sdk``."""
-    try:
-        import rerun as rr
-    except ImportError as e:
-        raise ParameterError(f"--rrd needs the optional extra [viewer] (pip install rerun-sdk): {e}") from None
-    from ..io.atomic import atomic_path
-    from ..sensors.depth_camera import depth_to_points
-    from ..tracking.tracker import default_camera_pose
-    from .tracking import _check_new
+    from .tracking import _import_rerun, _write_rerun
 
-    path = Path(path)
-    _check_new(path, force)
-    pose = seq.pose if seq.pose is not None else default_camera_pose()
-    par = body.parents
+    rr = _import_rerun()
     a, e = sensor_segments(body, track.phi, track.channels, q_imu)
     lk = track.meta.get("fusion", {}).get("lookup", [""] * track.n_frames)
-    with atomic_path(path, force=force) as tmp:
-        rec = rr.RecordingStream("motionfusion-track-fusion")
-        rec.save(str(tmp))
-        for i in range(track.n_frames):
-            rec.set_time("time", duration=i / track.rate)
-            pts = depth_to_points(seq.frame(i), seq.intrinsics, pose, flat=True)
-            rec.log("world/cloud", rr.Points3D(pts[:: max(1, len(pts) // 20000)], radii=0.004))
-            if not track.failed[i]:
-                J = track.joints[i]
-                rec.log("world/skeleton", rr.LineStrips3D([[J[par[b]], J[b]] for b in range(1, len(par))]))
-                ok = np.all(np.isfinite(e[i] - a[i]), axis=1)
-                rec.log("world/imu", rr.Arrows3D(origins=a[i][ok], vectors=(e[i] - a[i])[ok]))
-            rec.log("fusion/inertial_lookup", rr.Scalars(1.0 if lk[i] == "inertial" else 0.0))
-        rec.flush()
-    return path
+
+    def log_frame(rec, i):
+        if not track.failed[i]:
+            ok = np.all(np.isfinite(e[i] - a[i]), axis=1)
+            rec.log("world/imu", rr.Arrows3D(origins=a[i][ok], vectors=(e[i] - a[i])[ok]))
+        rec.log("fusion/inertial_lookup", rr.Scalars(1.0 if lk[i] == "inertial" else 0.0))
+
+    return _write_rerun(path, seq, track, body, "motionfusion-track-fusion", force=force, log_frame=log_frame)

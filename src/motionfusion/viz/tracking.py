@@ -121,24 +121,41 @@ def preview_frame(depth, track, i: int, body, intrinsics, pose, vertices=None) -
     return np.asarray(img)
 
 
-def save_track_preview(path, seq, track, body, *, force: bool = False, max_frames: int = 150) -> Path:
-    """Side-by-side video of the tracked sequence: ``.gif`` (Pillow) or ``.mp4`` (imageio-ffmpeg)."""
+def _preview_plan(path, seq, track, force: bool, max_frames: int):
+    """A preview's checked output path, the frames it shows (at most ``max_frames``) and the camera pose."""
     from ..tracking.tracker import default_camera_pose
 
     path = Path(path)
     _check_new(path, force)
-    ext = path.suffix.lower()
-    if ext not in (".gif", ".mp4"):
+    if path.suffix.lower() not in (".gif", ".mp4"):
         raise ParameterError(f"--preview: expected a .gif or .mp4 file name, got {path.name}")
     N = track.n_frames
     idx = np.arange(N) if N <= max_frames else np.linspace(0, N - 1, max_frames).astype(int)
-    pose = seq.pose if seq.pose is not None else default_camera_pose()
+    return path, [int(i) for i in idx], seq.pose if seq.pose is not None else default_camera_pose()
+
+
+def _write_preview(path, seq, track, body, idx, pose, *, force: bool, draw=None) -> Path:
+    """:func:`preview_frame` of the frames ``idx`` as a video; ``draw(image, i)`` (a PIL image of
+    frame ``i``) may add to each frame."""
+    from PIL import Image
+
     ch = np.where(np.isfinite(track.channels), track.channels, 0.0)
     frames = []
     for i in idx:
         V = body.pose(track.phi, ch[i]).vertices if not track.failed[i] else None
-        frames.append(preview_frame(seq.frame(int(i)), track, int(i), body, seq.intrinsics, pose, V))
-    return write_video(path, frames, float(track.rate) * len(idx) / max(N, 1), force=force)
+        f = preview_frame(seq.frame(i), track, i, body, seq.intrinsics, pose, V)
+        if draw is not None:
+            img = Image.fromarray(f)
+            draw(img, i)
+            f = np.asarray(img)
+        frames.append(f)
+    return write_video(path, frames, float(track.rate) * len(idx) / max(track.n_frames, 1), force=force)
+
+
+def save_track_preview(path, seq, track, body, *, force: bool = False, max_frames: int = 150) -> Path:
+    """Side-by-side video of the tracked sequence: ``.gif`` (Pillow) or ``.mp4`` (imageio-ffmpeg)."""
+    path, idx, pose = _preview_plan(path, seq, track, force, max_frames)
+    return _write_preview(path, seq, track, body, idx, pose, force=force)
 
 
 def write_video(path, frames, rate: float, *, force: bool = False) -> Path:
@@ -178,12 +195,18 @@ def write_video(path, frames, rate: float, *, force: bool = False) -> Path:
     return path
 
 
-def save_rerun(path, seq, track, body, *, force: bool = False) -> Path:
-    """A rerun recording (``.rrd``) of cloud, tracked mesh, skeleton and energy; needs ``rerun-sdk``."""
+def _import_rerun():
     try:
         import rerun as rr
     except ImportError as e:
         raise ParameterError(f"--rrd needs the optional extra [viewer] (pip install rerun-sdk): {e}") from None
+    return rr
+
+
+def _write_rerun(path, seq, track, body, name: str, *, force: bool, log_frame) -> Path:
+    """A rerun recording ``name`` of every frame's cloud and (where tracked) skeleton;
+    ``log_frame(rec, i)`` logs the rest of frame ``i``."""
+    rr = _import_rerun()
     from ..io.atomic import atomic_path
     from ..sensors.depth_camera import depth_to_points
     from ..tracking.tracker import default_camera_pose
@@ -191,23 +214,34 @@ def save_rerun(path, seq, track, body, *, force: bool = False) -> Path:
     path = Path(path)
     _check_new(path, force)
     pose = seq.pose if seq.pose is not None else default_camera_pose()
-    faces = body.decimated.faces
     par = body.parents
-    ch = np.where(np.isfinite(track.channels), track.channels, 0.0)
     with atomic_path(path, force=force) as tmp:
-        rec = rr.RecordingStream("motionfusion-track")
+        rec = rr.RecordingStream(name)
         rec.save(str(tmp))
         for i in range(track.n_frames):
             rec.set_time("time", duration=i / track.rate)
             pts = depth_to_points(seq.frame(i), seq.intrinsics, pose, flat=True)
             rec.log("world/cloud", rr.Points3D(pts[:: max(1, len(pts) // 20000)], radii=0.004))
             if not track.failed[i]:
-                V = body.pose(track.phi, ch[i]).vertices
-                rec.log("world/mesh", rr.Mesh3D(vertex_positions=V, triangle_indices=faces))
                 J = track.joints[i]
                 rec.log("world/skeleton", rr.LineStrips3D([[J[par[b]], J[b]] for b in range(1, len(par))]))
-                rec.log("errors/energy_mm", rr.Scalars(track.energy[i] * 1000))
-            else:
-                rec.log("world/mesh", rr.Clear(recursive=False))
+            log_frame(rec, i)
         rec.flush()
     return path
+
+
+def save_rerun(path, seq, track, body, *, force: bool = False) -> Path:
+    """A rerun recording (``.rrd``) of cloud, tracked mesh, skeleton and energy; needs ``rerun-sdk``."""
+    rr = _import_rerun()
+    faces = body.decimated.faces
+    ch = np.where(np.isfinite(track.channels), track.channels, 0.0)
+
+    def log_frame(rec, i):
+        if not track.failed[i]:
+            V = body.pose(track.phi, ch[i]).vertices
+            rec.log("world/mesh", rr.Mesh3D(vertex_positions=V, triangle_indices=faces))
+            rec.log("errors/energy_mm", rr.Scalars(track.energy[i] * 1000))
+        else:
+            rec.log("world/mesh", rr.Clear(recursive=False))
+
+    return _write_rerun(path, seq, track, body, "motionfusion-track", force=force, log_frame=log_frame)
