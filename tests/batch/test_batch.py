@@ -1,5 +1,4 @@
 """Batch layer: resumable, failures isolated, identical outputs in process and on a LocalCluster."""
-import csv
 import json
 from pathlib import Path
 
@@ -14,17 +13,6 @@ from motionfusion.errors import ParameterError
 DATA = Path(__file__).resolve().parents[2] / "src" / "motionfusion" / "data" / "hdm05"
 
 
-def _clips(tmp_path, n=3):
-    rows = list(csv.DictReader(open(DATA / "clips.csv")))[:n]
-    out = tmp_path / "clips.csv"
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["file", "asf", "label"])
-        w.writeheader()
-        for r in rows:
-            w.writerow({"file": str(DATA / r["file"]), "asf": str(DATA / r["asf"]), "label": r["hdm05_class"]})
-    return out, rows
-
-
 def test_scheduler_specs():
     assert parse_scheduler("local:3").workers == 3
     assert parse_scheduler("tcp://127.0.0.1:8786").address == "tcp://127.0.0.1:8786"
@@ -33,8 +21,8 @@ def test_scheduler_specs():
             parse_scheduler(bad)
 
 
-def test_resume_and_failure_isolation(tmp_path, capsys):
-    clips, rows = _clips(tmp_path)
+def test_resume_and_failure_isolation(tmp_path, capsys, clip_list):
+    clips, rows = clip_list(3)
     out = tmp_path / "imu"
     argv = ["batch", "simulate-imu", "--clips", str(clips), "--out", str(out), "--format", "json",
             "--", "--sensors", "thesis-ch6", "--noise", "1", "--seed", "3"]
@@ -65,8 +53,8 @@ def test_resume_and_failure_isolation(tmp_path, capsys):
     assert res[Path(good).name.split(".")[0]]["status"] == "done"
 
 
-def test_local_cluster_outputs_equal_serial(tmp_path):
-    clips, rows = _clips(tmp_path, n=4)
+def test_local_cluster_outputs_equal_serial(tmp_path, clip_list):
+    clips, rows = clip_list(4)
     files = [str(DATA / r["file"]) for r in rows]
     asf = {f: str(DATA / r["asf"]) for f, r in zip(files, rows)}
     serial = run_batch(cli_tasks("simulate-imu", files, tmp_path / "a", ext=".h5", asf=asf,

@@ -1,8 +1,6 @@
 """Batch reruns: --force redoes complete files (they were skipped), changed options give one
 message before any work (was one "output exists" failure per file), a broken manifest is named."""
-import csv
 import json
-from pathlib import Path
 
 import pytest
 
@@ -10,19 +8,10 @@ from motionfusion.batch.manifest import Manifest, content_digest
 from motionfusion.cli import main
 from motionfusion.errors import FormatError
 
-DATA = Path(__file__).resolve().parents[2] / "src" / "motionfusion" / "data" / "hdm05"
-
 
 @pytest.fixture
-def clips(tmp_path):
-    rows = list(csv.DictReader(open(DATA / "clips.csv")))[:2]
-    out = tmp_path / "clips.csv"
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["file", "asf", "label"])
-        w.writeheader()
-        for r in rows:
-            w.writerow({"file": str(DATA / r["file"]), "asf": str(DATA / r["asf"]), "label": r["hdm05_class"]})
-    return out
+def clips(clip_list):
+    return clip_list(2)[0]
 
 
 def test_force_redoes_and_changed_options_are_one_message(tmp_path, clips, capsys):
