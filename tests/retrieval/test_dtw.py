@@ -253,23 +253,29 @@ def test_ties_resolved_like_librosa(name):
     np.testing.assert_array_equal(path, wp[::-1])
 
 
-@pytest.mark.parametrize("name", ["thesis", "classic"])
-def test_subsequence_equals_librosa_random_walk(name):
-    """Real-ish input: a random-walk database with a time-warped, noisy copy of a piece."""
-    rng = np.random.default_rng(3)
-    steps = STEP_SETS[name]
-    Y = random_walk(rng, 700, 6, 0.2)
-    X = resample(Y[300:360], 48) + 0.02 * rng.standard_normal((48, 6))
+def _subsequence_equals_librosa(X, Y, steps, every):
+    """Δ of ``subsequence_dtw`` equals librosa's last row (finite where it is, to the rounding of
+    the sums) and every ``every``-th finite end's start is librosa's; returns (delta, start)."""
     C = cost_matrix(X, Y)
     D, S = librosa_subseq(C, steps)
     delta, start = subsequence_dtw(X, Y, step_sizes_sigma=steps, normalize=False)
     fin = np.isfinite(D[-1])
     np.testing.assert_array_equal(np.isfinite(delta), fin)
     np.testing.assert_allclose(delta[fin], D[-1][fin], rtol=rtol_sum(*C.shape), atol=0)
+    for e in np.flatnonzero(fin)[::every]:
+        assert start[e] == librosa_start(S, steps, e)
+    return delta, start
+
+
+@pytest.mark.parametrize("name", ["thesis", "classic"])
+def test_subsequence_equals_librosa_random_walk(name):
+    """Real-ish input: a random-walk database with a time-warped, noisy copy of a piece."""
+    rng = np.random.default_rng(3)
+    Y = random_walk(rng, 700, 6, 0.2)
+    X = resample(Y[300:360], 48) + 0.02 * rng.standard_normal((48, 6))
+    delta, start = _subsequence_equals_librosa(X, Y, STEP_SETS[name], every=7)
     e = int(np.argmin(delta))
     assert abs(e - 359) <= 2 and abs(start[e] - 300) <= 2
-    for e in np.flatnonzero(fin)[::7]:
-        assert start[e] == librosa_start(S, steps, e)
 
 
 @pytest.mark.skipif(not (SHARED / "mocap_cmu_exercises").is_dir(),
@@ -282,15 +288,7 @@ def test_subsequence_equals_librosa_real_mocap(name):
     assert Y.shape[1] == 16 and Y.shape[0] > 1000
     Y = Y[:1500]
     X = Y[600:660]
-    steps = STEP_SETS[name]
-    C = cost_matrix(X, Y)
-    D, S = librosa_subseq(C, steps)
-    delta, start = subsequence_dtw(X, Y, step_sizes_sigma=steps, normalize=False)
-    fin = np.isfinite(D[-1])
-    np.testing.assert_array_equal(np.isfinite(delta), fin)
-    np.testing.assert_allclose(delta[fin], D[-1][fin], rtol=rtol_sum(*C.shape), atol=0)
-    for e in np.flatnonzero(fin)[::11]:
-        assert start[e] == librosa_start(S, steps, e)
+    delta, start = _subsequence_equals_librosa(X, Y, STEP_SETS[name], every=11)
     best = find_matches(delta / 60, start, 60, max_matches=3)
     assert (best[0].start, best[0].end, best[0].cost) == (600, 659, 0.0)
 
