@@ -887,9 +887,12 @@ class BodyModel:
         return PosedBody(out, nrm, q, p)
 
     # ------------------------------------------------------------------ derivatives
-    def _frame(self, phi, channels):
-        """One pose: R (B,3,3), t, q, p, and per DOF the world axis (D,3) and pivot (D,3)."""
-        ch = np.asarray(channels, dtype=float).reshape(-1)
+    def _frame(self, phi, channels, mesh):
+        """The point of a linearization (None channels: the standard pose): the mesh, φ, its rest
+        vertices (V,3), R (B,3,3), t, q, p, per DOF the world axis (D,3) and pivot (D,3), the skeleton."""
+        ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float).reshape(-1)
+        m = self.mesh(mesh)
+        phi, (V, _) = self._shaped(phi, mesh)
         R, t, q, p = self.bone_transforms(phi, ch)
         R, t, q, p = R[0], t[0], q[0], p[0]
         sk = self.skeleton(phi)
@@ -904,7 +907,7 @@ class BodyModel:
                 piv[k] = p[b]
                 if sk.dof_kind[k] == ROT:
                     qc = rot.multiply(qc, rot.from_axis_angle(sk.dof_axis[k], ch[sk.dof_channel[k]]))
-        return R, t, q, p, axes, piv, sk
+        return m, phi, V, R, t, q, p, axes, piv, sk
 
     def jacobian_pose(self, phi=None, channels=None, *, mesh: str = "decimated", normals: bool = True):
         """Derivatives of the posed vertices (and normals) by the pose channels at one pose (eq. 5.13–5.15).
@@ -936,10 +939,7 @@ class BodyModel:
         >>> dV.shape, bool(np.allclose(dV[:, :, c], [1.0, 0.0, 0.0]))   # translating x moves every vertex along x
         ((6598, 3, 96), True)
         """
-        ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float).reshape(-1)
-        m = self.mesh(mesh)
-        phi, (V, _) = self._shaped(phi, mesh)
-        R, t, q, p, axes, piv, sk = self._frame(phi, ch)
+        m, phi, V, R, t, q, p, axes, piv, sk = self._frame(phi, channels, mesh)
         W = m.dense_weights(self.n_bones)  # (P,B)
         Dk = self._desc[sk.dof_bone]  # (D,B) bones moved by each DOF
         U = np.einsum("bij,pj->pbi", R, V) + t[None]  # (P,B,3) vertex under each bone
@@ -954,13 +954,10 @@ class BodyModel:
         n0 = self._rest_normals_cached(phi, mesh)
         Un = np.einsum("bij,pj->pbi", R, n0)  # (P,B,3)
         u = np.einsum("pb,pbi->pi", W, Un)
-        un = np.linalg.norm(u, axis=1)
-        nn = u / un[:, None]
         Yn = np.stack([(W * Un[:, :, i]) @ Dk.T for i in range(3)], axis=-1)
         du = np.where(isrot, np.cross(axes[None], Yn), 0.0)  # (P,D,3)
-        dn = (du - nn[:, None, :] * np.einsum("pdi,pi->pd", du, nn)[:, :, None]) / un[:, None, None]
         out_n = np.zeros_like(out_v)
-        out_n[:, :, sk.dof_channel] = np.transpose(dn, (0, 2, 1))
+        out_n[:, :, sk.dof_channel] = _normalized_derivative(u, np.transpose(du, (0, 2, 1)))[1]
         return out_v, out_n
 
     def jacobian_shape(self, phi=None, channels=None, *, mesh: str = "decimated", normals: bool = True):
@@ -995,10 +992,7 @@ class BodyModel:
         >>> dV.shape, bool(np.allclose(dV, body.decimated.basis))
         ((6598, 3, 13), True)
         """
-        ch = np.zeros(self.n_channels) if channels is None else np.asarray(channels, dtype=float).reshape(-1)
-        m = self.mesh(mesh)
-        phi, (V, _) = self._shaped(phi, mesh)
-        R, t, q, p, axes, piv, sk = self._frame(phi, ch)
+        m, phi, V, R, t, q, p, axes, piv, sk = self._frame(phi, channels, mesh)
         B = self.n_bones
         W = m.dense_weights(B)
         dh = self._hphi[:B]  # (B,3,R)
@@ -1021,15 +1015,16 @@ class BodyModel:
         dfn = np.cross(de1, e2[:, :, None], axisa=1, axisb=1, axisc=1) + np.cross(e1[:, :, None], de2, axisa=1,
                                                                                    axisb=1, axisc=1)
         dm = (m.incidence @ dfn.reshape(f.shape[0], -1)).reshape(m.n_vertices, 3, -1)
-        mn = np.linalg.norm(mv, axis=1)
-        n0 = mv / mn[:, None]
-        dn0 = (dm - n0[:, :, None] * np.einsum("pir,pi->pr", dm, n0)[:, None, :]) / mn[:, None, None]
-        u = np.einsum("pij,pj->pi", M, n0)
-        un = np.linalg.norm(u, axis=1)
-        nn = u / un[:, None]
-        du = np.einsum("pij,pjr->pir", M, dn0)
-        dN = (du - nn[:, :, None] * np.einsum("pir,pi->pr", du, nn)[:, None, :]) / un[:, None, None]
+        n0, dn0 = _normalized_derivative(mv, dm)
+        _, dN = _normalized_derivative(np.einsum("pij,pj->pi", M, n0), np.einsum("pij,pjr->pir", M, dn0))
         return dV, dN
+
+
+def _normalized_derivative(u, du):
+    """u/|u| (P, 3) and its derivative (P, 3, K), given the derivative du (P, 3, K) of u (P, 3)."""
+    un = np.linalg.norm(u, axis=1)
+    n = u / un[:, None]
+    return n, (du - n[:, :, None] * np.einsum("pir,pi->pr", du, n)[:, None, :]) / un[:, None, None]
 
 
 def load(path=None, n_shape: int = 13) -> BodyModel:
