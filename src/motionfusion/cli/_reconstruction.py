@@ -53,27 +53,71 @@ def _motion_inputs(items, label_column, actor_column):
     return (load_motion(f) for f in files), info, len(files)
 
 
-def cmd_kb(a) -> int:
-    from ..reconstruction.knowledge import KnowledgeBase
+def _finite_positive(value, option, *, zero_ok=False):
+    """A float option that must be a finite number > 0 (≥ 0 with ``zero_ok``): else one line naming it."""
+    import math
 
-    if a.action != "build":
-        raise UserError(f"kb: unknown action {a.action!r}; expected 'build'")
+    if not (math.isfinite(value) and (value >= 0 if zero_ok else value > 0)):
+        raise UserError(f"{option}: expected a finite number {'≥ 0' if zero_ok else '> 0'}, got {value:g}")
+    return value
+
+
+def _check_layouts(text):
+    """The ``--layouts`` names, each a reconstruction layout, a ``sensors.layouts`` preset or a JSON file."""
+    from ..reconstruction.knowledge import LAYOUTS
+    from ..sensors.layouts import PRESETS
+
+    layouts = [s.strip() for s in text.split(",") if s.strip()]
+    if not layouts:
+        raise UserError(f"--layouts: expected one or more sensor layouts ({', '.join(dict.fromkeys([*LAYOUTS, *PRESETS]))} "
+                        "or LAYOUT.json), got none")
+    for lay in layouts:
+        if lay not in LAYOUTS and lay not in PRESETS and not Path(lay).is_file():
+            raise UserError(f"--layouts: unknown sensor layout {lay!r}; expected one of "
+                            f"{', '.join(dict.fromkeys([*LAYOUTS, *PRESETS]))} or a layout JSON file")
+    if len(set(layouts)) != len(layouts):
+        raise UserError(f"--layouts: {text!r} names a layout twice")
+    return layouts
+
+
+#: a knowledge base shorter than this many seconds cannot explain much motion (a warning, not an error)
+_KB_MIN_SECONDS = 2.0
+
+
+def cmd_kb(a) -> int:
+    from ..reconstruction.knowledge import DEFAULT_WINDOW, KnowledgeBase
+
+    if a.kb_verb != "build":
+        raise UserError(f"kb: unknown action {a.kb_verb!r}; expected 'build'")
     if not a.inputs:
         raise UserError("kb build: give a clip list (CSV) or motion files")
     if not a.output:
         raise UserError("kb build: -o KB.h5 is required")
-    from ..io.atomic import check_new
+    _finite_positive(a.kb_rate, "--kb-rate")
+    _finite_positive(a.smooth_hz, "--smooth-hz", zero_ok=True)
+    layouts = _check_layouts(a.layouts)
+    from ..io.atomic import check_new, check_suffix
 
+    check_suffix(a.output, (".h5", ".hdf5"), "the knowledge base (HDF5)")
     check_new([a.output], force=a.force)
     motions, info, n = _motion_inputs(a.inputs, a.label_column, a.actor_column)
-    layouts = [s.strip() for s in a.layouts.split(",") if s.strip()]
     motions = list(motions)
     kb = KnowledgeBase.from_motions(motions, layouts=layouts, rate=a.kb_rate,
                                     smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz, clips=info, progress=True)
+    short = [Path(str(c.get("file", ""))).name for c, s0, s1 in zip(kb.clips, kb.starts, kb.stops)
+             if s1 - s0 <= max(DEFAULT_WINDOW)]
+    if short:
+        log(f"warning: {len(short)} clip(s) are at most {max(DEFAULT_WINDOW) + 1} frames at {kb.rate:g} Hz, shorter than "
+            f"the feature window, so their first frames repeat: {', '.join(short[:5])}{' …' if len(short) > 5 else ''}")
+    seconds = kb.n_frames / kb.rate
+    if seconds < _KB_MIN_SECONDS:
+        log(f"warning: the knowledge base holds only {seconds:.2f} s of motion ({kb.n_frames} frames); a reconstruction "
+            "can only repeat these poses — add clips (the 110 HDM05 clips of ../shared/data hold ~4 min)")
     kb.save(a.output, force=a.force, sources=a.inputs)
-    log(f"wrote {a.output}: {len(kb.clips)} clips, {kb.n_frames} frames at {kb.rate:g} Hz")
+    log(f"wrote {a.output}: {len(kb.clips)} clips, {kb.n_frames} frames ({seconds:.1f} s) at {kb.rate:g} Hz")
     rows = [{"layout": lay, "sensors": ",".join(kb.sensors[lay]), "features": ",".join(fs),
-             "dims": ",".join(str(v.shape[1]) for v in fs.values())} for lay, fs in kb.features.items()]
+             "dims": ",".join(str(v.shape[1]) for v in fs.values()), "clips": len(kb.clips), "frames": kb.n_frames,
+             "rate_hz": kb.rate} for lay, fs in kb.features.items()]
     print_table(rows, a.format)
     return 0
 
@@ -208,7 +252,7 @@ def cmd_evaluate_motion(a) -> int:
 def register(sub, verb) -> None:
     sp = verb("kb", "Knowledge base for reconstruction: every frame's pose and its virtual sensors' features",
               cmd_kb)
-    sp.add_argument("action", choices=["build"], help="build: from a clip list (CSV) or motion files")
+    sp.add_argument("kb_verb", metavar="action", choices=["build"], help="build: from a clip list (CSV) or motion files")
     sp.add_argument("inputs", nargs="*", help="clip list CSV (file column) or motion files / globs (AMC, BVH, h5)")
     sp.add_argument("-o", "--output", help="knowledge base (.h5)")
     sp.add_argument("--layouts", default="tautges2011,dip6",
