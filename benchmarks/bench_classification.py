@@ -198,7 +198,7 @@ def main(argv=None):
         k, m = peers.predict(seg_F)
         for name, labs in (("knn_dtw", k), ("minirocket", m)):
             pred = [(s, e, lab) for (s, e, _), lab in zip(per["pred"], labs)]
-            ev = evaluate_segments(pred, per["truth"], TOL)
+            ev = evaluate_segments(pred, per["truth"], tol_s=TOL)
             peer_ok[name] += ev["correct"]
             peer_ol[name] += ev["overlap_label"] * ev["moves"]
     routine_acc = {"templates": rr["accuracy"], **{k: v / rr["moves"] for k, v in peer_ok.items()}}
@@ -258,7 +258,7 @@ def main(argv=None):
         if kind not in ("hdm05_hop", "cmu_jump"):
             continue
         tset = tsets[c.group] if c is not None else all_tset
-        res = classify_stream(s, tset, "contact", tau=best["tau"], flight_below=best["flight_below"])
+        res = classify_stream(s, tset, segment="contact", tau=best["tau"], flight_below=best["flight_below"])
         hop_rows.append({"clip": Path(name).name, "jumps": len(res), "labels": ",".join(r.label[:10] for r in res),
                          "ok": len(res) == 1 and res[0].label == "hopBothLegs1hops"})
     n_ok = sum(r["ok"] for r in hop_rows)
@@ -274,14 +274,14 @@ def main(argv=None):
     reps = int(np.ceil(600.0 * RATE / base.n_samples))
     long = concatenate_streams([base] * reps)[: int(600 * RATE)]
     tset = tsets[g]
-    classify_stream(base[:3000], tset, "templates")  # warm-up (numba compile / cache load)
-    classify_stream(base[:3000], tset, "contact", tau=best["tau"], flight_below=best["flight_below"])
+    classify_stream(base[:3000], tset, segment="templates")  # warm-up (numba compile / cache load)
+    classify_stream(base[:3000], tset, segment="contact", tau=best["tau"], flight_below=best["flight_below"])
     times = {}
     for mode in ("templates", "contact"):
         best_t = np.inf
         for _ in range(2):
             t1 = time.perf_counter()
-            res = classify_stream(long, tset, mode, tau=best["tau"], flight_below=best["flight_below"])
+            res = classify_stream(long, tset, segment=mode, tau=best["tau"], flight_below=best["flight_below"])
             best_t = min(best_t, time.perf_counter() - t1)
         times[mode] = (best_t, len(res))
     t1 = time.perf_counter()

@@ -99,7 +99,7 @@ def test_hdf5_round_trip_and_errors(tmp_path):
         np.testing.assert_allclose(a.warped, b.warped, atol=1e-6)
         np.testing.assert_array_equal(a.self_costs, b.self_costs)
     q = clips()[-1].F
-    np.testing.assert_allclose(distances(q, back, "weighted"), distances(q, tset, "weighted"), rtol=1e-12)
+    np.testing.assert_allclose(distances(q, back, mask="weighted"), distances(q, tset, mask="weighted"), rtol=1e-12)
     from motionfusion.io import hdf5
 
     with hdf5.create(tmp_path / "other.h5") as f:
@@ -178,12 +178,12 @@ def test_contact_segmentation_of_jumps(shared):
     s = motion_stream(load_clip_motion(hop))
     # the clip is cut at the push-off and the landing, both above the trampoline τ at the clip's ends
     # (the virtual sensors' ends no longer flatten them, sensors.virtual): at most the one hop
-    assert len(classify_stream(s, tset, "contact", tau=35.0)) <= 1
-    res = classify_stream(s, tset, "contact", tau=15.0, flight_below=3.0)
+    assert len(classify_stream(s, tset, segment="contact", tau=35.0)) <= 1
+    res = classify_stream(s, tset, segment="contact", tau=15.0, flight_below=3.0)
     assert len(res) == 1 and 0.3 < (res[0].stop - res[0].start) / s.rate < 0.8
     d = shared / "mocap_cmu_exercises"
     cmu = motion_stream(load_clip_motion({"path": str(d / "13_39.amc"), "asf_path": str(d / "13.asf"), "fps": "120"}))
-    res = classify_stream(cmu, tset, "contact", tau=15.0, flight_below=3.0)
+    res = classify_stream(cmu, tset, segment="contact", tau=15.0, flight_below=3.0)
     assert len(res) == 1 and res[0].label == "hopBothLegs1hops" and res[0].runner_up_cost > res[0].cost
 
 
@@ -198,7 +198,7 @@ def test_template_segmentation_of_a_three_clip_stream():
     rows = [next(r for r in bundled_clips() if r["actor"] == "tr" and r["hdm05_class"] == c)
             for c in ("kickLFront1Reps", "squat1Reps", "throwBasketball")]
     parts = [motion_stream(load_clip_motion(r)) for r in rows]
-    res = classify_stream(concatenate_streams(parts), tset, "templates")
+    res = classify_stream(concatenate_streams(parts), tset, segment="templates")
     long = [r for r in res if (r.stop - r.start) > 100]  # segments longer than 1 s
     assert [r.label for r in long] == ["kickLFront1Reps", "squat1Reps", "throwBasketball"]
     j1 = parts[0].n_samples

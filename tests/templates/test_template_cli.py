@@ -45,7 +45,7 @@ def test_classify_whole_long_stream_by_best_occurrence(learned, capsys):
 
     d, tpl = learned
     r = next(x for x in bundled_clips() if x["actor"] == "tr" and x["hdm05_class"] == "squat1Reps")
-    s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), "thesis-ch4")
+    s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), layout="thesis-ch4")
     long = d / "eight_squats.h5"
     write_h5(long, imu=concatenate_streams([s] * 8))
     capsys.readouterr()
@@ -61,7 +61,7 @@ def test_segment_a_routine_with_truth(learned, capsys):
     streams, truth, t = [], [], 0.0
     for c in CLASSES:
         r = next(x for x in bundled_clips() if x["actor"] == "tr" and x["hdm05_class"] == c)
-        s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), "thesis-ch4")
+        s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), layout="thesis-ch4")
         streams.append(s)
         truth.append((t, t + s.duration, c))
         t += s.duration
@@ -95,7 +95,7 @@ def test_nan_features_are_an_error(learned):
 
     _, tpl = learned
     r = next(x for x in bundled_clips() if x["actor"] == "tr" and x["hdm05_class"] == "squat1Reps")
-    s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), "thesis-ch4")
+    s = motion_stream(load_motion(r["path"], asf=r["asf_path"]), layout="thesis-ch4")
     s.q[:20] = np.nan  # e.g. a real log before its first usable sample
     with pytest.raises(ValueError, match=r"20 of \d+ samples have no valid features.*first at 0.00 s"):
         classify_stream(s, load_templates(tpl))

@@ -95,7 +95,7 @@ def test_masked_cost_equals_twin_on_real_template():
     B = _real_features("HDM_bk_squat1Reps_013_120.amc.gz")
     F = _real_features("HDM_tr_kickLFront1Reps_025_120.amc.gz")
     t = learn_template("squat", [A, B])
-    M = weighted_mask(t.mask("quantile"), [8])
+    M = weighted_mask(t.mask(strategy="quantile"), [8])
     assert set(np.unique(M)) == {0.0, 1.0, 5.0}
     Y = F[:40]
     expect = masked_cost_py(t.average.tolist(), M.tolist(), Y.tolist())
@@ -116,7 +116,7 @@ def test_segment_dp_equals_twin_and_brute_force():
         delta[rng.random((C, L)) < 0.2] = np.inf
         start[~np.isfinite(delta)] = -1
         lam, beta = 0.6, (0.0 if trial % 2 else 0.3)
-        rows = segment_dp(delta, start, lam, beta)
+        rows = segment_dp(delta, start, lam, segment_cost=beta)
         twin, best = segment_dp_py(delta, start, lam, beta)
         assert [tuple(r) for r in rows.tolist()] == twin
         # the returned segmentation attains the optimum of the objective
@@ -138,6 +138,6 @@ def test_segment_dp_equals_twin_on_real_distance_functions():
                         _real_features("HDM_tr_squat1Reps_041_120.amc.gz")])
     D, S = distance_functions(Y, tset, decimate=2)
     lam = 2 * default_unlabelled_cost(tset)
-    rows = segment_dp(D, S, lam, 0.0)
+    rows = segment_dp(D, S, lam, segment_cost=0.0)
     twin, _ = segment_dp_py(D, S, lam, 0.0)
     assert [tuple(r) for r in rows.tolist()] == twin and len(twin) >= 2

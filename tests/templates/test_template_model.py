@@ -43,7 +43,7 @@ def test_warping_contracts_and_stretches():
     X = np.arange(6.0)[:, None]
     path = np.array([[0, 0], [0, 1], [1, 2], [2, 3], [3, 4], [3, 5]])
     np.testing.assert_allclose(warp_to(X, path, 4)[:, 0], [0.5, 2.0, 3.0, 4.5])
-    path2 = align_to(X, R, "classic")
+    path2 = align_to(X, R, steps="classic")
     assert path2[0].tolist() == [0, 0] and path2[-1].tolist() == [3, 5]
     with pytest.raises(ValueError, match="cover every reference frame"):
         warp_to(X, np.array([[0, 0], [2, 5]]), 4)
@@ -60,24 +60,24 @@ def test_identical_examples_give_zero_variance_and_the_example():
     from motionfusion.templates.classify import template_distance
     from motionfusion.templates.costs import MaskedCost
 
-    mc = MaskedCost(t.average, t.mask("none"))
-    assert template_distance(mc, A, "thesis") == pytest.approx(0.0, abs=1e-12)
-    d = template_distance(mc, A + 0.1, "thesis")
+    mc = MaskedCost(t.average, t.mask(strategy="none"))
+    assert template_distance(mc, A, steps="thesis") == pytest.approx(0.0, abs=1e-12)
+    d = template_distance(mc, A + 0.1, steps="thesis")
     assert 0.09 < d <= 0.1 + 1e-12  # measured 0.0986; with unit step weights 0.062
 
 
 def test_quantile_and_weighted_masks():
     rng = np.random.default_rng(0)
     V = rng.random((40, 5))
-    M = quantile_mask(V, 0.75)
+    M = quantile_mask(V, q=0.75)
     assert M.mean() == pytest.approx(0.75, abs=1 / 200 + 1e-9)  # eq. 4.10: 25 % most variant out
     assert V[M == 1].max() <= V[M == 0].min()
-    W = weighted_mask(M, [4], 5.0)
+    W = weighted_mask(M, [4], weight=5.0)
     assert set(np.unique(W[:, 4])) <= {0.0, 5.0} and np.array_equal(W[:, :4], M[:, :4])
     assert np.array_equal(W[:, 4] > 0, M[:, 4] > 0)
     t = learn_template("c", [_warped_copy(50, 1.2), _warped_copy(70, 0.8), _warped_copy(60, 1.0) * 0.9])
-    assert t.mask("none").min() == 1.0 and t.mask("quantile").mean() == pytest.approx(0.75, abs=0.02)
+    assert t.mask(strategy="none").min() == 1.0 and t.mask(strategy="quantile").mean() == pytest.approx(0.75, abs=0.02)
     with pytest.raises(ValueError, match="unknown mask"):
-        t.mask("median")
+        t.mask(strategy="median")
     with pytest.raises(ValueError, match="NaN"):
         learn_template("c", [_warped_copy(50, 1.0), np.full((10, 3), np.nan)])

@@ -67,10 +67,10 @@ def learn_templates_from_csv(csv_path, label_column: str, *, out, sensors=DEFAUL
     examples = []
     for r in track(rows, progress=progress, desc="learning templates", unit="clip"):
         m = load_clip_motion(r)
-        F = compute_features(motion_stream(m, spec, rate, smooth_hz), features)
+        F = compute_features(motion_stream(m, layout=spec, rate=rate, smooth_hz=smooth_hz), features)
         examples.append((r[label_column], F, r["file"]))
-    tset = learn_templates(examples, features, spec, rate, smooth_hz, label_column=label_column,
-                           meta={"clip_list": str(csv_path)})
+    tset = learn_templates(examples, features=features, layout=spec, rate=rate, smooth_hz=smooth_hz,
+                           label_column=label_column, meta={"clip_list": str(csv_path)})
     save_templates(out, tset, force=force, sources=[str(csv_path)] + [r["file"] for r in rows])
     summary = [{"label": t.label, "examples": t.n_examples, "frames": t.length,
                 "seconds": round(t.length / tset.rate, 3), "mean_variance": float(np.mean(t.variance)),
@@ -126,14 +126,14 @@ def classify_file(stream_path, templates_path, *, asf=None, segment: str = "none
                                          "the accuracy would be 0 by construction; label the truth with the "
                                          "templates' classes")
     stream = read_stream(stream_path, tset, asf=asf, rate=rate)
-    res = classify_stream(stream, tset, segment, mask=mask, tau=tau, flight_below=flight_below)
+    res = classify_stream(stream, tset, segment=segment, mask=mask, tau=tau, flight_below=flight_below)
     if segment == "none":
         res[0].stop = stream.n_samples
     rows = [r.row(tset.rate) for r in res]
     acc = None
     if truth is not None:
         pred = [(r["start_s"], r["end_s"], r["label"]) for r in rows]
-        acc = evaluate_segments(pred, truth, tolerance_s, check_boundaries=segment != "none")["accuracy"]
+        acc = evaluate_segments(pred, truth, tol_s=tolerance_s, check_boundaries=segment != "none")["accuracy"]
     if plot is not None:
         plot_timeline(rows, truth, stream.duration, plot, classes=tset.labels,
                       title=f"{Path(stream_path).name}: segment={segment}" +

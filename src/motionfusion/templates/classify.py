@@ -79,7 +79,7 @@ class SegmentResult:
         return row
 
 
-def template_distance(cost, Y, steps="thesis") -> float:
+def template_distance(cost, Y, *, steps="thesis") -> float:
     """Δ_C(Y) (eq. 4.12) for a :class:`~motionfusion.templates.costs.MaskedCost` template."""
     Y = np.asarray(Y, dtype=float)
     if Y.shape[0] == 0:
@@ -89,13 +89,14 @@ def template_distance(cost, Y, steps="thesis") -> float:
     return dtw(C=C, step_sizes_sigma=st, weights_mul=wm) / cost.K
 
 
-def distances(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = None,
+def distances(Y, tset: TemplateSet, *, mask: str | None = None, steps: str | None = None,
               decimate: int = 1) -> np.ndarray:
     """Δ_C(Y) for every template of the set, in set order (``decimate`` > 1: on every
     ``decimate``-th frame of ``Y`` and of the templates, a ``decimate``²-fold saving)."""
     steps = steps or tset.steps
     Y = np.asarray(Y, dtype=float)[::max(1, int(decimate))]
-    return np.array([template_distance(c, Y, steps) for c in tset.costs(mask, max(1, int(decimate)))])
+    return np.array([template_distance(c, Y, steps=steps)
+                     for c in tset.costs(strategy=mask, decimate=max(1, int(decimate)))])
 
 
 def decide(d: np.ndarray, labels) -> tuple[str, float, str, float]:
@@ -116,13 +117,13 @@ def decide(d: np.ndarray, labels) -> tuple[str, float, str, float]:
 def classify(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = None,
              start: int = 0) -> SegmentResult:
     """Label one segment's feature matrix ``Y`` (L × f) by the nearest template."""
-    d = distances(Y, tset, mask, steps)
+    d = distances(Y, tset, mask=mask, steps=steps)
     lab, c, r, rc = decide(d, tset.labels)
     return SegmentResult(start, start + int(np.asarray(Y).shape[0]), lab, c, r, rc,
                          {t: float(v) for t, v in zip(tset.labels, d)})
 
 
-def classify_whole(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = None, *,
+def classify_whole(Y, tset: TemplateSet, *, mask: str | None = None, steps: str | None = None,
                    rate: float | None = None) -> SegmentResult:
     """Label a whole stream ``Y`` (L × f): by full DTW if it fits every template, else by the best
     occurrence of each template in it (see the module docstring; ``note`` says which and why).
@@ -158,13 +159,13 @@ def classify_whole(Y, tset: TemplateSet, mask: str | None = None, steps: str | N
     Y = np.asarray(Y, dtype=float)
     r = classify(Y, tset, mask, steps)
     L = Y.shape[0]
-    costs = list(tset.costs(mask))
+    costs = list(tset.costs(strategy=mask))
     too_long = [t.label for t, c in zip(tset.templates, costs) if not np.isfinite(r.costs[t.label]) and L > c.K]
     if not too_long:
         return r
     from .search import masked_subsequence_dtw
 
-    d = np.array([np.min(masked_subsequence_dtw(Y, c, steps or tset.steps)[0], initial=np.inf) for c in costs])
+    d = np.array([np.min(masked_subsequence_dtw(Y, c, steps=steps or tset.steps)[0], initial=np.inf) for c in costs])
     lab, c, ru, rc = decide(d, tset.labels)
     dur = (lambda n: f"{n / rate:.2f} s") if rate else (lambda n: f"{n} frames")
     if lab:
@@ -176,14 +177,14 @@ def classify_whole(Y, tset: TemplateSet, mask: str | None = None, steps: str | N
     return SegmentResult(0, L, lab, c, ru, rc, {t: float(v) for t, v in zip(tset.labels, d)}, note)
 
 
-def classify_segments(F, segments, tset: TemplateSet, mask: str | None = None,
+def classify_segments(F, segments, tset: TemplateSet, *, mask: str | None = None,
                       steps: str | None = None) -> list[SegmentResult]:
     """Label the segments ``[(start, stop), …]`` (samples) of a feature stream ``F`` (N × f)."""
     F = np.asarray(F, dtype=float)
     return [classify(F[s:e], tset, mask, steps, start=s) for s, e in segments]
 
 
-def example_distances(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = None) -> np.ndarray:
+def example_distances(Y, tset: TemplateSet, *, mask: str | None = None, steps: str | None = None) -> np.ndarray:
     """Per class, the smallest Δ of ``Y`` to the class's training examples *warped onto the
     template's time axis*, each compared under the class mask (a nearest-neighbour variant of
     eq. 4.12 over the learned, masked templates; needs templates with ``warped`` examples)."""
@@ -191,16 +192,16 @@ def example_distances(Y, tset: TemplateSet, mask: str | None = None, steps: str 
 
     steps = steps or tset.steps
     out = np.full(len(tset.templates), np.inf)
-    for i, (t, M) in enumerate(zip(tset.templates, tset.masks(mask))):
+    for i, (t, M) in enumerate(zip(tset.templates, tset.masks(strategy=mask))):
         if t.warped is None:
             raise ParameterError(f"template {t.label!r} has no warped examples (learned without them)")
-        out[i] = min(template_distance(MaskedCost(W, M), Y, steps) for W in t.warped)
+        out[i] = min(template_distance(MaskedCost(W, M), Y, steps=steps) for W in t.warped)
     return out
 
 
-def classify_nearest_example(Y, tset: TemplateSet, mask: str | None = None, start: int = 0) -> SegmentResult:
+def classify_nearest_example(Y, tset: TemplateSet, *, mask: str | None = None, start: int = 0) -> SegmentResult:
     """Label by the nearest warped training example under its class mask (see :func:`example_distances`)."""
-    d = example_distances(Y, tset, mask)
+    d = example_distances(Y, tset, mask=mask)
     lab, c, r, rc = decide(d, tset.labels)
     return SegmentResult(start, start + int(np.asarray(Y).shape[0]), lab, c, r, rc,
                          {t: float(v) for t, v in zip(tset.labels, d)})

@@ -123,7 +123,7 @@ class MaskedCost:
         """Number of template frames K."""
         return self.X.shape[0]
 
-    def matrix(self, Y, start: int = 0, stop: int | None = None, out=None) -> np.ndarray:
+    def matrix(self, Y, start: int = 0, stop: int | None = None, *, out=None) -> np.ndarray:
         """Columns ``start:stop`` of the cost matrix against ``Y``.
 
         Parameters
@@ -150,7 +150,7 @@ class MaskedCost:
         return buf.T
 
 
-def segment_dp(delta, start, unlabelled_cost: float, segment_cost: float = 0.0) -> np.ndarray:
+def segment_dp(delta, start, unlabelled_cost: float, *, segment_cost: float = 0.0) -> np.ndarray:
     """Optimal non-overlapping segmentation from per-class distance functions.
 
     Minimizes

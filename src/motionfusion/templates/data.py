@@ -82,7 +82,7 @@ def layout_arg(spec: str):
     return json.loads(spec)["sensors"]
 
 
-def motion_stream(motion: Motion, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
+def motion_stream(motion: Motion, *, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
                   smooth_hz: float | None = DEFAULT_SMOOTH_HZ) -> ImuStream:
     """Virtual IMUs on a motion at ``rate``.
 
@@ -155,7 +155,7 @@ def stream_at(stream: ImuStream, rate: float) -> ImuStream:
 load_clip_motion = load_clip  # one implementation, in motionfusion.io.formats
 
 
-def clip_features(motion: Motion, features="I5A3W", *, layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
+def clip_features(motion: Motion, *, features="I5A3W", layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
                   smooth_hz: float | None = DEFAULT_SMOOTH_HZ) -> tuple[np.ndarray, ImuStream]:
     """Feature matrix and the virtual stream of one clip.
 
@@ -182,15 +182,15 @@ def clip_features(motion: Motion, features="I5A3W", *, layout=DEFAULT_LAYOUT, ra
     >>> from motionfusion.templates.data import clip_features
     >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
     >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_hopBothLegs1hops_001_120.amc.gz"), sk)
-    >>> F, s = clip_features(m[:60], "A3W")
+    >>> F, s = clip_features(m[:60], features="A3W")
     >>> F.shape
     (50, 4)
     """
-    s = motion_stream(motion, layout, rate, smooth_hz)
+    s = motion_stream(motion, layout=layout, rate=rate, smooth_hz=smooth_hz)
     return compute_features(s, features), s
 
 
-def concatenate_streams(streams, name: str = "") -> ImuStream:
+def concatenate_streams(streams, *, name: str = "") -> ImuStream:
     """Join IMU streams of the same sensors and rate end to end.
 
     Each keeps its own derivatives: no spikes at the joins, unlike simulating sensors on

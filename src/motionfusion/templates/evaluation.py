@@ -93,7 +93,7 @@ def load_clips(rows, label_column: str, *, group_column: str = "actor", features
     out = []
     for r in track(rows, progress=progress, desc="clips", unit="clip"):
         m = load_clip_motion(r)
-        F, s = clip_features(m, features, layout=layout, rate=rate, smooth_hz=smooth_hz)
+        F, s = clip_features(m, features=features, layout=layout, rate=rate, smooth_hz=smooth_hz)
         acc = s.acc[:, s.names.index("trunk")].copy() if "trunk" in s.names else None
         out.append(Clip(str(r[label_column]), str(r.get(group_column, "")), F, r.get("file", ""), acc))
     return out
@@ -213,13 +213,13 @@ def leave_one_group_out(clips, *, feature_sets=tuple(FEATURE_SETS), masks=MASKS,
         for g in track(groups, progress=progress, desc=f"LOGO {fs}"):
             tr = [c for c in clips if c.group != g]
             te = [c for c in clips if c.group == g]
-            tset = learn_templates([(c.label, c.F[:, cols], c.file) for c in tr], fs, steps=steps, rounds=rounds,
-                                   self_costs=keep_templates)
+            tset = learn_templates([(c.label, c.F[:, cols], c.file) for c in tr], features=fs, steps=steps,
+                                   rounds=rounds, self_costs=keep_templates)
             if keep_templates:
                 kept[g] = tset
             for c in te:
                 for m in masks:
-                    d = distances(c.F[:, cols], tset, m)
+                    d = distances(c.F[:, cols], tset, mask=m)
                     lab, cost, r, rc = decide(d, tset.labels)
                     R = res[m]
                     R["y_true"].append(c.label)
@@ -235,7 +235,7 @@ def leave_one_group_out(clips, *, feature_sets=tuple(FEATURE_SETS), masks=MASKS,
     return out
 
 
-def make_routine(clips, rng=None):
+def make_routine(clips, *, rng=None):
     """Clips in random order as one feature stream with known boundaries.
 
     Parameters
@@ -259,7 +259,7 @@ def make_routine(clips, rng=None):
     >>> import numpy as np
     >>> from motionfusion.templates.evaluation import Clip, make_routine
     >>> clips = [Clip("a", "g", np.zeros((3, 1))), Clip("b", "g", np.ones((2, 1)))]
-    >>> F, truth, order = make_routine(clips, np.random.default_rng(1))
+    >>> F, truth, order = make_routine(clips, rng=np.random.default_rng(1))
     >>> F.shape, sorted(b - a for a, b, _ in truth)
     ((5, 1), [2, 3])
     """
@@ -332,14 +332,14 @@ def routine_experiment(clips, tsets: dict, cols, *, rate: float = DEFAULT_RATE, 
     per, tot = {}, {"moves": 0, "correct": 0, "overlap": 0, "at": {t: 0 for t in tolerances}}
     for g, tset in tsets.items():
         te = [c for c in clips if c.group == g]
-        F, truth, _ = make_routine(te, rng)
+        F, truth, _ = make_routine(te, rng=rng)
         F = F[:, cols]
-        lam = default_unlabelled_cost(tset, unlabelled_factor)
-        segs = segment_optimal(F, tset, mask, lam, decimate=decimate)
+        lam = default_unlabelled_cost(tset, factor=unlabelled_factor)
+        segs = segment_optimal(F, tset, mask=mask, unlabelled_cost=lam, decimate=decimate)
         pred = [(a / rate, b / rate, lab) for lab, a, b in segs]
         tr = [(a / rate, b / rate, lab) for a, b, lab in truth]
-        ev = evaluate_segments(pred, tr, tol_s)
-        at = {t: evaluate_segments(pred, tr, t)["accuracy"] for t in tolerances}
+        ev = evaluate_segments(pred, tr, tol_s=tol_s)
+        at = {t: evaluate_segments(pred, tr, tol_s=t)["accuracy"] for t in tolerances}
         per[g] = {"eval": ev, "accuracy_at": at, "pred": pred, "truth": tr, "duration_s": F.shape[0] / rate,
                   "F": F}
         tot["moves"] += ev["moves"]

@@ -31,7 +31,7 @@ from .model import MotionTemplate, TemplateSet
 TEMPLATES_VERSION = 1
 
 
-def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None:
+def write_templates_group(f, tset: TemplateSet, *, name: str = "templates") -> None:
     """Write a template set as a group (layout in the module docstring).
 
     Parameters
@@ -79,7 +79,7 @@ def write_templates_group(f, tset: TemplateSet, name: str = "templates") -> None
             h.create_dataset("self_costs", data=np.asarray(t.self_costs, dtype=np.float64)).attrs["units"] = "1"
 
 
-def save_templates(path, tset: TemplateSet, force: bool = False, sources=()) -> None:
+def save_templates(path, tset: TemplateSet, *, force: bool = False, sources=()) -> None:
     """Write a template set to a new container (atomic; no overwrite without ``force``).
 
     Parameters
@@ -118,7 +118,7 @@ def save_templates(path, tset: TemplateSet, force: bool = False, sources=()) -> 
         write_templates_group(f, tset)
 
 
-def read_templates_group(g, path="") -> TemplateSet:
+def read_templates_group(g, *, path="") -> TemplateSet:
     """Read a group written by :func:`write_templates_group`.
 
     Parameters
@@ -186,4 +186,4 @@ def load_templates(path) -> TemplateSet:
     See :func:`save_templates`.
     """
     with hdf5.open_checked(path, "templates") as f:
-        return read_templates_group(f["templates"], path)
+        return read_templates_group(f["templates"], path=path)

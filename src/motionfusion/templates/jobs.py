@@ -25,7 +25,7 @@ SEGMENT_MODES = ("none", "contact", "templates")
 
 
 # ---------------------------------------------------------------------- learning
-def learn_templates(examples, features="I5A3W", layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
+def learn_templates(examples, *, features="I5A3W", layout=DEFAULT_LAYOUT, rate: float = DEFAULT_RATE,
                     smooth_hz: float | None = DEFAULT_SMOOTH_HZ, mask: str = "quantile", steps: str = "thesis",
                     rounds: int = 2, label_column: str = "", self_costs: bool = True, meta=None) -> TemplateSet:
     """A :class:`TemplateSet` from ``examples`` = ``[(label, F (frames, f), file), …]``.
@@ -52,7 +52,7 @@ def learn_templates(examples, features="I5A3W", layout=DEFAULT_LAYOUT, rate: flo
 
 
 # ---------------------------------------------------------------------- classification
-def read_stream(path, tset: TemplateSet, asf=None, rate: float | None = None) -> ImuStream:
+def read_stream(path, tset: TemplateSet, *, asf=None, rate: float | None = None) -> ImuStream:
     """An IMU stream at the templates' rate from an IMU container (``/imu``) or a mocap file
     (virtual sensors in the templates' layout)."""
     from ..io import hdf5
@@ -87,7 +87,7 @@ def read_stream(path, tset: TemplateSet, asf=None, rate: float | None = None) ->
                 raise FormatError(path, f"lacks sensor(s) that feature set {tset.features} reads: {e}") from None
         return stream_at(s, tset.rate)
     m = load_motion(path, asf=asf, rate=rate)
-    return motion_stream(m, tset.layout, tset.rate, tset.smooth_hz)
+    return motion_stream(m, layout=tset.layout, rate=tset.rate, smooth_hz=tset.smooth_hz)
 
 
 def read_truth_csv(path, *, sequence: str | None = None) -> list[tuple[float, float, str]]:
@@ -127,7 +127,7 @@ def read_truth_csv(path, *, sequence: str | None = None) -> list[tuple[float, fl
     return out
 
 
-def classify_stream(stream: ImuStream, tset: TemplateSet, segment: str = "none", mask: str | None = None,
+def classify_stream(stream: ImuStream, tset: TemplateSet, *, segment: str = "none", mask: str | None = None,
                     tau: float = TAU_TRAMPOLINE, flight_below: float | None = None, window_s: float = WINDOW_S,
                     contact_sensor: str = "trunk", unlabelled_factor: float = 1.5,
                     decimate: int | None = None) -> list[SegmentResult]:
@@ -151,17 +151,18 @@ def classify_stream(stream: ImuStream, tset: TemplateSet, segment: str = "none",
                          f"orientation/acc), the first at {i[0] / tset.rate:.2f} s; cut the stream to its valid part "
                          "or fill the gaps first")
     if segment == "none":
-        return [classify_whole(F, tset, mask, rate=tset.rate)]
+        return [classify_whole(F, tset, mask=mask, rate=tset.rate)]
     if segment == "contact":
         jumps = segment_jumps(s, tau=tau, window_s=window_s, sensor=contact_sensor, flight_below=flight_below)
-        return classify_segments(F, [(j.start, j.stop) for j in jumps], tset, mask)
+        return classify_segments(F, [(j.start, j.stop) for j in jumps], tset, mask=mask)
     from .search import default_unlabelled_cost
 
     dec = decimate if decimate is not None else max(1, int(round(tset.rate / 50.0)))
-    segs = segment_optimal(F, tset, mask, default_unlabelled_cost(tset, unlabelled_factor), decimate=dec)
+    segs = segment_optimal(F, tset, mask=mask, unlabelled_cost=default_unlabelled_cost(tset, factor=unlabelled_factor),
+                           decimate=dec)
     out = []
     for lab, a, b in segs:
-        d = distances(F[a:b], tset, mask, decimate=dec)
+        d = distances(F[a:b], tset, mask=mask, decimate=dec)
         i = tset.labels.index(lab)
         others = [(v, lab2) for v, lab2 in zip(d, tset.labels) if lab2 != lab]
         rv, rl = min(others) if others else (float("inf"), "")
@@ -169,7 +170,7 @@ def classify_stream(stream: ImuStream, tset: TemplateSet, segment: str = "none",
     return out
 
 
-def evaluate_segments(pred, truth, tol_s: float = TOLERANCE_S, check_boundaries: bool = True) -> dict:
+def evaluate_segments(pred, truth, *, tol_s: float = TOLERANCE_S, check_boundaries: bool = True) -> dict:
     """Routine accuracy (§4.6.2): a ground-truth move is correct when a computed segment has both
     ends within ``tol_s`` and the same label. ``pred``/``truth``: ``(start_s, end_s, label)``.
 

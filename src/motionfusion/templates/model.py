@@ -43,7 +43,7 @@ QUANTILE = 0.75
 WEIGHT = 5.0  # thesis §4.6.2: the ones of F9 are replaced by five
 
 
-def align_to(X, R, steps="classic") -> np.ndarray:
+def align_to(X, R, *, steps="classic") -> np.ndarray:
     """DTW warping path between a reference and an example.
 
     Parameters
@@ -129,7 +129,7 @@ def _check(mats):
     return out
 
 
-def average_template(mats, rounds: int = 2, steps="classic"):
+def average_template(mats, *, rounds: int = 2, steps="classic"):
     """Reference-free averaging (Müller & Röder 2006) of example feature matrices.
 
     Parameters
@@ -170,16 +170,16 @@ def average_template(mats, rounds: int = 2, steps="classic"):
     for _ in range(max(0, int(rounds))):
         nxt = []
         for R in cur:
-            W = [warp_to(X, align_to(X, R, steps), R.shape[0]) for X in cur]
+            W = [warp_to(X, align_to(X, R, steps=steps), R.shape[0]) for X in cur]
             nxt.append(np.mean(W, axis=0))
         cur = nxt
     lengths = np.array([R.shape[0] for R in cur])
     ref = cur[int(np.argsort(lengths, kind="stable")[(len(lengths) - 1) // 2])]
-    W = np.stack([warp_to(X, align_to(X, ref, steps), ref.shape[0]) for X in mats])
+    W = np.stack([warp_to(X, align_to(X, ref, steps=steps), ref.shape[0]) for X in mats])
     return W.mean(axis=0), W.var(axis=0), W
 
 
-def quantile_mask(variance, q: float = QUANTILE) -> np.ndarray:
+def quantile_mask(variance, *, q: float = QUANTILE) -> np.ndarray:
     """Quantile mask of eq. (4.10): 1 where V_C ≤ Q_q(V_C), 0 elsewhere.
 
     Parameters
@@ -204,7 +204,7 @@ def quantile_mask(variance, q: float = QUANTILE) -> np.ndarray:
     return (V <= np.quantile(V, q)).astype(float)
 
 
-def weighted_mask(mask, rows, weight: float = WEIGHT) -> np.ndarray:
+def weighted_mask(mask, rows, *, weight: float = WEIGHT) -> np.ndarray:
     """The mask with its non-zero entries in the given feature columns set to ``weight`` (§4.6.2).
 
     Parameters
@@ -260,7 +260,7 @@ class MotionTemplate:
     >>> from motionfusion.templates.model import learn_template
     >>> A = np.sin(2 * np.pi * np.linspace(0, 1, 20))[:, None]
     >>> t = learn_template("wave", [A, A[::-1]])
-    >>> t.length, t.n_examples, t.mask("none").shape
+    >>> t.length, t.n_examples, t.mask(strategy="none").shape
     (20, 2, (20, 1))
     """
 
@@ -278,7 +278,7 @@ class MotionTemplate:
         """Number of template frames K."""
         return int(self.average.shape[0])
 
-    def mask(self, strategy: str = "quantile", q: float = QUANTILE, weight_rows=(), weight: float = WEIGHT):
+    def mask(self, *, strategy: str = "quantile", q: float = QUANTILE, weight_rows=(), weight: float = WEIGHT):
         """The mask matrix M_C for a strategy of :data:`MASKS`.
 
         Parameters
@@ -306,19 +306,19 @@ class MotionTemplate:
         >>> import numpy as np
         >>> from motionfusion.templates.model import MotionTemplate
         >>> t = MotionTemplate("c", np.zeros((2, 2)), np.array([[0.1, 0.2], [0.3, 0.4]]), n_examples=3)
-        >>> t.mask("quantile").tolist(), t.mask("weighted", weight_rows=[0]).tolist()
+        >>> t.mask(strategy="quantile").tolist(), t.mask(strategy="weighted", weight_rows=[0]).tolist()
         ([[1.0, 1.0], [1.0, 0.0]], [[5.0, 1.0], [5.0, 0.0]])
         """
         if strategy == "none":
             return np.ones_like(self.average)
         if strategy == "quantile":
-            return quantile_mask(self.variance, q)
+            return quantile_mask(self.variance, q=q)
         if strategy == "weighted":
-            return weighted_mask(quantile_mask(self.variance, q), weight_rows, weight)
+            return weighted_mask(quantile_mask(self.variance, q=q), weight_rows, weight=weight)
         raise ParameterError(f"unknown mask strategy {strategy!r}; expected one of {', '.join(MASKS)}")
 
 
-def learn_template(label: str, mats, rounds: int = 2, steps="classic", files=()) -> MotionTemplate:
+def learn_template(label: str, mats, *, rounds: int = 2, steps="classic", files=()) -> MotionTemplate:
     """A :class:`MotionTemplate` from example feature matrices (see the module docstring).
 
     Parameters
@@ -445,7 +445,7 @@ class TemplateSet:
         """
         return [self.feature_names.index(n) for n in self.weight_features if n in self.feature_names]
 
-    def masks(self, strategy: str | None = None) -> list[np.ndarray]:
+    def masks(self, *, strategy: str | None = None) -> list[np.ndarray]:
         """One mask matrix per template for a strategy (default: the set's own).
 
         Parameters
@@ -458,9 +458,10 @@ class TemplateSet:
         masks : list of ndarray, shape (K_c, f)
         """
         strategy = strategy or self.mask
-        return [t.mask(strategy, self.quantile, self.weight_rows(), self.weight) for t in self.templates]
+        return [t.mask(strategy=strategy, q=self.quantile, weight_rows=self.weight_rows(), weight=self.weight)
+                for t in self.templates]
 
-    def costs(self, strategy: str | None = None, decimate: int = 1):
+    def costs(self, *, strategy: str | None = None, decimate: int = 1):
         """Cached :class:`~motionfusion.templates.costs.MaskedCost` objects, one per template.
 
         Parameters
@@ -479,5 +480,6 @@ class TemplateSet:
         key = (strategy or self.mask, int(decimate))
         if key not in self._cache:
             d = key[1]
-            self._cache[key] = [MaskedCost(t.average[::d], M[::d]) for t, M in zip(self.templates, self.masks(key[0]))]
+            self._cache[key] = [MaskedCost(t.average[::d], M[::d])
+                                for t, M in zip(self.templates, self.masks(strategy=key[0]))]
         return self._cache[key]

@@ -53,7 +53,7 @@ CHUNK = 4096
 DURATION_RANGE = (0.5, 2.0)
 
 
-def masked_subsequence_dtw(Y, cost: MaskedCost, steps="thesis", chunk: int = CHUNK):
+def masked_subsequence_dtw(Y, cost: MaskedCost, *, steps="thesis", chunk: int = CHUNK):
     """Δ_C(ℓ) and start indices a_ℓ of one masked template along ``Y`` (L × f)."""
     st, wm = step_config(steps)
     search = SubsequenceDTW(cost.K, step_sizes_sigma=st, weights_mul=wm, normalize=True)
@@ -72,7 +72,7 @@ def masked_subsequence_dtw(Y, cost: MaskedCost, steps="thesis", chunk: int = CHU
     return np.concatenate(deltas), np.concatenate(starts)
 
 
-def reject_thresholds(tset: TemplateSet, reject_factor: float | None = 1.5) -> dict:
+def reject_thresholds(tset: TemplateSet, *, reject_factor: float | None = 1.5) -> dict:
     """Per-class reject cost: ``reject_factor × max self cost`` (∞ without self costs or factor)."""
     out = {}
     for t in tset.templates:
@@ -83,17 +83,17 @@ def reject_thresholds(tset: TemplateSet, reject_factor: float | None = 1.5) -> d
     return out
 
 
-def candidates(Y, tset: TemplateSet, mask: str | None = None, reject=None, decimate: int = 1,
+def candidates(Y, tset: TemplateSet, *, mask: str | None = None, reject=None, decimate: int = 1,
                per_class: int | None = None):
     """Candidate occurrences ``(cost, label, start, stop)`` (stop exclusive, full-rate frames)."""
     decimate = max(1, int(decimate))
     Yd = np.asarray(Y, dtype=float)[::decimate]
-    rej = reject if isinstance(reject, dict) else reject_thresholds(tset, reject)
+    rej = reject if isinstance(reject, dict) else reject_thresholds(tset, reject_factor=reject)
     out = []
-    for t, cost in zip(tset.templates, tset.costs(mask, decimate)):
+    for t, cost in zip(tset.templates, tset.costs(strategy=mask, decimate=decimate)):
         if cost.K < 2:
             continue
-        delta, start = masked_subsequence_dtw(Yd, cost, tset.steps)
+        delta, start = masked_subsequence_dtw(Yd, cost, steps=tset.steps)
         for m in find_matches(delta, start, cost.K, max_matches=per_class, max_cost=rej.get(t.label, np.inf)):
             s = m.start * decimate
             e = min(len(Y), (m.end + 1) * decimate)
@@ -102,7 +102,7 @@ def candidates(Y, tset: TemplateSet, mask: str | None = None, reject=None, decim
     return out
 
 
-def select_non_overlapping(cands, max_overlap: float = 0.2):
+def select_non_overlapping(cands, *, max_overlap: float = 0.2):
     """Greedy acceptance by cost of candidates that overlap accepted ones by at most
     ``max_overlap`` × the shorter length; returned sorted by start."""
     acc = []
@@ -126,45 +126,46 @@ def select_non_overlapping(cands, max_overlap: float = 0.2):
     return [tuple(c) for c in out]
 
 
-def distance_functions(Y, tset: TemplateSet, mask: str | None = None, decimate: int = 1):
+def distance_functions(Y, tset: TemplateSet, *, mask: str | None = None, decimate: int = 1):
     """Δ_C(ℓ) and a_ℓ of every template along ``Y``: two ``(C, ⌈L/decimate⌉)`` arrays."""
     decimate = max(1, int(decimate))
     Yd = np.asarray(Y, dtype=float)[::decimate]
     D = np.full((len(tset.templates), Yd.shape[0]), np.inf)
     S = np.full((len(tset.templates), Yd.shape[0]), -1, dtype=np.int64)
-    for i, cost in enumerate(tset.costs(mask, decimate)):
-        D[i], S[i] = masked_subsequence_dtw(Yd, cost, tset.steps)
+    for i, cost in enumerate(tset.costs(strategy=mask, decimate=decimate)):
+        D[i], S[i] = masked_subsequence_dtw(Yd, cost, steps=tset.steps)
     return D, S
 
 
-def segment_optimal(Y, tset: TemplateSet, mask: str | None = None, unlabelled_cost: float | None = None,
+def segment_optimal(Y, tset: TemplateSet, *, mask: str | None = None, unlabelled_cost: float | None = None,
                     segment_cost: float = 0.0, decimate: int = 1, duration_range=DURATION_RANGE,
                     trim: bool = True):
     """(label, start, stop) rows of the optimal segmentation (:func:`costs.segment_dp`)."""
     from .costs import segment_dp
 
     decimate = max(1, int(decimate))
-    D, S = distance_functions(Y, tset, mask, decimate)
+    D, S = distance_functions(Y, tset, mask=mask, decimate=decimate)
     if duration_range is not None:
-        limit_durations(D, S, tset, duration_range, decimate)
+        limit_durations(D, S, tset, duration_range=duration_range, decimate=decimate)
     lam = default_unlabelled_cost(tset) if unlabelled_cost is None else float(unlabelled_cost)
     if not np.isfinite(lam) or lam < 0:
         # an infinite λ makes the DP compare ∞ with ∞ and return one arbitrary segment
         raise ParameterError("segment_optimal: the cost of an unlabelled frame must be a finite number >= 0 "
                              f"(got {lam}); templates learned without self costs need unlabelled_cost")
-    rows = segment_dp(D, S, lam, float(segment_cost) / decimate)
+    rows = segment_dp(D, S, lam, segment_cost=float(segment_cost) / decimate)
     L = np.asarray(Y).shape[0]
     out = [(tset.labels[c], int(a) * decimate, min(L, int(b) * decimate)) for c, a, b in rows]
     if trim and np.isfinite(lam):
-        costs = tset.costs(mask, decimate)
+        costs = tset.costs(strategy=mask, decimate=decimate)
         idx = {lab: i for i, lab in enumerate(tset.labels)}
         Yd = np.asarray(Y, dtype=float)
-        out = [(lab,) + trim_segment(Yd, costs[idx[lab]], a, b, lam, tset.steps, decimate) for lab, a, b in out]
+        out = [(lab,) + trim_segment(Yd, costs[idx[lab]], a, b, lam, steps=tset.steps, decimate=decimate)
+               for lab, a, b in out]
         out = [r for r in out if r[2] > r[1]]
     return out
 
 
-def aligned_costs(Y, cost: MaskedCost, steps="thesis") -> np.ndarray:
+def aligned_costs(Y, cost: MaskedCost, *, steps="thesis") -> np.ndarray:
     """Local cost of every frame of ``Y`` to the template frame the optimal (full) DTW path pairs
     it with; frames skipped by the path take the template frame of the preceding path point."""
     st, wm = step_config(steps)
@@ -179,21 +180,21 @@ def aligned_costs(Y, cost: MaskedCost, steps="thesis") -> np.ndarray:
     return C[k_of, np.arange(Y.shape[0])]
 
 
-def trim_segment(Y, cost: MaskedCost, a: int, b: int, lam: float, steps="thesis",
+def trim_segment(Y, cost: MaskedCost, a: int, b: int, lam: float, *, steps="thesis",
                  decimate: int = 1) -> tuple[int, int]:
     """Drop leading and trailing frames of ``[a, b)`` whose aligned cost exceeds ``lam`` — frames
     a template end was stretched over (the thesis steps skip stream frames without paying for
     them), which cost more than leaving them unlabelled. ``cost`` is the template decimated by
     ``decimate``; the segment is then read at the same step."""
     d = max(1, int(decimate))
-    c = aligned_costs(np.asarray(Y[a:b:d], dtype=float), cost, steps)
+    c = aligned_costs(np.asarray(Y[a:b:d], dtype=float), cost, steps=steps)
     ok = np.flatnonzero(c <= lam)
     if ok.size == 0:
         return a, a
     return a + int(ok[0]) * d, min(b, a + (int(ok[-1]) + 1) * d)
 
 
-def limit_durations(D, S, tset: TemplateSet, duration_range=DURATION_RANGE, decimate: int = 1) -> None:
+def limit_durations(D, S, tset: TemplateSet, *, duration_range=DURATION_RANGE, decimate: int = 1) -> None:
     """Set Δ_c(ℓ) = ∞ (in place) where the match [a_ℓ, ℓ] is shorter than ``lo ×`` the shortest or
     longer than ``hi ×`` the longest training example of class c (``duration_range = (lo, hi)``)."""
     lo, hi = duration_range
@@ -205,13 +206,13 @@ def limit_durations(D, S, tset: TemplateSet, duration_range=DURATION_RANGE, deci
         D[i, bad] = np.inf
 
 
-def default_unlabelled_cost(tset: TemplateSet, factor: float = 1.5) -> float:
+def default_unlabelled_cost(tset: TemplateSet, *, factor: float = 1.5) -> float:
     """λ = factor × the largest training self cost over all classes (∞ without self costs)."""
     sc = [np.max(t.self_costs) for t in tset.templates if t.self_costs is not None and len(t.self_costs)]
     return float(factor * max(sc)) if sc else float("inf")
 
 
-def segment_greedy(Y, tset: TemplateSet, mask: str | None = None, reject=1.5,
+def segment_greedy(Y, tset: TemplateSet, *, mask: str | None = None, reject=1.5,
                    max_overlap: float = 0.2, decimate: int = 1) -> list[SegmentResult]:
     """Greedy alternative to :func:`segment_optimal`: labelled segments sorted by start.
 
@@ -220,10 +221,11 @@ def segment_greedy(Y, tset: TemplateSet, mask: str | None = None, reject=1.5,
     each with its cost and the runner-up among the other classes on the same frames.
     """
     Y = np.asarray(Y, dtype=float)
-    chosen = select_non_overlapping(candidates(Y, tset, mask, reject, decimate), max_overlap)
+    chosen = select_non_overlapping(candidates(Y, tset, mask=mask, reject=reject, decimate=decimate),
+                                    max_overlap=max_overlap)
     out = []
     for cost, label, s, e in chosen:
-        d = distances(Y[s:e], tset, mask)
+        d = distances(Y[s:e], tset, mask=mask)
         own = float(d[tset.labels.index(label)])
         others = [(v, lab) for v, lab in zip(d, tset.labels) if lab != label]
         rv, rl = min(others) if others else (float("inf"), "")

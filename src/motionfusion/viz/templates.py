@@ -54,7 +54,7 @@ def plot_template(t, tset, path, strategy: str | None = None, force: bool = True
     _matrix(axes[len(ex)], t.average, names, rate, f"(d) average template X_C ({t.label}, N = {t.n_examples})")
     vmax = float(np.max(t.variance)) or 1.0
     _matrix(axes[len(ex) + 1], t.variance, names, rate, "(e) variance template V_C", cmap="Greys", vmin=0, vmax=vmax)
-    M = t.mask(strategy or tset.mask, tset.quantile, tset.weight_rows(), tset.weight)
+    M = t.mask(strategy=strategy or tset.mask, q=tset.quantile, weight_rows=tset.weight_rows(), weight=tset.weight)
     _matrix(axes[len(ex) + 2], t.average, names, rate,
             f"(f) masked template ({strategy or tset.mask} mask; grey = masked out)", masked=M)
     axes[-1].set_xlabel("template time [s]")
@@ -69,7 +69,7 @@ def plot_templates_overview(tset, path, strategy: str | None = None, force: bool
     rows = int(np.ceil(len(T) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, rows * (0.2 * len(tset.feature_names) + 0.8)),
                              squeeze=False)
-    for ax, t, M in zip(axes.flat, T, tset.masks(strategy)):
+    for ax, t, M in zip(axes.flat, T, tset.masks(strategy=strategy)):
         _matrix(ax, t.average, tset.feature_names, tset.rate, f"{t.label} ({t.length / tset.rate:.2f} s)", masked=M)
     for ax in list(axes.flat)[len(T):]:
         ax.axis("off")
