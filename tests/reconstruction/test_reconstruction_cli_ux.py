@@ -62,3 +62,46 @@ def test_kb_build_from_one_short_clip_warns(files, capsys, tmp_path):
     row = json.loads(cap.out)[0]
     assert row["frames"] == 6 and row["clips"] == 1 and row["rate_hz"] == 60  # 12 frames at 120 Hz → 6 at 60
     assert "only 0.10 s of motion" in cap.err and "shorter than the feature window" in cap.err
+
+
+# ------------------------------------------------------------------------- damaged knowledge bases
+def _damage(src, dst, how):
+    import shutil
+
+    import h5py
+
+    shutil.copy(src, dst)
+    if how == "empty":
+        dst.write_bytes(b"")
+    elif how == "truncated":
+        dst.write_bytes(src.read_bytes()[: src.stat().st_size // 3])
+    elif how == "corrupt":  # zeros over the compressed feature chunks: h5py's decompression fails on read
+        with h5py.File(dst, "r") as f:
+            ds = f["knowledge_base/features/tautges2011/a"]
+            off = ds.id.get_chunk_info(0).byte_offset
+        with open(dst, "r+b") as fh:
+            fh.seek(off)
+            fh.write(b"\0" * 64)
+    elif how == "short features":
+        with h5py.File(dst, "r+") as f:
+            g = f["knowledge_base/features/tautges2011"]
+            a = g["a"][()]
+            del g["a"]
+            g["a"] = a[:10]
+    elif how == "bad json":
+        with h5py.File(dst, "r+") as f:
+            f["knowledge_base/features/tautges2011"].attrs["sensors"] = "wrist_l, wrist_r"
+
+
+@pytest.mark.parametrize("how, words", [
+    ("empty", ["not an HDF5 file"]), ("truncated", ["not an HDF5 file"]),
+    ("corrupt", ["cannot be read", "kb build"]), ("short features", ["features/tautges2011/a", "shape"]),
+    ("bad json", ["not JSON"]),
+])
+def test_damaged_knowledge_base_is_exit_2(files, capsys, tmp_path, how, words):
+    d, amc, asf = files
+    bad = tmp_path / "kb_damaged.h5"
+    _damage(d / "kb.h5", bad, how)
+    assert main(["reconstruct", str(d / "imu.h5"), "--db", str(bad), "-o", str(tmp_path / "rec.bvh")]) == 2
+    _one_line_error(capsys, "kb_damaged.h5", *words)
+    assert not (tmp_path / "rec.bvh").exists()

@@ -350,22 +350,65 @@ class KnowledgeBase:
 
     @classmethod
     def load(cls, path) -> "KnowledgeBase":
-        """Read a knowledge base written by :meth:`save`."""
+        """Read a knowledge base written by :meth:`save`.
+
+        Raises
+        ------
+        FormatError
+            If the file is not a knowledge base, or is damaged: unreadable (corrupt, truncated)
+            datasets, attributes that are not JSON, or arrays whose lengths disagree.
+        """
         with hdf5.open_checked(path, "knowledge_base") as f:
             g = f["knowledge_base"]
-            poses = hdf5.read_motion_group(g["motion"])
-            c = g["clips"]
-            clips = [dict(zip(("file", "label", "actor"), vals)) for vals in
-                     zip(*(hdf5.read_strings(c[k]) for k in ("file", "label", "actor")))]
-            feats, sensors, fwd = {}, {}, {}
-            for lay, lg in g["features"].items():
-                feats[lay] = {k: lg[k][()] for k in lg}
-                sensors[lay] = json.loads(lg.attrs["sensors"])
-                fwd[lay] = np.asarray(json.loads(lg.attrs["root_forward"]))
-            sh = float(g.attrs.get("smooth_hz", -1))
-            return cls(poses=poses, starts=c["start"][()], stops=c["stop"][()], clips=clips, features=feats,
-                       sensors=sensors, root_forward=fwd, layouts=json.loads(g.attrs["layouts"]),
-                       rate=float(g.attrs["rate"]), smooth_hz=None if sh < 0 else sh, meta={"source": str(path)})
+            fmt = g.attrs.get("format")
+            if fmt is not None and str(fmt) != "kb-1":
+                raise FormatError(path, f"knowledge base format {fmt!r}; this motionfusion reads 'kb-1'")
+            try:
+                poses = hdf5.read_motion_group(g["motion"])
+                c = g["clips"]
+                clips = [dict(zip(("file", "label", "actor"), vals)) for vals in
+                         zip(*(hdf5.read_strings(c[k]) for k in ("file", "label", "actor")))]
+                feats, sensors, fwd = {}, {}, {}
+                for lay, lg in g["features"].items():
+                    feats[lay] = {k: lg[k][()] for k in lg}
+                    sensors[lay] = json.loads(lg.attrs["sensors"])
+                    fwd[lay] = np.asarray(json.loads(lg.attrs["root_forward"]))
+                sh = float(g.attrs.get("smooth_hz", -1))
+                starts, stops = c["start"][()], c["stop"][()]
+                kb = cls(poses=poses, starts=starts, stops=stops, clips=clips, features=feats,
+                         sensors=sensors, root_forward=fwd, layouts=json.loads(g.attrs["layouts"]),
+                         rate=float(g.attrs["rate"]), smooth_hz=None if sh < 0 else sh, meta={"source": str(path)})
+            except json.JSONDecodeError as e:
+                raise FormatError(path, f"knowledge base: an attribute is not JSON ({e.msg}); the file is damaged "
+                                        "— rebuild it with 'kb build'") from None
+            except OSError as e:  # h5py: a chunk that cannot be read or decompressed
+                if isinstance(e, FileNotFoundError):
+                    raise
+                raise FormatError(path, f"knowledge base: data cannot be read ({e}); the file is corrupt or "
+                                        "truncated — rebuild it with 'kb build'") from None
+        kb._check(path)
+        return kb
+
+    def _check(self, path) -> None:
+        """Lengths that must agree in a stored knowledge base (FormatError naming what disagrees)."""
+        n = self.n_frames
+        st, sp = np.asarray(self.starts), np.asarray(self.stops)
+        if not (len(st) == len(sp) == len(self.clips)) or len(st) == 0:
+            raise FormatError(path, f"knowledge base: {len(self.clips)} clips but {len(st)} starts and {len(sp)} "
+                                    "stops; the file is damaged — rebuild it with 'kb build'")
+        if st[0] != 0 or sp[-1] != n or np.any(st[1:] != sp[:-1]) or np.any(sp <= st):
+            raise FormatError(path, f"knowledge base: clip ranges do not tile its {n} frames; the file is damaged "
+                                    "— rebuild it with 'kb build'")
+        if not self.features:
+            raise FormatError(path, "knowledge base: no sensor layouts stored; rebuild it with 'kb build --layouts …'")
+        for lay, fs in self.features.items():
+            for f, a in fs.items():
+                if a.ndim != 2 or a.shape[0] != n:
+                    raise FormatError(path, f"knowledge base: features/{lay}/{f} has shape {a.shape}, expected "
+                                            f"({n}, d); the file is damaged — rebuild it with 'kb build'")
+            if lay not in self.sensors or lay not in self.layouts:
+                raise FormatError(path, f"knowledge base: layout {lay!r} has features but no sensor list; "
+                                        "rebuild it with 'kb build'")
 
     # ------------------------------------------------------------------ synthesis data
     def layout_name(self, name) -> str:
