@@ -62,3 +62,23 @@ def test_depth_sequence_resample_picks_nearest_frames():
     seq = DepthSequence(z, KINECT_V1_320x240, rate=120.0)
     r = seq.resample(30.0)
     assert r.n_frames == 3 and [float(r.frame(i)[0, 0]) for i in range(3)] == [1.0, 5.0, 9.0]
+
+
+@pytest.mark.parametrize("t, needle", [([0.0, 1.0, 2.0], "3 time stamps for 4 "),
+                                       ([0.0, 1.0, 1.0, 2.0], "strictly increasing (%s 2)"),
+                                       ([0.0, np.nan, 1.0, 2.0], "strictly increasing (%s 1)")])
+def test_every_stream_checks_time_stamps_by_one_rule(hdm05_bd, t, needle):
+    from motionfusion.motion import Motion
+
+    sk, _ = hdm05_bd
+    streams = {"frame": [lambda: Motion(sk, np.zeros((4, sk.n_channels)), rate=10.0, name="w", t=t),
+                         lambda: DepthSequence(np.zeros((4, 240, 320)), KINECT_V1_320x240, t=t)],
+               "sample": [lambda: ImuStream(["a"], rate=10.0, gyr=np.zeros((4, 1, 3)), t=t)]}
+    for unit, makers in streams.items():
+        for make in makers:
+            with pytest.raises(ParameterError) as e:
+                make()
+            assert needle.replace("%s", unit) in str(e.value)
+    ok = [0.0, 0.1, 0.3, 0.4]
+    assert Motion(sk, np.zeros((4, sk.n_channels)), rate=10.0, t=ok).t.tolist() == ok
+    assert DepthSequence(np.zeros((4, 240, 320)), KINECT_V1_320x240, t=ok).t.dtype == np.float64

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import rotations as rot
 from .errors import ParameterError, UnknownNameError
-from .timebase import interpolation_weights, resample_grid, sample_times
+from .timebase import check_time_stamps, interpolation_weights, resample_grid, sample_times
 from .skeleton import ROT, TRANS, Skeleton
 
 
@@ -77,11 +77,7 @@ class Motion:
             if self.labels.shape != (self.n_frames,):
                 raise ParameterError(f"Motion {self.name!r}: {self.labels.shape[0]} labels for {self.n_frames} frames")
         if self.t is not None:
-            t = np.asarray(self.t, dtype=float).reshape(-1)
-            if t.shape[0] != self.n_frames or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-                raise ParameterError(f"Motion {self.name!r}: t must hold {self.n_frames} finite, strictly "
-                                     "increasing time stamps")
-            self.t = t
+            self.t = check_time_stamps(self.t, self.n_frames, f"Motion {self.name!r}: t", "frames")
         self._fk = None
 
     # ------------------------------------------------------------------ facts

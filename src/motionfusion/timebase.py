@@ -33,7 +33,8 @@ import numpy as np
 
 from .errors import ParameterError, check_positive
 
-__all__ = ["GRID_END_TOLERANCE", "sample_times", "resample_grid", "interpolation_weights", "lerp", "correlation_lag"]
+__all__ = ["GRID_END_TOLERANCE", "sample_times", "check_time_stamps", "resample_grid", "interpolation_weights", "lerp",
+           "correlation_lag"]
 
 #: How far (as a fraction of the new sample period) the last grid point may lie beyond the last
 #: source time and still be drawn; see :func:`resample_grid`.
@@ -76,6 +77,52 @@ def sample_times(n: int, rate: float, t=None) -> np.ndarray:
             raise ParameterError(f"sample_times: {t.shape[0] if t.ndim else 0} time stamps for {n} samples")
         return t.copy()
     return np.arange(n) / check_positive("rate", rate)
+
+
+def check_time_stamps(t, n: int, where: str, unit: str = "samples") -> np.ndarray:
+    """A stream's time stamps, checked: ``n`` of them, finite and strictly increasing.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time stamps in seconds.
+    n : int
+        Number of samples (frames) of the stream.
+    where : str
+        Names the stamps in messages (``"ImuStream.t"``).
+    unit : {"samples", "frames"}, optional
+        What the stream counts, for messages.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+        float64.
+
+    Raises
+    ------
+    ParameterError
+        If there are not ``n`` stamps, or one is not finite or not later than the one before
+        (the message names the first such sample).
+
+    Examples
+    --------
+    >>> from motionfusion.timebase import check_time_stamps
+    >>> check_time_stamps([0.0, 0.5, 1.0], 3, "ImuStream.t").tolist()
+    [0.0, 0.5, 1.0]
+    >>> try:
+    ...     check_time_stamps([0.0, 0.5, 0.5], 3, "ImuStream.t")
+    ... except ValueError as e:
+    ...     print(e)
+    ImuStream.t: time stamps must be finite and strictly increasing (sample 2)
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    if t.shape[0] != n:
+        raise ParameterError(f"{where}: {t.shape[0]} time stamps for {n} {unit}")
+    finite = np.isfinite(t)
+    if not np.all(finite) or np.any(np.diff(t) <= 0):
+        k = int(np.argmax(~finite)) if not np.all(finite) else int(np.argmax(np.diff(t) <= 0)) + 1
+        raise ParameterError(f"{where}: time stamps must be finite and strictly increasing ({unit[:-1]} {k})")
+    return t
 
 
 def resample_grid(times, rate: float) -> np.ndarray:

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import ParameterError
+from ..timebase import check_time_stamps
 from .depth_camera import CameraIntrinsics, CameraPose, as_pose, depth_to_points
 
 __all__ = ["DepthSequence"]
@@ -81,12 +82,7 @@ class DepthSequence:
         self.rate = float(self.rate)
         self.pose = as_pose(self.pose)
         if self.t is not None:
-            t = np.asarray(self.t, dtype=float).reshape(-1)
-            if t.shape[0] != shape[0]:
-                raise ParameterError(f"DepthSequence.t: {t.shape[0]} time stamps for {shape[0]} frames")
-            if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-                raise ParameterError("DepthSequence.t: time stamps must be finite and strictly increasing")
-            self.t = t
+            self.t = check_time_stamps(self.t, shape[0], "DepthSequence.t", "frames")
 
     # ------------------------------------------------------------------ facts
     @property

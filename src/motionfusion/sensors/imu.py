@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from ..errors import ParameterError, UnknownNameError, check_positive
+from ..timebase import check_time_stamps
 
 FIELDS = ("q", "acc", "gyr", "mag", "pos")
 UNITS = {"q": "1", "acc": "m/s^2", "gyr": "rad/s", "mag": "uT", "pos": "m"}
@@ -113,13 +114,7 @@ class ImuStream:
         if n is None:
             raise ParameterError("ImuStream: at least one of q, acc, gyr, mag, pos is required")
         if self.t is not None:
-            t = np.asarray(self.t, dtype=float).reshape(-1)
-            if t.shape[0] != n:
-                raise ParameterError(f"ImuStream.t: {t.shape[0]} time stamps for {n} samples")
-            if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-                k = int(np.argmax(~np.isfinite(t))) if not np.all(np.isfinite(t)) else int(np.argmax(np.diff(t) <= 0)) + 1
-                raise ParameterError(f"ImuStream.t: time stamps must be finite and strictly increasing (sample {k})")
-            self.t = t
+            self.t = check_time_stamps(self.t, n, "ImuStream.t")
 
     @property
     def n_samples(self) -> int:
