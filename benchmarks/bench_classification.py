@@ -98,7 +98,7 @@ def load_hdm05(root: Path):
         r["asf_path"] = str(root / r["asf"])
         m = load_clip_motion(r)
         s = motion_stream(m)
-        F = compute_features(s, "I5A3W")
+        F = compute_features(s, features="I5A3W")
         clips.append(Clip(r["hdm05_class"], r["actor"], F, r["file"], s.acc[:, 0].copy(),
                           extra={"flights": flights_from_motion(m)}))
         streams.append(s)
@@ -233,7 +233,7 @@ def main(argv=None):
                 grp = "jumps" if kind in ("hdm05_hop", "cmu_jump", "cmu_jumpjack") else kind
                 T = tot.setdefault(grp, [0, 0, 0])
                 if grp == "jumps":
-                    ev = evaluate_boundaries(pred, gt, TOL)
+                    ev = evaluate_boundaries(pred, gt, tol_s=TOL)
                     T[0] += ev["truth"]
                     T[1] += ev["computed"]
                     T[2] += ev["correct"]
@@ -285,7 +285,7 @@ def main(argv=None):
             best_t = min(best_t, time.perf_counter() - t1)
         times[mode] = (best_t, len(res))
     t1 = time.perf_counter()
-    compute_features(long, "I5A3W")
+    compute_features(long, features="I5A3W")
     t_feat = time.perf_counter() - t1
     print(f"\n== speed: {long.duration / 60:.0f}-minute {long.rate:.0f} Hz stream, 7 sensors, 11 templates "
           f"(single thread, after warm-up)")

@@ -137,7 +137,7 @@ def run_demo(out_dir, force: bool = False, log=print) -> dict[str, list[dict]]:
     from .features.motion_features import compute_features
 
     def feats(r):
-        return compute_features(motion_stream(load_clip_motion(r), layout="thesis-ch4"), "I5A3W")
+        return compute_features(motion_stream(load_clip_motion(r), layout="thesis-ch4"), features="I5A3W")
 
     examples = [(r["hdm05_class"], feats(r), r["file"]) for r in db_rows]
     tset = learn_templates(examples, features="I5A3W", layout="thesis-ch4", rate=100.0, smooth_hz=10.0,

@@ -70,7 +70,7 @@ def _clip_stream(name="HDM_bd_squat1Reps_001_120.amc.gz"):
 def test_real_clip_standing_pose_and_heading_invariance():
     m = _clip_stream()
     s = simulate_imu(m, "thesis-ch4", smooth_hz=10)
-    F = compute_features(s, "I5A3W")
+    F = compute_features(s, features="I5A3W")
     assert F.shape == (m.n_frames, 9) and np.all(np.isfinite(F))
     assert np.all(F[:, :8] >= -1 - 1e-12) and np.all(F[:, :8] <= 1 + 1e-12)
     # the features equal the same angles computed from the joint positions of forward kinematics
@@ -93,7 +93,7 @@ def test_real_clip_standing_pose_and_heading_invariance():
     # features are invariant under the facing direction (a rotation of the world about z)
     qz = rot.from_axis_angle(EZ, 1.234)
     s2 = ImuStream(names=s.names, rate=s.rate, q=rot.multiply(qz, s.q), gyr=s.gyr)
-    np.testing.assert_allclose(compute_features(s2, "I5A3W"), F, atol=1e-9)
+    np.testing.assert_allclose(compute_features(s2, features="I5A3W"), F, atol=1e-9)
 
 
 def test_nan_propagates_only_where_used_and_missing_fields():
@@ -102,11 +102,11 @@ def test_nan_propagates_only_where_used_and_missing_fields():
     q = s.q.copy()
     q[5, s.names.index("forearm_l")] = np.nan
     s2 = ImuStream(names=s.names, rate=s.rate, q=q, gyr=s.gyr)
-    F = compute_features(s2, "I5A3W")
+    F = compute_features(s2, features="I5A3W")
     nan_cols = np.flatnonzero(np.isnan(F[5]))
     assert nan_cols.tolist() == [3]  # only F4 = φ(forearm_l)
     assert np.isfinite(F[4]).all() and np.isfinite(F[6]).all()
     with pytest.raises(KeyError, match="needs sensor 'hip'"):
-        compute_features(s, "phi(hip)")
+        compute_features(s, features="phi(hip)")
     with pytest.raises(ValueError, match="stream.gyr is missing"):
-        compute_features(ImuStream(names=s.names, rate=s.rate, q=s.q), "F9")
+        compute_features(ImuStream(names=s.names, rate=s.rate, q=s.q), features="F9")

@@ -37,12 +37,12 @@ def test_filter_is_a_centred_moving_average_and_spreads_nan():
     rng = np.random.default_rng(1)
     acc = rng.standard_normal((200, 3)) * 5
     a = np.linalg.norm(acc, axis=1)
-    f = filtered_norm(acc, RATE, 0.1)
+    f = filtered_norm(acc, RATE, window_s=0.1)
     # interior samples: mean over the 10-sample window (uniform_filter1d centring for even widths)
     k = 57
     assert f[k] == pytest.approx(a[k - 5:k + 5].mean())
     acc[100] = np.nan
-    g = filtered_norm(acc, RATE, 0.1)
+    g = filtered_norm(acc, RATE, window_s=0.1)
     # the 10-sample window of output k covers samples k−5 … k+4
     assert np.isnan(g[96:106]).all() and np.isfinite(g[:96]).all() and np.isfinite(g[106:]).all()
 
@@ -59,10 +59,10 @@ def test_synthetic_routine_jumps_between_contact_midpoints():
         # the flight phase lies inside the true gap, extended by the sub-threshold flanks (1/6 contact)
         assert c0[1] - 9 <= j.flight_start <= c0[1] + 2 and c1[0] - 2 <= j.flight_stop <= c1[0] + 9
     truth = [(((c0[0] + c0[1]) / 2) / RATE, ((c1[0] + c1[1]) / 2) / RATE) for c0, c1 in zip(contacts[:-1], contacts[1:])]
-    ev = evaluate_boundaries([j.seconds(RATE) for j in jumps], truth, 0.15)
+    ev = evaluate_boundaries([j.seconds(RATE) for j in jumps], truth, tol_s=0.15)
     assert ev["recall"] == 1.0 and ev["precision"] == 1.0
     shifted = [(x + 0.2, y + 0.2) for x, y in truth]
-    assert evaluate_boundaries([j.seconds(RATE) for j in jumps], shifted, 0.15)["correct"] == 0
+    assert evaluate_boundaries([j.seconds(RATE) for j in jumps], shifted, tol_s=0.15)["correct"] == 0
     # a threshold above the peaks finds nothing; the thesis's 35 m/s² is below them
     assert segment_jumps(s, tau=80.0) == []
 
@@ -81,7 +81,7 @@ def test_a_dip_inside_a_contact_does_not_split_it():
     clean = segment_jumps(_stream_from_norm(a), tau=35.0, min_flight_s=0.15)
     a[mid - 4:mid + 4] = 0.0
     af = filtered_norm(np.stack([a, 0 * a, 0 * a], 1), RATE)
-    assert len(contact_phases(af, 35.0)) == 4  # the dip splits the run …
+    assert len(contact_phases(af, tau=35.0)) == 4  # the dip splits the run …
     jumps = segment_jumps(_stream_from_norm(a), tau=35.0, min_flight_s=0.15)
     assert len(jumps) == 2 and jumps[0].stop == jumps[1].start  # … but not the contact phase
     assert abs(jumps[0].stop - mid) <= 1
@@ -95,7 +95,7 @@ def test_flight_below_rejects_standing_gaps():
     a = np.concatenate([np.full(50, 9.81), bump, np.zeros(40), bump, np.full(80, 9.81), bump, np.zeros(40), bump,
                         np.full(50, 9.81)])
     af = filtered_norm(np.stack([a, 0 * a, 0 * a], 1), RATE)
-    c = contact_phases(af, 15.0)
+    c = contact_phases(af, tau=15.0)
     assert len(c) == 4
     assert len(jumps_from_contacts(c)) == 3  # the thesis rule: every gap is a flight
     j = jumps_from_contacts(c, af, flight_below=3.0)
@@ -105,9 +105,9 @@ def test_flight_below_rejects_standing_gaps():
 def test_interval_matching_is_one_to_one():
     truth = [(0.0, 1.0), (1.0, 2.0)]
     pred = [(0.05, 1.02), (0.1, 0.95), (1.2, 2.0)]
-    pairs = match_intervals(pred, truth, 0.15)
+    pairs = match_intervals(pred, truth, tol_s=0.15)
     assert pairs == [(0, 0)]  # best match for truth 0; truth 1's start is 0.2 s off
-    ev = evaluate_boundaries(pred, truth, 0.25)
+    ev = evaluate_boundaries(pred, truth, tol_s=0.25)
     assert ev["correct"] == 2 and ev["computed"] == 3 and ev["recall"] == 1.0
 
 
@@ -125,7 +125,7 @@ def test_real_jump_cmu_13_39(shared):
     gt = flights_from_motion(m)
     assert len(gt) == 1
     j = jumps[0]
-    ev = evaluate_boundaries([(j.flight_start / s.rate, j.flight_stop / s.rate)], gt, 0.15)
+    ev = evaluate_boundaries([(j.flight_start / s.rate, j.flight_stop / s.rate)], gt, tol_s=0.15)
     assert ev["correct"] == 1
     # flight time from the feet: about 0.4 s (a jump of ~0.2 m)
     assert 0.3 < gt[0][1] - gt[0][0] < 0.6

@@ -32,7 +32,7 @@ def _pitch_roll(u: np.ndarray) -> np.ndarray:
     return pr.reshape(u.shape[0], -1)
 
 
-def v_a(stream: ImuStream, c_a: float = C_A) -> np.ndarray:
+def v_a(stream: ImuStream, *, c_a: float = C_A) -> np.ndarray:
     """Stacked local accelerations divided by ``c_a`` (eq. 3.1).
 
     Parameters

@@ -346,7 +346,7 @@ def _sensor(stream: ImuStream, name: str, fspec: FeatureSpec) -> int:
     return stream.names.index(name)
 
 
-def compute_features(stream: ImuStream, features="I5A3W") -> np.ndarray:
+def compute_features(stream: ImuStream, *, features="I5A3W") -> np.ndarray:
     """The feature matrix F(D) of a stream, time first.
 
     φ, θ, ψ need ``stream.q``, ω̃ needs ``stream.gyr``.
@@ -379,7 +379,7 @@ def compute_features(stream: ImuStream, features="I5A3W") -> np.ndarray:
     >>> q = np.stack([R.identity((2,)), R.from_axis_angle([0, 1, 0], [np.pi / 2] * 2)], axis=1)
     >>> gyr = np.tile([[np.pi, 0.0, 0.0], [0.0, 0.0, 0.0]], (2, 1, 1))
     >>> s = ImuStream(["hip", "shank"], rate=100.0, q=q, gyr=gyr)
-    >>> np.round(compute_features(s, "phi(shank)+theta(hip,shank)+omega(hip)"), 6).tolist()
+    >>> np.round(compute_features(s, features="phi(shank)+theta(hip,shank)+omega(hip)"), 6).tolist()
     [[-1.0, 0.0, 0.666667], [-1.0, 0.0, 0.666667]]
     """
     feats = parse_feature_set(features)

@@ -96,7 +96,7 @@ class JumpSegment:
         return self.start / rate, self.stop / rate
 
 
-def filtered_norm(acc, rate: float, window_s: float = WINDOW_S) -> np.ndarray:
+def filtered_norm(acc, rate: float, *, window_s: float = WINDOW_S) -> np.ndarray:
     """Low-passed acceleration norm a = L(‖acc‖₂): a centred moving average.
 
     Parameters
@@ -157,7 +157,7 @@ def runs(mask) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
-def trunk_acceleration(stream: ImuStream, sensor: str | int = "trunk") -> np.ndarray:
+def trunk_acceleration(stream: ImuStream, *, sensor: str | int = "trunk") -> np.ndarray:
     """The accelerations of the segmentation sensor.
 
     Parameters
@@ -197,7 +197,7 @@ def trunk_acceleration(stream: ImuStream, sensor: str | int = "trunk") -> np.nda
     return stream.acc[:, sensor]
 
 
-def contact_phases(a_filtered, tau: float = TAU_TRAMPOLINE, min_samples: int = 1) -> list[tuple[int, int]]:
+def contact_phases(a_filtered, *, tau: float = TAU_TRAMPOLINE, min_samples: int = 1) -> list[tuple[int, int]]:
     """Contact phases: runs with ``a > tau``, dropping runs shorter than ``min_samples``.
 
     Parameters
@@ -225,7 +225,7 @@ def contact_phases(a_filtered, tau: float = TAU_TRAMPOLINE, min_samples: int = 1
         return [(s, e) for s, e in runs(a > tau) if e - s >= min_samples]
 
 
-def jumps_from_contacts(contacts, a_filtered=None, flight_below: float | None = None,
+def jumps_from_contacts(contacts, a_filtered=None, *, flight_below: float | None = None,
                         min_flight: int = 1) -> list[JumpSegment]:
     """Jumps between consecutive contact phases (see the module docstring).
 
@@ -318,9 +318,10 @@ def segment_jumps(stream: ImuStream, *, tau: float = TAU_TRAMPOLINE, window_s: f
     >>> [(j.start, j.stop) for j in segment_jumps(ImuStream(["trunk"], rate=100.0, acc=acc))]
     [(50, 150), (150, 250)]
     """
-    a = filtered_norm(trunk_acceleration(stream, sensor), stream.rate, window_s)
-    contacts = contact_phases(a, tau, max(1, int(round(min_contact_s * stream.rate))))
-    return jumps_from_contacts(contacts, a, flight_below, max(1, int(round(min_flight_s * stream.rate))))
+    a = filtered_norm(trunk_acceleration(stream, sensor=sensor), stream.rate, window_s=window_s)
+    contacts = contact_phases(a, tau=tau, min_samples=max(1, int(round(min_contact_s * stream.rate))))
+    return jumps_from_contacts(contacts, a, flight_below=flight_below,
+                               min_flight=max(1, int(round(min_flight_s * stream.rate))))
 
 
 def flight_phases(stream: ImuStream, below: float, *, window_s: float = WINDOW_S, sensor: str | int = "trunk",
@@ -354,7 +355,7 @@ def flight_phases(stream: ImuStream, below: float, *, window_s: float = WINDOW_S
     >>> flight_phases(ImuStream(["trunk"], rate=100.0, acc=acc), below=3.0)  # shrunk by the 0.1 s filter
     [(43, 68)]
     """
-    a = filtered_norm(trunk_acceleration(stream, sensor), stream.rate, window_s)
+    a = filtered_norm(trunk_acceleration(stream, sensor=sensor), stream.rate, window_s=window_s)
     with np.errstate(invalid="ignore"):
         return [(s, e) for s, e in runs(a < below) if (e - s) >= max(1, int(round(min_flight_s * stream.rate)))]
 
@@ -365,7 +366,7 @@ _FOOT_BONES = (("ltoes", "rtoes", "lfoot", "rfoot"),
                ("LeftToe", "RightToe", "LeftAnkle", "RightAnkle"))
 
 
-def flights_from_motion(motion, clearance: float = 0.03, min_duration_s: float = 0.05,
+def flights_from_motion(motion, *, clearance: float = 0.03, min_duration_s: float = 0.05,
                         floor_quantile: float = 0.1) -> list[tuple[float, float]]:
     """Ground-truth flight phases from mocap foot heights.
 
@@ -421,7 +422,7 @@ def flights_from_motion(motion, clearance: float = 0.03, min_duration_s: float =
     return [(s / motion.rate, e / motion.rate) for s, e in runs(z > floor + clearance) if e - s >= n_min]
 
 
-def match_intervals(pred, truth, tol_s: float = TOLERANCE_S):
+def match_intervals(pred, truth, *, tol_s: float = TOLERANCE_S):
     """One-to-one matching of intervals whose *both* ends differ by at most ``tol_s``.
 
     Greedy by the larger of the two end errors, smallest first.
@@ -461,7 +462,7 @@ def match_intervals(pred, truth, tol_s: float = TOLERANCE_S):
     return sorted(out)
 
 
-def evaluate_boundaries(pred, truth, tol_s: float = TOLERANCE_S) -> dict:
+def evaluate_boundaries(pred, truth, *, tol_s: float = TOLERANCE_S) -> dict:
     """Segmentation quality against ground truth (intervals in seconds).
 
     ``correct`` = ground-truth intervals with a computed interval whose both ends lie within
@@ -488,7 +489,7 @@ def evaluate_boundaries(pred, truth, tol_s: float = TOLERANCE_S) -> dict:
     >>> ev["correct"], ev["recall"], ev["precision"]
     (1, 0.5, 0.5)
     """
-    pairs = match_intervals(pred, truth, tol_s)
+    pairs = match_intervals(pred, truth, tol_s=tol_s)
     n_t, n_p, c = len(truth), len(pred), len(pairs)
     rec = c / n_t if n_t else float("nan")
     prec = c / n_p if n_p else float("nan")

@@ -67,7 +67,7 @@ def learn_templates_from_csv(csv_path, label_column: str, *, out, sensors=DEFAUL
     examples = []
     for r in track(rows, progress=progress, desc="learning templates", unit="clip"):
         m = load_clip_motion(r)
-        F = compute_features(motion_stream(m, layout=spec, rate=rate, smooth_hz=smooth_hz), features)
+        F = compute_features(motion_stream(m, layout=spec, rate=rate, smooth_hz=smooth_hz), features=features)
         examples.append((r[label_column], F, r["file"]))
     tset = learn_templates(examples, features=features, layout=spec, rate=rate, smooth_hz=smooth_hz,
                            label_column=label_column, meta={"clip_list": str(csv_path)})

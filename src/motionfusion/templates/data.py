@@ -187,7 +187,7 @@ def clip_features(motion: Motion, *, features="I5A3W", layout=DEFAULT_LAYOUT, ra
     (50, 4)
     """
     s = motion_stream(motion, layout=layout, rate=rate, smooth_hz=smooth_hz)
-    return compute_features(s, features), s
+    return compute_features(s, features=features), s
 
 
 def concatenate_streams(streams, *, name: str = "") -> ImuStream:

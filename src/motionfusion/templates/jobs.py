@@ -143,7 +143,7 @@ def classify_stream(stream: ImuStream, tset: TemplateSet, *, segment: str = "non
     if segment not in SEGMENT_MODES:
         raise ParameterError(f"unknown segmentation {segment!r}; expected one of {', '.join(SEGMENT_MODES)}")
     s = stream_at(stream, tset.rate)
-    F = compute_features(s, tset.features)
+    F = compute_features(s, features=tset.features)
     bad = ~np.all(np.isfinite(F), axis=1)
     if bad.any():
         i = np.flatnonzero(bad)
@@ -181,7 +181,7 @@ def evaluate_segments(pred, truth, *, tol_s: float = TOLERANCE_S, check_boundari
     if not check_boundaries:
         ok = sum(1 for _, _, lab in truth if pred and pred[0][2] == lab)
         return {"moves": n, "correct": ok, "accuracy": ok / n if n else float("nan"), "tolerance_s": None}
-    pairs = match_intervals([p[:2] for p in pred], [t[:2] for t in truth], tol_s)
+    pairs = match_intervals([p[:2] for p in pred], [t[:2] for t in truth], tol_s=tol_s)
     ok = sum(1 for i, j in pairs if pred[j][2] == truth[i][2])
     ol = 0
     for s, e, lab in truth:
