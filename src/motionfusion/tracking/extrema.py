@@ -486,19 +486,10 @@ def label_extrema(ex: Extrema, front, *, up=(0.0, 0.0, 1.0), options: ExtremaOpt
                 if C[a, b] < gate and plausible:
                     labels[i] = n
     free = [i for i in ok if not labels[i]]
-    used = set(labels)
     # feet: well below the centre, the lowest first
     # no feet where the body runs out of the image at the bottom (an upper body: the legs are not in view)
     feet = [] if ex.cut_bottom else sorted([i for i in free if hz[i] < -0.45], key=lambda i: hz[i])[:2]
-    feet_lab = [n for n in ("lfoot", "rfoot") if n not in used]
-    if len(feet) == 2 and len(feet_lab) == 2:
-        a, b = feet if lat[feet[0]] > lat[feet[1]] else feet[::-1]
-        labels[a], labels[b] = "lfoot", "rfoot"
-    else:
-        for i in feet:
-            want = "lfoot" if lat[i] > 0 else "rfoot"
-            if want in feet_lab and want not in labels:
-                labels[i] = want
+    _label_left_right(labels, feet, lat, "lfoot", "rfoot")
     free = [i for i in free if not labels[i]]
     if "head" not in labels:
         heads = [i for i in free if hz[i] > 0.25 and abs(lat[i]) < 0.2]
@@ -506,15 +497,22 @@ def label_extrema(ex: Extrema, front, *, up=(0.0, 0.0, 1.0), options: ExtremaOpt
             i = min(heads, key=lambda i: abs(lat[i]) - 0.3 * hz[i])
             labels[i] = "head"
     free = [i for i in free if not labels[i]]
-    hands_lab = [n for n in ("lhand", "rhand") if n not in labels]
     hands = [i for i in free if hz[i] > -0.6]
-    if len(hands) >= 2 and len(hands_lab) == 2:
-        hands = sorted(hands, key=lambda i: -ex.geodesic[i])[:2]
-        a, b = hands if lat[hands[0]] > lat[hands[1]] else hands[::-1]
-        labels[a], labels[b] = "lhand", "rhand"
-    else:
-        for i in hands:
-            want = "lhand" if lat[i] > 0 else "rhand"
-            if want in hands_lab and want not in labels:
-                labels[i] = want
+    if len(hands) >= 2 and "lhand" not in labels and "rhand" not in labels:
+        hands = sorted(hands, key=lambda i: -ex.geodesic[i])[:2]  # the two farthest from the centre
+    _label_left_right(labels, hands, lat, "lhand", "rhand")
     return labels
+
+
+def _label_left_right(labels: list, cands: list, lat, left: str, right: str) -> None:
+    """Label extrema ``cands`` as ``left``/``right`` in place: two candidates with both names free
+    by their order along ``lat`` (the body's left, +), else each by its side if that name is free."""
+    free = [n for n in (left, right) if n not in labels]
+    if len(cands) == 2 and len(free) == 2:
+        a, b = cands if lat[cands[0]] > lat[cands[1]] else cands[::-1]
+        labels[a], labels[b] = left, right
+        return
+    for i in cands:
+        want = left if lat[i] > 0 else right
+        if want in free and want not in labels:
+            labels[i] = want
