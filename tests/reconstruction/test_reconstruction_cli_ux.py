@@ -105,3 +105,122 @@ def test_damaged_knowledge_base_is_exit_2(files, capsys, tmp_path, how, words):
     assert main(["reconstruct", str(d / "imu.h5"), "--db", str(bad), "-o", str(tmp_path / "rec.bvh")]) == 2
     _one_line_error(capsys, "kb_damaged.h5", *words)
     assert not (tmp_path / "rec.bvh").exists()
+
+
+# ------------------------------------------------------------------------------------ reconstruct
+def _stream_variant(files, tmp_path, name, change):
+    """The fixture's IMU stream with one change (a function of the stream returning fields to replace)."""
+    from dataclasses import replace
+
+    from motionfusion.io.formats import load_imu, save_imu
+
+    d, _, _ = files
+    s = load_imu(d / "imu.h5")
+    out = tmp_path / name
+    save_imu(out, replace(s, **change(s)))
+    return out
+
+
+def _reconstruct(files, imu, out, *extra):
+    d, _, _ = files
+    return main(["reconstruct", str(imu), "--db", str(d / "kb.h5"), "-o", str(out), *extra])
+
+
+@pytest.mark.parametrize("text, words", [
+    ('{"wrist_l": "LW",}', ["map.json:1", "not JSON", "--sensor-map"]),
+    ('["LW", "RW"]', ["map.json", "JSON object"]),
+    ('{"wrist_left": "LW", "wrist_r": "RW", "ankle_l": "LA", "ankle_r": "RA"}', ["'wrist_left'", "tautges2011",
+                                                                                 "wrist_l"]),
+    ('{"wrist_l": "LA", "wrist_r": "RW", "ankle_l": "LA", "ankle_r": "RA"}', ["renamed.h5", "'LA'", "two places"]),
+    (None, ["--sensor-map", "no such file"]),
+])
+def test_bad_sensor_map_is_one_line(files, capsys, tmp_path, text, words):
+    imu = _stream_variant(files, tmp_path, "renamed.h5", lambda s: {"names": ["LW", "RW", "LA", "RA"]})
+    if text is not None:
+        (tmp_path / "map.json").write_text(text)
+    assert _reconstruct(files, imu, tmp_path / "rec.bvh", "--sensor-map", str(tmp_path / "map.json")) == 2
+    _one_line_error(capsys, *words)
+
+
+def test_sensor_map_renames_and_the_table_says_who_is_who(files, capsys, tmp_path):
+    imu = _stream_variant(files, tmp_path, "renamed.h5", lambda s: {"names": ["LW", "RW", "LA", "RA"]})
+    # without a map: the file is named, and the way out
+    assert _reconstruct(files, imu, tmp_path / "rec.bvh") == 2
+    _one_line_error(capsys, "renamed.h5", "'wrist_l'", "--sensor-map")
+    (tmp_path / "map.json").write_text(json.dumps({"wrist_l": "LW", "wrist_r": "RW", "ankle_l": "LA", "ankle_r": "RA"}))
+    assert _reconstruct(files, imu, tmp_path / "rec.bvh", "--sensor-map", str(tmp_path / "map.json"),
+                        "--format", "json") == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["sensors"] == "wrist_l=LW,wrist_r=RW,ankle_l=LA,ankle_r=RA"
+    assert row["input_rate_hz"] == 120 and row["rate_hz"] == 30  # the fixture's KB runs at 30 Hz
+    assert row["frames"] == int(round(row["input_samples"] * 30 / 120)) or \
+        abs(row["frames"] - row["input_samples"] / 4) <= 1
+    assert row["duration_s"] == pytest.approx(row["frames"] / 30, abs=1e-3) and row["units"].startswith("SI")
+    assert row["kb_frames"] > 100 and row["held_samples"] == 0
+
+
+def test_stream_lacking_a_layout_sensor(files, capsys, tmp_path):
+    from motionfusion.io.formats import load_imu, save_imu
+
+    d, _, _ = files
+    save_imu(tmp_path / "three.h5", load_imu(d / "imu.h5").select(["wrist_l", "ankle_l", "ankle_r"]))
+    assert _reconstruct(files, tmp_path / "three.h5", tmp_path / "rec.bvh") == 2
+    _one_line_error(capsys, "three.h5", "'wrist_r'", "--sensor-map")
+
+
+def _nan_rows(rows, sensor=None):
+    def change(s):
+        a = s.acc.copy()
+        a[rows, slice(None) if sensor is None else sensor] = np.nan
+        return {"acc": a}
+    return change
+
+
+def test_nan_at_the_start_is_held_back_and_gaps_are_counted(files, capsys, tmp_path):
+    d, _, _ = files
+    n = 0
+    for name, change in (("start.h5", _nan_rows(slice(0, 12))), ("gap.h5", _nan_rows(slice(40, 80)))):
+        imu = _stream_variant(files, tmp_path, name, change)
+        assert _reconstruct(files, imu, tmp_path / f"{name}.bvh", "--format", "json") == 0
+        cap = capsys.readouterr()
+        row = json.loads(cap.out)[0]
+        assert row["frames"] == pytest.approx(row["input_samples"] / 4, abs=1)  # no sample dropped
+        if name == "start.h5":
+            assert "held back to the start" in cap.err and row["held_samples"] == 0
+        else:  # 40 samples at 120 Hz = 10 at 30 Hz (± the resampling's edge)
+            assert "repeats the previous pose" in cap.err and 9 <= row["held_samples"] <= 12
+        n += 1
+    assert n == 2
+
+
+def test_a_dead_sensor_is_named(files, capsys, tmp_path):
+    imu = _stream_variant(files, tmp_path, "dead.h5", _nan_rows(slice(None), sensor=1))
+    assert _reconstruct(files, imu, tmp_path / "rec.bvh") == 2
+    _one_line_error(capsys, "dead.h5", "'wrist_r'", "all NaN")
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--orient", "foo"], ["--orient", "'foo'", "vqf"]),
+    (["--k", "0"], ["--k"]),
+    (["--features", "orientation"], ["--features orientation", "tautges2011", "dip6"]),
+])
+def test_bad_reconstruct_options(files, capsys, tmp_path, extra, words):
+    d, _, _ = files
+    try:
+        rc = _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh", *extra)
+    except SystemExit as e:  # argparse's own check of a count option (a process exits with it)
+        rc = e.code
+    assert rc == 2
+    _one_line_error(capsys, *words)
+    assert not (tmp_path / "rec.bvh").exists()
+
+
+def test_outputs_checked_before_the_work(files, capsys, tmp_path):
+    d, _, _ = files
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.txt") == 2
+    _one_line_error(capsys, "rec.txt", ".bvh")
+    # AMC output writes its ASF beside it: an existing ASF is not overwritten either
+    (tmp_path / "rec.asf").write_text("mine")
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.amc") == 2
+    _one_line_error(capsys, "rec.asf", "exists")
+    assert (tmp_path / "rec.asf").read_text() == "mine" and not (tmp_path / "rec.amc").exists()

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ._common import UserError, count_arg, log, print_table
+from ._common import UserError, count_arg, kv_rows, log, print_table
 
 EXAMPLES = {
     "kb": "motionfusion kb build ../shared/data/mocap_hdm05_cut/labels.csv --actor-column actor -o kb.h5\n"
@@ -140,15 +140,118 @@ def _read_stream(path, units):
     return load_imu(path)
 
 
+def _read_json(path, option):
+    """A JSON option file: one line naming the option and file when it is missing or not JSON."""
+    from ..errors import FormatError
+
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"{option} {path}: no such file")
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as e:
+        raise FormatError(p, f"not JSON ({e.msg}); {option} expects a JSON object", e.lineno) from None
+    except UnicodeDecodeError:
+        raise FormatError(p, f"not a text file; {option} expects a JSON object") from None
+
+
+def _sensor_map(path, layout, layout_sensors):
+    """``--sensor-map``: {layout sensor: stream sensor}, keys checked against the layout."""
+    from ..errors import FormatError
+
+    doc = _read_json(path, "--sensor-map")
+    if not isinstance(doc, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in doc.items()):
+        raise FormatError(path, 'expected a JSON object {"LAYOUT SENSOR": "STREAM SENSOR", …} of names, e.g. '
+                                f'{{"{layout_sensors[0]}": "leftWrist"}}')
+    unknown = [k for k in doc if k not in layout_sensors]
+    if unknown:
+        raise UserError(f"--sensor-map {path}: {unknown[0]!r} is not a sensor of layout {layout!r}; its keys are "
+                        f"the layout's sensors ({', '.join(layout_sensors)}), its values the file's")
+    return doc
+
+
+def _matched_sensors(stream, path, layout_sensors, sensor_map):
+    """The stream sensor standing for each layout sensor (one line naming the file when one is missing)."""
+    from ..errors import UnknownNameError
+    from ..reconstruction.online import match_stream_sensors
+
+    try:
+        names = match_stream_sensors(stream.names, layout_sensors, sensor_map)
+    except UnknownNameError as e:
+        raise UserError(f"{path}: {e.args[0] if e.args else e}") from None
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            raise UserError(f"{path}: stream sensor {n!r} stands for both {layout_sensors[names.index(n)]!r} and "
+                            f"{layout_sensors[i]!r}; one sensor cannot be in two places (--sensor-map)")
+    return names
+
+
+#: stream fields each control feature reads
+_FEATURE_FIELDS = {"a": ("acc",), "ahat": ("acc",), "ghat": ("acc", "q"), "orientation": ("q",)}
+
+
+def _fill_leading_gaps(stream, path, feature):
+    """Check the fields ``feature`` reads for NaN: a sensor without any sample is an error; samples
+    before the first complete one take its values (the online rule holds a pose *forward*, so the
+    first pose is held back to the start; warned); later gaps are counted (their poses repeat)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    fields = [f for f in _FEATURE_FIELDS[feature] if getattr(stream, f) is not None]
+    ok = np.ones(stream.n_samples, bool)
+    for f in fields:
+        fin = np.all(np.isfinite(getattr(stream, f)), axis=-1)  # (N, S)
+        for j, name in enumerate(stream.names):
+            if not fin[:, j].any():
+                raise UserError(f"{path}: sensor {name!r} has no finite {f} sample (all NaN); --features {feature} "
+                                "needs every layout sensor — map another one with --sensor-map")
+        ok &= fin.all(axis=1)
+    if not ok.any():
+        raise UserError(f"{path}: no sample where all layout sensors ({', '.join(stream.names)}) have {'/'.join(fields)} "
+                        "at once (their recordings do not overlap)")
+    k0 = int(np.argmax(ok))
+    if k0:
+        log(f"warning: {path}: the first {k0} samples ({k0 / stream.rate:.2f} s) lack {'/'.join(fields)} of some "
+            "sensor; they take the first complete sample's values (its pose is held back to the start)")
+        kw = {}
+        for f in fields:
+            a = getattr(stream, f).copy()
+            a[:k0] = a[k0]
+            kw[f] = a
+        stream = replace(stream, **kw)
+    gaps = int((~ok[k0:]).sum())
+    if gaps:
+        log(f"warning: {path}: {gaps} later samples ({100 * gaps / stream.n_samples:.1f} %) have NaN; each repeats "
+            "the previous pose (the reconstruction is online: nothing is interpolated)")
+    return stream
+
+
+def _units(stream) -> str:
+    m = stream.meta
+    used = m.get("units_used") or m.get("units_in_file")
+    if used:
+        return ",".join(f"{k}={v}" for k, v in used.items())
+    return "SI (m/s², rad/s)" if m.get("format") not in ("bids-motion", "imu_csv") else "SI"
+
+
 def cmd_reconstruct(a) -> int:
     import numpy as np
 
-    from ..io.atomic import check_new
-    from ..io.formats import load_motion, save_motion
+    from ..io.atomic import check_new, check_suffix
+    from ..io.formats import MOTION_FORMATS, load_motion, save_motion
     from ..reconstruction.knowledge import KnowledgeBase
     from ..reconstruction.online import ReconstructionParams, reconstruct
+    from ..sensors.orientation import METHODS
 
-    check_new([a.output] + ([a.preview] if a.preview else []), force=a.force)
+    if a.orient not in METHODS:
+        raise UserError(f"--orient: unknown orientation filter {a.orient!r}; expected one of {', '.join(METHODS)}")
+    check_suffix(a.output, tuple(MOTION_FORMATS), "the reconstructed motion")
+    outputs = [a.output] + ([a.preview] if a.preview else [])
+    amc = Path(a.output).suffix.lower() == ".amc"
+    if amc:  # the AMC writer adds its ASF beside it
+        outputs.append(str(Path(a.output).with_suffix(".asf")))
+    check_new(outputs, force=a.force)
     if a.preview:
         from ..viz.motion import check_video_path
 
@@ -158,7 +261,24 @@ def cmd_reconstruct(a) -> int:
     if layout not in kb.features:
         raise UserError(f"{a.db}: no features for layout {layout!r} (has {', '.join(kb.features)}); "
                         f"rebuild with kb build --layouts {layout}")
+    if a.features not in kb.features[layout]:
+        alt = [lay for lay, fs in kb.features.items() if a.features in fs]
+        raise UserError(f"--features {a.features}: layout {layout!r} has no {a.features!r} feature (has "
+                        f"{', '.join(kb.features[layout])}"
+                        + (f"; {a.db} has it for --sensors {alt[0]})" if alt else
+                           "; it needs a layout with a pelvis sensor, e.g. kb build --layouts dip6)"))
+    wanted = kb.sensors[layout]
+    sensor_map = _sensor_map(a.sensor_map, layout, wanted) if a.sensor_map else None
+    skeleton = None
+    if a.skeleton:
+        skeleton = load_motion(a.skeleton, asf=a.asf, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up).skeleton
+    if amc and (skeleton or kb.skeleton).meta.get("asf") is None:
+        raise UserError(f"{a.output}: AMC needs an ASF skeleton and the output's is not one (a BVH rig); write "
+                        ".bvh or .h5, or give --skeleton CLIP.amc --asf SKELETON.asf")
     stream = _read_stream(a.imu_file, a.units)
+    names = _matched_sensors(stream, a.imu_file, wanted, sensor_map)
+    n_in, rate_in, units = stream.n_samples, stream.rate, _units(stream)
+    stream = stream.select(names) if names != stream.names else stream
     if a.features in ("ghat", "orientation") and stream.q is None:
         if stream.gyr is None:
             raise UserError(f"{a.imu_file}: --features {a.features} needs orientations, and the file has no "
@@ -167,14 +287,18 @@ def cmd_reconstruct(a) -> int:
 
         log(f"estimating orientations with the '{a.orient}' filter")
         stream = orient_stream(stream, a.orient)
-    sensor_map = json.loads(Path(a.sensor_map).read_text()) if a.sensor_map else None
-    skeleton = None
-    if a.skeleton:
-        skeleton = load_motion(a.skeleton, asf=a.asf, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up).skeleton
+    if abs(stream.rate - kb.rate) > 1e-9:
+        if stream.rate < kb.rate / 1.5:
+            log(f"warning: {a.imu_file} is sampled at {stream.rate:g} Hz and is upsampled to the knowledge base's "
+                f"{kb.rate:g} Hz (adds no detail); a knowledge base built with --kb-rate {stream.rate:g} matches it")
+        stream = stream.resample(kb.rate)
+    stream = _fill_leading_gaps(stream, a.imu_file, a.features)
+    if kb.n_frames < a.k:
+        log(f"warning: {a.db} holds {kb.n_frames} frames, fewer than --k {a.k}: every frame is a neighbour")
     params = ReconstructionParams.for_feature(a.features, k=a.k, graph=not a.no_graph, synthesis=a.synthesis,
                                               index=a.index)
     res = reconstruct(stream, kb, layout=layout, feature=a.features, skeleton=skeleton, params=params,
-                      sensor_map=sensor_map, progress=True)
+                      sensor_map=dict(zip(wanted, names)), progress=True)
     save_motion(a.output, res.motion, force=a.force)
     log(f"wrote {a.output}")
     if a.preview:
@@ -183,11 +307,18 @@ def cmd_reconstruct(a) -> int:
         save_motion_video(a.preview, res.motion, force=a.force, max_frames=a.preview_frames, progress=True)
         log(f"wrote {a.preview}")
     s = res.seconds
-    print_table([{"frames": res.motion.n_frames, "rate_hz": res.motion.rate, "layout": layout, "feature": a.features,
-                  "graph": not a.no_graph, "synthesis": a.synthesis, "fps": round(res.fps, 1),
+    row = {"input": Path(a.imu_file).name, "input_samples": n_in, "input_rate_hz": round(rate_in, 3),
+                  "units": units, "sensors": ",".join(f"{w}={n}" for w, n in zip(wanted, names)),
+                  "frames": res.motion.n_frames, "rate_hz": res.motion.rate,
+                  "duration_s": round(res.motion.n_frames / res.motion.rate, 3), "layout": layout,
+                  "feature": a.features, "graph": not a.no_graph, "synthesis": a.synthesis,
+                  "held_samples": int(np.sum(res.path_length == 0)), "kb_frames": kb.n_frames,
+                  "fps": round(res.fps, 1),
                   "latency_ms_mean": round(1e3 * float(s.mean()), 3),
                   "latency_ms_p95": round(1e3 * float(np.percentile(s, 95)), 3),
-                  "lookahead_frames": 0, "median_path_length": float(np.median(res.path_length))}], a.format)
+                  "lookahead_frames": 0, "median_path_length": float(np.median(res.path_length))}
+    # one result: a field/value listing reads better than a 20-column line (csv/json keep the row)
+    print_table(kv_rows(row) if a.format == "table" else [row], a.format)
     return 0
 
 
@@ -284,8 +415,9 @@ def register(sub, verb) -> None:
     sp.add_argument("--sensor-map", help="JSON {layout sensor: stream sensor} where names do not match")
     sp.add_argument("--units", help="BIDS input: units per channel type overriding metadata and detection, "
                     "e.g. ACC=g")
-    sp.add_argument("--orient", default="ours", help="orientation filter for ghat/orientation without q")
-    sp.add_argument("--k", type=int, default=64, help="neighbours per sample")
+    sp.add_argument("--orient", default="ours", help="orientation filter for ghat/orientation without q "
+                    "(ours, vqf, vqf_offline, fusion, madgwick)")
+    sp.add_argument("--k", type=count_arg, default=64, help="neighbours per sample (default 64)")
     sp.add_argument("--no-graph", action="store_true", help="per-frame nearest neighbours (no neighbourhood graph)")
     sp.add_argument("--synthesis", default="gn", choices=["nn", "average", "gn"])
     sp.add_argument("--index", default="brute", choices=["kdtree", "pykdtree", "brute"], help="nearest-neighbour search")
