@@ -17,7 +17,7 @@ def body():
 def _result(body):
     phi = body.shape_std * np.linspace(-1, 1, body.n_shape)
     return ShapeResult(phi=phi, poses=np.arange(2 * body.n_channels, dtype=float).reshape(2, -1) * 1e-3,
-                       channel_names=body.channel_names, rest_vertices=body.shape(phi, "full"),
+                       channel_names=body.channel_names, rest_vertices=body.shape(phi, mesh="full"),
                        inputs=["a.png", "b.png"], residual_mm=4.5, iterations=12, seconds=1.5, method="lm",
                        meta={"facing_deg": [0.0, 180.0]})
 

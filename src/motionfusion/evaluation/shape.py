@@ -82,10 +82,10 @@ def vertex_errors(body, phi, truth_vertices, *, compensate: bool = True, iterati
     >>> from motionfusion.body import load
     >>> body = load()
     >>> phi = np.zeros(body.n_shape); phi[0] = body.shape_std[0]            # one σ of the first component
-    >>> e, ch = vertex_errors(body, None, body.shape(phi, "full"), compensate=False)
+    >>> e, ch = vertex_errors(body, None, body.shape(phi, mesh="full"), compensate=False)
     >>> e.shape == (body.full.n_vertices,), round(float(e.mean())), bool(ch.any())   # mean 73 mm
     (True, 73, False)
-    >>> round(float(vertex_errors(body, phi, body.shape(phi, "full"), compensate=False)[0].max()), 6)
+    >>> round(float(vertex_errors(body, phi, body.shape(phi, mesh="full"), compensate=False)[0].max()), 6)
     0.0
     """
     from ..shape.fit import fit_to_vertices
@@ -101,7 +101,7 @@ def vertex_errors(body, phi, truth_vertices, *, compensate: bool = True, iterati
         V = body.pose(phi, ch[0], mesh="full").vertices
     else:
         ch = np.zeros((1, body.n_channels))
-        V = body.shape(phi, "full")
+        V = body.shape(phi, mesh="full")
     return np.linalg.norm(V - T, axis=1) * 1000.0, ch[0]
 
 
@@ -126,14 +126,14 @@ def evaluate_shape(body, phi, truth_vertices, *, compensate: bool = True, iterat
     --------
     >>> from motionfusion.body import load
     >>> body = load()
-    >>> r = evaluate_shape(body, None, body.shape(None, "full"))
+    >>> r = evaluate_shape(body, None, body.shape(None, mesh="full"))
     >>> round(r["mean_mm"], 6)
     0.0
     """
     from ..shape.fit import head_mask
 
     e, ch = vertex_errors(body, phi, truth_vertices, compensate=compensate, iterations=iterations)
-    head = head_mask(body, "full")
+    head = head_mask(body, mesh="full")
     out = error_stats(e)
     nh = error_stats(e[~head])
     out.update({k.replace("_mm", "_mm_no_head"): v for k, v in nh.items()})
@@ -175,7 +175,7 @@ def pca_floor(body, truth_vertices, *, iterations: int = 40):
     >>> from motionfusion.body import load
     >>> body = load()
     >>> phi = np.zeros(body.n_shape); phi[1] = body.shape_std[1]
-    >>> best = pca_floor(body, body.shape(phi, "full"), iterations=5)
+    >>> best = pca_floor(body, body.shape(phi, mesh="full"), iterations=5)
     >>> bool(np.allclose(best, phi, atol=1e-3 * body.shape_std[1]))
     True
     """

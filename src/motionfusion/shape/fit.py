@@ -272,7 +272,7 @@ class _Rig:
             a = par[j]
             dp[j] = dp[a] + Rw[a] @ (dh[j] - dh[a])
         G = dp - np.einsum("bij,bjr->bir", Rw, dh)
-        rest = np.ascontiguousarray(b.shape(phi, self.mesh_name))
+        rest = np.ascontiguousarray(b.shape(phi, mesh=self.mesh_name))
         return dict(R=Rw, t=np.ascontiguousarray(t), G=np.ascontiguousarray(G),
                     axes=np.ascontiguousarray(axes[self.dof]), piv=np.ascontiguousarray(piv[self.dof]), rest=rest,
                     p=p)
@@ -290,11 +290,11 @@ class _Rig:
                                np.ascontiguousarray(subset, dtype=np.int64))
 
     def normals(self, fr):
-        n0 = vertex_normals(fr["rest"], self.mesh.faces, self.mesh.incidence)
+        n0 = vertex_normals(fr["rest"], self.mesh.faces, incidence=self.mesh.incidence)
         return skin_normals(n0, self.si, self.sw, fr["R"][None])[0]
 
 
-def head_mask(body, mesh: str = "full") -> np.ndarray:
+def head_mask(body, *, mesh: str = "full") -> np.ndarray:
     """Boolean (P,): vertices whose dominant skinning bone is ``head`` or ``upperneck`` (the head
     that Table 5.1 removes)."""
     m = body.mesh(mesh)
@@ -637,7 +637,7 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
     seconds = time.perf_counter() - t0
     return ShapeResult(
         phi=phi, poses=np.stack(chs), channel_names=body.channel_names,
-        rest_vertices=body.shape(phi, "full"), inputs=[v.name for v in views],
+        rest_vertices=body.shape(phi, mesh="full"), inputs=[v.name for v in views],
         residual_mm=float(np.sqrt(np.mean(rr ** 2)) * 1000.0), iterations=it_count, seconds=seconds,
         method=f"{'levenberg-marquardt' if opt.method == 'lm' else 'conditioned gradient descent'} ICP, "
                f"{'point-to-point' if opt.point_only else 'point/plane tau=%g mm' % (opt.tau * 1000)}",

@@ -84,7 +84,7 @@ def _json_default(o):
     return str(o)
 
 
-def write_shape(path, result: ShapeResult, force: bool = False) -> None:
+def write_shape(path, result: ShapeResult, *, force: bool = False) -> None:
     """Write ``result`` to ``path`` (atomic; an existing file needs ``force``).
 
     Parameters

@@ -165,7 +165,7 @@ def scan_body(body, *, phi=None, rest_vertices=None, views: int = 2, camera: str
     full = body.full
     if rest_vertices is None:
         phi_true = body._phi(phi)
-        rest = body.shape(phi_true, "full")
+        rest = body.shape(phi_true, mesh="full")
         skel_body, skel_phi = body, phi_true
     else:
         rest = np.asarray(rest_vertices, dtype=float)
@@ -208,7 +208,7 @@ def scan_body(body, *, phi=None, rest_vertices=None, views: int = 2, camera: str
                  "body": label, "distance_m": float(distance)})
 
 
-def write_scan(path, scan: Scan, force: bool = False, sources=()) -> None:
+def write_scan(path, scan: Scan, *, force: bool = False, sources=()) -> None:
     """Write a :class:`Scan` to SCAN.h5 (layout in the module documentation)."""
     import json
 
