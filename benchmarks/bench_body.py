@@ -53,7 +53,7 @@ def main():
     out = {"n_vertices": {}, "skinning_ms": {}, "pose_ms": {}, "pose_normals_ms": {}}
     for mesh in ("decimated", "full"):
         m = body.mesh(mesh)
-        V = body.shape(phi, mesh)
+        V = body.shape(phi, mesh=mesh)
         skin_vertices(V, m.skin_index, m.skin_weight, R, t)  # compile
         body.pose(phi, ch, mesh=mesh, normals=True)
         out["n_vertices"][mesh] = m.n_vertices
@@ -95,14 +95,14 @@ def main():
         # anny's dense LBS alone, same rest mesh and transforms
         from anny.skinning.skinning import dense_linear_blend_skinning
 
-        Vr = torch.as_tensor(body.shape(phi, "full")[None])
+        Vr = torch.as_tensor(body.shape(phi, mesh="full")[None])
         Wd = torch.as_tensor(m.dense_weights(body.n_bones))
         T = np.tile(np.eye(4), (body.n_bones, 1, 1))
         T[:, :3, :3], T[:, :3, 3] = R[0], t[0]
         Tt = torch.as_tensor(T[None])
         with torch.no_grad():
             Va = dense_linear_blend_skinning(Vr, Wd, Tt)[0].numpy()
-            ours = skin_vertices(body.shape(phi, "full"), m.skin_index, m.skin_weight, R, t)[0]
+            ours = skin_vertices(body.shape(phi, mesh="full"), m.skin_index, m.skin_weight, R, t)[0]
             out["anny_lbs_max_diff_mm"] = float(np.abs(Va - ours).max() * 1000)
             out["anny_lbs_ms"] = best_of(lambda: dense_linear_blend_skinning(Vr, Wd, Tt), 30)
         # held-out bodies regenerated with anny

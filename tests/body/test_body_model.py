@@ -92,11 +92,11 @@ def test_format_version_checked(body):
 def test_shape_is_linear_in_phi(body):
     a, b = _phi(body, 1), _phi(body, 2)
     for mesh in ("full", "decimated"):
-        M0 = body.shape(None, mesh)
-        lhs = body.shape(2.0 * a - 0.5 * b, mesh) - M0
-        rhs = 2.0 * (body.shape(a, mesh) - M0) - 0.5 * (body.shape(b, mesh) - M0)
+        M0 = body.shape(None, mesh=mesh)
+        lhs = body.shape(2.0 * a - 0.5 * b, mesh=mesh) - M0
+        rhs = 2.0 * (body.shape(a, mesh=mesh) - M0) - 0.5 * (body.shape(b, mesh=mesh) - M0)
         np.testing.assert_allclose(lhs, rhs, atol=1e-9)
-        assert np.abs(body.shape(a, mesh) - M0).max() > 0.01  # φ really changes the body
+        assert np.abs(body.shape(a, mesh=mesh) - M0).max() > 0.01  # φ really changes the body
     # Φ holds unit eigenvectors over the stacked rows (visible + hidden), mutually orthogonal
     with np.load(DEFAULT_PATH) as z:
         Phi = z["basis"].astype(float).reshape(-1, z["basis"].shape[2])
@@ -115,16 +115,16 @@ def test_joints_follow_shape_via_regressor(body):
         np.testing.assert_allclose(body.joints(phi), (J @ Mall)[:B], atol=1e-9)
         np.testing.assert_allclose(body.bone_tails(phi), (J @ Mall)[B:], atol=1e-9)
         # every joint stays inside the shaped body: a surface vertex within 12 cm
-        V = body.shape(phi, "full")
+        V = body.shape(phi, mesh="full")
         d = np.linalg.norm(V[None] - body.joints(phi)[:, None], axis=2).min(1)
         assert d.max() < 0.12, d.max()
     # a tall body has its head joint higher and its ankles lower than the mean
     tall = np.zeros(body.n_shape)
-    k = np.argmax([np.ptp(body.shape(np.eye(body.n_shape)[i] * body.shape_std[i], "full")[:, 2])
+    k = np.argmax([np.ptp(body.shape(np.eye(body.n_shape)[i] * body.shape_std[i], mesh="full")[:, 2])
                    for i in range(body.n_shape)])
     tall[k] = 2 * body.shape_std[k]
     h0, h1 = body.joints(None), body.joints(tall)
-    height = lambda phi: np.ptp(body.shape(phi, "full")[:, 2])  # noqa: E731
+    height = lambda phi: np.ptp(body.shape(phi, mesh="full")[:, 2])  # noqa: E731
     assert height(tall) != pytest.approx(height(None), abs=0.02)
     assert np.abs(h1 - h0).max() > 0.01
     # the skeleton of φ is built from those joints
@@ -138,8 +138,8 @@ def test_rest_pose_returns_shaped_mesh(body):
     phi = _phi(body, 3)
     for mesh in ("full", "decimated"):
         pb = body.pose(phi, np.zeros(body.n_channels), mesh=mesh, normals=True)
-        np.testing.assert_allclose(pb.vertices, body.shape(phi, mesh), atol=1e-12)
-        np.testing.assert_allclose(pb.normals, body.rest_normals(phi, mesh), atol=1e-12)
+        np.testing.assert_allclose(pb.vertices, body.shape(phi, mesh=mesh), atol=1e-12)
+        np.testing.assert_allclose(pb.normals, body.rest_normals(phi, mesh=mesh), atol=1e-12)
         np.testing.assert_allclose(pb.joint_positions, body.joints(phi), atol=1e-12)
 
 
@@ -247,7 +247,7 @@ def test_decimated_mesh_consistent_with_full(body):
     np.testing.assert_allclose(np.asarray(Bm.sum(1)).ravel(), 1.0, atol=1e-6)
     assert Bm.data.min() >= 0
     phi = _phi(body, 13, scale=1.5)
-    np.testing.assert_allclose(body.shape(phi, "decimated"), Bm @ body.shape(phi, "full"), atol=1e-9)
+    np.testing.assert_allclose(body.shape(phi, mesh="decimated"), Bm @ body.shape(phi, mesh="full"), atol=1e-9)
     np.testing.assert_allclose(body.decimated.dense_weights(31), Bm @ body.full.dense_weights(31), atol=1e-6)
     ch = _pose(body, 14, scale=0.25)
     full = body.pose(phi, ch, mesh="full").vertices
@@ -280,7 +280,7 @@ def test_pose_with_hdm05_frame(body, kick):
     rigid = np.nonzero(m.skin_weight[:, 1] == 0)[0]  # one bone only
     assert rigid.size > 1000
     b = m.skin_index[rigid, 0]
-    V0 = body.shape(phi, "full")
+    V0 = body.shape(phi, mesh="full")
     np.testing.assert_allclose(np.linalg.norm(pb.vertices[rigid] - pb.joint_positions[b], axis=1),
                                np.linalg.norm(V0[rigid] - h[b], axis=1), atol=1e-9)
     # feet below the head, on the floor, and the body where the actor is

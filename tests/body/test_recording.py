@@ -110,7 +110,7 @@ def test_camera_azimuth_sees_the_side(body):
 
 def test_subject_body_from_mesh_and_shape_file(body, tmp_path):
     phi = parse_shape("2,-1", body)
-    V = body.shape(phi, "full")
+    V = body.shape(phi, mesh="full")
     obj = tmp_path / "subject.obj"
     obj.write_text("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in V))
     phi2, rest, _ = read_body(obj, body)

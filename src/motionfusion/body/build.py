@@ -118,7 +118,7 @@ def anny_topology():
                           triangulate_faces=True, eyes=True, tongue=False, submodel="body")
 
 
-def make_anny_model(rig="cmu_mb", topology=None):
+def make_anny_model(*, rig="cmu_mb", topology=None):
     """The anny model the build samples (float64, dense LBS, all local changes available)."""
     anny, torch = _imports()
     return anny.Anny(rig=rig, topology=anny_topology() if topology is None else topology, local_changes="all",
@@ -214,7 +214,7 @@ def _pca(X, n_components):
     return mean, Phi, lam, total
 
 
-def heldout_errors(mean, Phi, X_test, n_visible, Rs=(5, 13, 30)):
+def heldout_errors(mean, Phi, X_test, n_visible, *, Rs=(5, 13, 30)):
     """Per R: mean and max per-vertex reconstruction error (mm) over visible vertices of X_test."""
     out = {}
     D = X_test - mean
@@ -327,7 +327,7 @@ def _world_pose_transforms(h, parents, q, root):
     return R, p - np.einsum("bij,bj->bi", R, h), p
 
 
-def compare_with_anny(model, pheno, local, rows, n_visible, J, skin_index, skin_weight, offset, seed=7,
+def compare_with_anny(model, pheno, local, rows, n_visible, J, skin_index, skin_weight, offset, *, seed=7,
                       repeat=0):
     """Pose one anny body with a random pose in anny and in our LBS; max vertex difference (mm).
 
@@ -385,7 +385,7 @@ def compare_with_anny(model, pheno, local, rows, n_visible, J, skin_index, skin_
     return diff, ta, to
 
 
-def build(out=None, force=False, **overrides) -> dict:
+def build(out=None, *, force=False, **overrides) -> dict:
     """Build the body model and write it to ``out`` (default: the bundled path). Returns the metadata.
 
     Keyword overrides: any key of :data:`DEFAULTS`.
@@ -408,7 +408,7 @@ def build(out=None, force=False, **overrides) -> dict:
     torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
     t0 = time.time()
     _log("loading anny (first run builds its cache, ~2 min)")
-    model = make_anny_model(cfg["rig"])
+    model = make_anny_model(rig=cfg["rig"])
     if [RIG_TO_ASF.get(b) for b in model.bone_labels].count(None):
         raise RuntimeError(f"unexpected rig bones: {model.bone_labels}")
     F_all = model.faces.numpy()
@@ -528,7 +528,7 @@ def build(out=None, force=False, **overrides) -> dict:
     # round-trip through the loader before writing (no timestamps in the file: rebuilds are byte-identical)
     arrays["meta_json"] = np.array(json.dumps(meta))
     bm = BodyModel(arrays, n_shape=cfg["default_n_shape"])
-    assert np.allclose(bm.shape(None, "full"), mean[:P], atol=1e-5)
+    assert np.allclose(bm.shape(None, mesh="full"), mean[:P], atol=1e-5)
     with atomic_path(out, force=force) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays)

@@ -152,7 +152,7 @@ def _incidence(faces, n_vertices) -> sp.csr_matrix:
     return sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_vertices, F))
 
 
-def vertex_normals(vertices, faces, incidence=None) -> np.ndarray:
+def vertex_normals(vertices, faces, *, incidence=None) -> np.ndarray:
     """Area-weighted unit vertex normals of a triangle mesh.
 
     Counter-clockwise faces give outward normals. A vertex in no face gets NaN.
@@ -181,7 +181,7 @@ def vertex_normals(vertices, faces, incidence=None) -> np.ndarray:
     V = np.asarray(vertices, dtype=float)
     faces = np.asarray(faces)
     if V.ndim == 3:
-        return np.stack([vertex_normals(v, faces, incidence) for v in V])
+        return np.stack([vertex_normals(v, faces, incidence=incidence) for v in V])
     A = _incidence(faces, V.shape[0]) if incidence is None else incidence
     fn = np.cross(V[faces[:, 1]] - V[faces[:, 0]], V[faces[:, 2]] - V[faces[:, 0]])
     m = A @ fn
@@ -353,7 +353,7 @@ class BodyModel:
     ((6598, 3), 0.0, 1.7)
     """
 
-    def __init__(self, arrays: dict, n_shape: int = 13, source: str = ""):
+    def __init__(self, arrays: dict, *, n_shape: int = 13, source: str = ""):
         version = int(np.asarray(arrays["format_version"]).item())
         if version != FORMAT_VERSION:
             raise ParameterError(f"{source or 'body model'}: format_version {version}, this motionfusion reads "
@@ -405,7 +405,7 @@ class BodyModel:
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def load(cls, path=None, n_shape: int = 13) -> "BodyModel":
+    def load(cls, path=None, *, n_shape: int = 13) -> "BodyModel":
         """Read a body model ``.npz`` (default: the bundled one) with NumPy only.
 
         Parameters
@@ -515,7 +515,7 @@ class BodyModel:
             raise ParameterError(f"phi must have {self.n_shape} entries (n_shape), got {phi.size}")
         return phi
 
-    def shape(self, phi=None, mesh: str = "decimated") -> np.ndarray:
+    def shape(self, phi=None, *, mesh: str = "decimated") -> np.ndarray:
         """Vertices of the personalised mesh in the standard pose, M_φ = M₀ + Φφ (eq. 5.4).
 
         Parameters
@@ -539,7 +539,7 @@ class BodyModel:
         >>> from motionfusion.body import load
         >>> body = load()
         >>> phi = np.zeros(body.n_shape); phi[0] = body.shape_std[0]   # one standard deviation
-        >>> body.shape(phi, "full").shape
+        >>> body.shape(phi, mesh="full").shape
         (13492, 3)
         """
         m = self.mesh(mesh)
@@ -582,7 +582,7 @@ class BodyModel:
         B = self.n_bones
         return self._h0[B:] + self._hphi[B:] @ self._phi(phi)
 
-    def rest_normals(self, phi=None, mesh: str = "decimated") -> np.ndarray:
+    def rest_normals(self, phi=None, *, mesh: str = "decimated") -> np.ndarray:
         """Unit vertex normals N_{φ,χ₀} of the shaped mesh in the standard pose.
 
         Parameters
@@ -596,7 +596,7 @@ class BodyModel:
         normals : ndarray, shape (V, 3)
         """
         m = self.mesh(mesh)
-        return vertex_normals(self.shape(phi, mesh), m.faces, m.incidence)
+        return vertex_normals(self.shape(phi, mesh=mesh), m.faces, incidence=m.incidence)
 
     def _shaped(self, phi, mesh):
         """(phi, rest vertices, rest normals) cached for the last few shapes."""
@@ -606,7 +606,7 @@ class BodyModel:
         if hit is None:
             if len(self._cache) > 8:
                 self._cache.clear()
-            V = self.shape(phi, mesh)
+            V = self.shape(phi, mesh=mesh)
             hit = (V, None)
             self._cache[key] = hit
         return phi, hit
@@ -615,7 +615,7 @@ class BodyModel:
         phi, (V, N) = self._shaped(phi, mesh)
         if N is None:
             m = self.mesh(mesh)
-            N = vertex_normals(V, m.faces, m.incidence)
+            N = vertex_normals(V, m.faces, incidence=m.incidence)
             self._cache[(mesh, phi.tobytes())] = (V, N)
         return N
 
@@ -1027,7 +1027,7 @@ def _normalized_derivative(u, du):
     return n, (du - n[:, :, None] * np.einsum("pir,pi->pr", du, n)[:, None, :]) / un[:, None, None]
 
 
-def load(path=None, n_shape: int = 13) -> BodyModel:
+def load(path=None, *, n_shape: int = 13) -> BodyModel:
     """Load the body model; the same as :meth:`BodyModel.load`.
 
     Parameters

@@ -151,7 +151,7 @@ class Recording:
         return len(self.sequence)
 
 
-def floor_mesh(center, half: float = 8.0):
+def floor_mesh(center, *, half: float = 8.0):
     """Two triangles of the floor plane z = 0 around ``center`` (counter-clockwise seen from above)."""
     cx, cy = float(center[0]), float(center[1])
     V = np.array([[cx - half, cy - half, 0.0], [cx + half, cy - half, 0.0], [cx + half, cy + half, 0.0],
@@ -193,7 +193,7 @@ def read_body(spec, body: BodyModel):
         if not np.all(np.isfinite(V)):
             raise FormatError(p, "mesh vertices must be finite")
         phi = fit_shape_to_mesh(body, V)
-        res = float(np.sqrt(np.mean(np.sum((V - body.shape(phi, "full")) ** 2, axis=1))))
+        res = float(np.sqrt(np.mean(np.sum((V - body.shape(phi, mesh="full")) ** 2, axis=1))))
         return phi, V, f"{p.name} (mesh; φ fit RMS {res * 1000:.1f} mm)"
     if ext in (".h5", ".hdf5"):
         from ..io.hdf5 import open_hdf5
@@ -330,7 +330,7 @@ def _setup(motion, body, phi, camera, noise, camera_pose, placement, imu, seed, 
         rest_dec = body.barycentric_map @ rest
         mesh_used = "custom"
     else:
-        rest, rest_dec, mesh_used = body.shape(phi, mesh), body.shape(phi, "decimated"), mesh
+        rest, rest_dec, mesh_used = body.shape(phi, mesh=mesh), body.shape(phi, mesh="decimated"), mesh
     mesh_obj = body.full if body_vertices is not None else body.mesh(mesh)
     fl = floor_mesh(np.nanmean(J[:, 0], axis=0)) if floor else None
     stream = None
@@ -396,7 +396,7 @@ def _part_visibility(Vd, depth, intr, pose, mesh) -> np.ndarray:
 
     parts = mesh.parts
     u, v, z = points_to_pixels(Vd, intr, pose)
-    nrm = vertex_normals(Vd, mesh.faces, mesh.incidence)
+    nrm = vertex_normals(Vd, mesh.faces, incidence=mesh.incidence)
     with np.errstate(invalid="ignore"):
         facing = np.sum(nrm * (pose.t - Vd), axis=1) > 0
         ok = facing & np.isfinite(u) & np.isfinite(v) & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
@@ -524,7 +524,7 @@ def render_to_file(path, motion: Motion, body: BodyModel, phi=None, *, force: bo
     return rec
 
 
-def write_recording(path, rec: Recording, force: bool = False, sources=(), progress=False) -> None:
+def write_recording(path, rec: Recording, *, force: bool = False, sources=(), progress=False) -> None:
     """Write an in-memory (or lazily read) recording, frame by frame, atomically."""
     from ..io import hdf5
 

@@ -114,11 +114,11 @@ def lowest_foot_point(body, phi, q, root) -> np.ndarray:
     h = body.joints(phi)
     p = body_joint_positions(body, phi, q, root)
     t = p - np.einsum("nbij,bj->nbi", R, h)
-    V = skin_vertices(body.shape(phi, "decimated")[sel], m.skin_index[sel], m.skin_weight[sel], R, t)
+    V = skin_vertices(body.shape(phi, mesh="decimated")[sel], m.skin_index[sel], m.skin_weight[sel], R, t)
     return V[:, :, 2].min(axis=1)
 
 
-def retarget_world(motion: Motion, body, phi=None, scale_root: bool | float = True, ground: bool = True):
+def retarget_world(motion: Motion, body, phi=None, *, scale_root: bool | float = True, ground: bool = True):
     """World bone rotations (N,B,4) and root joint positions (N,3) of the body for ``motion``.
 
     ``scale_root``: True scales the source root trajectory by :func:`leg_scale`, False keeps it,
@@ -167,9 +167,9 @@ def retarget_world(motion: Motion, body, phi=None, scale_root: bool | float = Tr
     return out, root
 
 
-def retarget(motion: Motion, body, phi=None, scale_root: bool | float = True, ground: bool = True) -> Motion:
+def retarget(motion: Motion, body, phi=None, *, scale_root: bool | float = True, ground: bool = True) -> Motion:
     """The motion as channels of ``body.skeleton(phi)`` (a new :class:`Motion`, same rate and labels)."""
-    q, r = retarget_world(motion, body, phi, scale_root, ground)
+    q, r = retarget_world(motion, body, phi, scale_root=scale_root, ground=ground)
     ch = body.channels_from_world(phi, q, r)
     meta = dict(motion.meta)
     meta.update({"retargeted_from": motion.name, "retarget": "world bone orientations (motionfusion.body.retarget)"})

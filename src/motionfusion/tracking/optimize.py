@@ -178,7 +178,7 @@ class BodyRig:
 
         phi = body._phi(phi)
         eff = effector_vertices(body) if effectors is None else np.asarray(effectors, np.int64)
-        samples = _farthest_points(body.shape(phi, "decimated"), n_model)
+        samples = _farthest_points(body.shape(phi, mesh="decimated"), n_model)
         rig = cls(body, phi, samples, eff)
         rig._prepare()
         return rig
@@ -202,8 +202,8 @@ class BodyRig:
         self.desc = np.ascontiguousarray(body._desc, dtype=float)
         self.rest_joints = np.ascontiguousarray(body.joints(phi))
         m = body.decimated
-        Vall = body.shape(phi, "decimated")
-        Nall = body.rest_normals(phi, "decimated")
+        Vall = body.shape(phi, mesh="decimated")
+        Nall = body.rest_normals(phi, mesh="decimated")
         self.mesh = m
         self.rest_all = np.ascontiguousarray(Vall)
         self.rest_normals_all = np.ascontiguousarray(Nall)

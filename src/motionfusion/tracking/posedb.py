@@ -88,12 +88,12 @@ def effector_vertices(body) -> np.ndarray:
     --------
     >>> from motionfusion.body import load
     >>> body = load()
-    >>> V = body.shape(None, "decimated")[effector_vertices(body)]
+    >>> V = body.shape(None, mesh="decimated")[effector_vertices(body)]
     >>> np.round(V[:, 2], 1).tolist(), bool(V[1, 1] > 0 > V[2, 1])   # head top, hands, soles; left at +y
     ([1.7, 0.9, 0.9, 0.0, 0.0], True)
     """
     m = body.decimated
-    V = body.shape(None, "decimated")
+    V = body.shape(None, mesh="decimated")
     dom = m.skin_index[np.arange(m.n_vertices), np.argmax(m.skin_weight, axis=1)]
     h = body.joints(None)
     out = []
@@ -137,11 +137,11 @@ def body_centre_weights(body, phi):
     >>> body = load()
     >>> m, s = body_centre_weights(body, None)
     >>> c = m.sum(axis=0)                                   # identity transforms: the rest pose
-    >>> bool(np.allclose(c, body.shape(None, "decimated").mean(axis=0))), round(float(s.sum()), 6)
+    >>> bool(np.allclose(c, body.shape(None, mesh="decimated").mean(axis=0))), round(float(s.sum()), 6)
     (True, 1.0)
     """
     m = body.decimated
-    V = body.shape(phi, "decimated")
+    V = body.shape(phi, mesh="decimated")
     W = m.dense_weights(body.n_bones)  # (P, B)
     return (W.T @ V) / m.n_vertices, W.sum(0) / m.n_vertices
 
@@ -419,7 +419,7 @@ def build_posedb(motions, body, phi=None, *, rate: float = 30.0, max_poses: int 
     sk = body.skeleton(phi)
     eff_ids = effector_vertices(body)
     mesh = body.decimated
-    Vr = body.shape(phi, "decimated")[eff_ids]
+    Vr = body.shape(phi, mesh="decimated")[eff_ids]
     h = body.joints(phi)
     mb, sb = body_centre_weights(body, phi)
     eff = np.empty((N, 5, 3))
