@@ -224,3 +224,60 @@ def test_outputs_checked_before_the_work(files, capsys, tmp_path):
     assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.amc") == 2
     _one_line_error(capsys, "rec.asf", "exists")
     assert (tmp_path / "rec.asf").read_text() == "mine" and not (tmp_path / "rec.amc").exists()
+
+
+# -------------------------------------------------------------------------------- evaluate-motion
+@pytest.fixture(scope="module")
+def rec(files):
+    d, _, _ = files
+    out = d / "ux_rec.h5"
+    if not out.exists():
+        assert main(["reconstruct", str(d / "imu.h5"), "--db", str(d / "kb.h5"), "-o", str(out)]) == 0
+    return out
+
+
+def test_truth_of_another_length_warns_and_durations_are_reported(files, rec, capsys, tmp_path):
+    from motionfusion.io.formats import load_motion, save_motion
+
+    d, amc, asf = files
+    truth = load_motion(amc, asf=asf)
+    half = truth[: truth.n_frames // 2]
+    save_motion(tmp_path / "half.h5", half)
+    assert main(["evaluate-motion", str(rec), "--truth", str(amc), "--asf", str(asf), "--format", "json"]) == 0
+    cap = capsys.readouterr()
+    e = json.loads(cap.out)
+    assert e["truth_s"] == pytest.approx(truth.n_frames / truth.rate, abs=1e-3)
+    assert abs(e["motion_s"] - e["truth_s"]) < 0.05 and "lasts" not in cap.err  # the same clip: no warning
+    assert main(["evaluate-motion", str(rec), "--truth", str(tmp_path / "half.h5"), "--format", "json"]) == 0
+    cap = capsys.readouterr()
+    e2 = json.loads(cap.out)
+    assert "only the first" in cap.err and "half.h5" in cap.err
+    assert e2["truth_s"] == pytest.approx(half.n_frames / half.rate, abs=1e-3) and e2["frames"] < e["frames"]
+
+
+@pytest.mark.parametrize("opts, words", [
+    (["--marker-map", "m.json"], ["--marker-map", "marker truth"]),
+    (["--time-offset", "0.5"], ["--time-offset", "marker truth"]),
+    (["--units", "POS=mm"], ["--units"]),
+    (["--rate", "0"], ["--rate", "> 0"]),
+])
+def test_marker_only_options_on_motion_truth_are_refused(files, rec, capsys, opts, words):
+    d, amc, asf = files
+    assert main(["evaluate-motion", str(rec), "--truth", str(amc), "--asf", str(asf), *opts]) == 2
+    _one_line_error(capsys, *words)
+
+
+@pytest.mark.parametrize("text, words", [
+    ('{"shank_l:tip": "LANK",', ["map.json:1", "not JSON"]),
+    ('["LANK"]', ["map.json", "JSON object"]),
+    ('{}', ["map.json", "non-empty"]),
+    ('{"shank_l:tip": 5}', ["map.json", "'shank_l:tip'", "marker label"]),
+    (None, ["--marker-map", "no such file"]),
+])
+def test_bad_marker_map_is_one_line_before_reading_markers(files, rec, capsys, tmp_path, text, words):
+    if text is not None:
+        (tmp_path / "map.json").write_text(text)
+    # the marker file does not even exist: the map is checked first (before minutes of reading a long C3D)
+    assert main(["evaluate-motion", str(rec), "--truth", str(tmp_path / "lab.c3d"),
+                 "--marker-map", str(tmp_path / "map.json")]) == 2
+    _one_line_error(capsys, *words)

@@ -322,6 +322,34 @@ def cmd_reconstruct(a) -> int:
     return 0
 
 
+def _marker_map(path):
+    """``--marker-map``: {joint or part[:tip]: marker | [markers]}, read and checked before the markers."""
+    from ..errors import FormatError
+
+    doc = _read_json(path, "--marker-map")
+    example = '{"shank_l:tip": "lAnk", "forearm_l": ["lElbl", "lElbm"]}'
+    if not isinstance(doc, dict) or not doc:
+        raise FormatError(path, f"expected a non-empty JSON object {{joint or part[:tip]: marker | [markers]}}, "
+                                f"e.g. {example}")
+    for k, v in doc.items():
+        ok = isinstance(v, str) or (isinstance(v, list) and v and all(isinstance(x, str) for x in v))
+        if not ok:
+            raise FormatError(path, f"{k!r}: expected a marker label or a list of labels, got {json.dumps(v)} "
+                                    f"(e.g. {example})")
+    return doc
+
+
+def _compare_durations(pred, truth, motion_path, truth_path):
+    """Warn when the two motions last differently (the metrics compare the shorter span only)."""
+    d_m, d_t = pred.n_frames / pred.rate, truth.n_frames / truth.rate
+    if abs(d_m - d_t) > max(2.0 / min(pred.rate, truth.rate), 0.02 * max(d_m, d_t)):
+        hint = (" — a simulate-imu --rest-before stream starts with rest: compare with the motion stored in its "
+                ".h5" if d_m > d_t else "")
+        log(f"warning: {motion_path} lasts {d_m:.2f} s and {truth_path} {d_t:.2f} s; only the first "
+            f"{min(d_m, d_t):.2f} s are compared{hint}")
+    return d_m, d_t
+
+
 def cmd_evaluate_motion(a) -> int:
     from ..evaluation.motion import marker_errors, motion_errors
     from ..io.formats import load_motion
@@ -329,6 +357,13 @@ def cmd_evaluate_motion(a) -> int:
     truth_path = a.truth
     low = truth_path.lower()
     markers = low.endswith(".c3d") or low.endswith(".tsv") or low.endswith(".json")
+    if a.rate is not None:
+        _finite_positive(a.rate, "--rate")
+    if not markers:  # options that only marker truth reads are refused, not silently ignored
+        for opt, val in (("--marker-map", a.marker_map), ("--units", a.units),
+                         ("--time-offset", a.time_offset or None)):
+            if val is not None:
+                raise UserError(f"{opt} applies to marker truth (C3D, BIDS *_motion.tsv); {truth_path} is a motion")
     if a.preview:  # checked before any work
         if markers:
             raise UserError(f"{truth_path}: --preview draws the motion against a true *motion*; marker truth "
@@ -337,10 +372,12 @@ def cmd_evaluate_motion(a) -> int:
         from ..viz.motion import check_video_path
 
         check_video_path(a.preview, force=a.force)
-    pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     if markers:
         if not a.marker_map:
             raise UserError(f"{truth_path}: a marker file needs --marker-map MAP.json ({{\"joint\": \"MARKER\" | [...]}})")
+        jm = _marker_map(a.marker_map)
+    pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    if markers:
         if low.endswith(".c3d"):
             from ..io.c3d import read_c3d
 
@@ -355,16 +392,16 @@ def cmd_evaluate_motion(a) -> int:
                 mk = read_bids_markers(truth_path, units=a.units)
             for w in caught:
                 log(f"warning: {w.message}")
-        try:
-            jm = json.loads(Path(a.marker_map).read_text())
-        except json.JSONDecodeError as e:
-            from ..errors import FormatError
-
-            raise FormatError(a.marker_map, f"not JSON ({e.msg})", e.lineno) from None
         out = marker_errors(pred, mk, jm, time_offset=a.time_offset)
+        if out["frames"] < 0.9 * pred.n_frames:
+            log(f"warning: only {out['frames']} of the motion's {pred.n_frames} frames fall within the markers' "
+                f"{mk.n_frames / mk.rate:.2f} s (after --time-offset {a.time_offset:g} s)")
+        out["motion_frames"] = pred.n_frames
     else:
         truth = load_motion(truth_path, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+        d_m, d_t = _compare_durations(pred, truth, a.motion, truth_path)
         out = motion_errors(pred, truth)
+        out.update(motion_s=round(d_m, 3), truth_s=round(d_t, 3), rate_hz=round(pred.rate, 3))
         if a.preview:
             from ..viz.motion import save_motion_video
 
