@@ -196,7 +196,7 @@ def make_sequence(name, body, phi, frames_each, seed):
     # standing still before the motion: the first pose held for STILL_S seconds
     n_still = int(STILL_S * 120)
     still = Motion(sk, np.concatenate([np.repeat(ch[:1], n_still, axis=0), ch]), 120.0, name=name)
-    imu, exact = realistic_imu(still, "thesis-ch6", earth_yaw=EARTH_YAW, rng=np.random.default_rng(seed),
+    imu, exact = realistic_imu(still, sensors="thesis-ch6", earth_yaw=EARTH_YAW, rng=np.random.default_rng(seed),
                                return_exact=True)
     err = orientation_error_deg(imu, exact, earth_yaw=EARTH_YAW)[n_still:]
     # depth at 30 Hz: every 4th body frame

@@ -165,7 +165,7 @@ def main(argv=None):
     z320, ti320 = ours["320x240"]
     t0 = time.perf_counter()
     for _ in range(200):
-        label_visibility(ti320, F, labels, len(PARTS))
+        label_visibility(ti320, F, labels, n_labels=len(PARTS))
     res["visibility_ms_320x240"] = round((time.perf_counter() - t0) / 200 * 1e3, 3)
 
     # ------------------------------------------------------------------ peer

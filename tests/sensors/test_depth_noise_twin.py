@@ -56,7 +56,7 @@ def twin_structured_light(depth, intrinsics, rng, m=StructuredLightModel(), *, n
             th = np.minimum(theta, math.radians(80.0))
             s_ang = 1e-4 / np.sqrt(z) * th ** 2 / (np.pi / 2 - th) ** 2
         out = out + np.where(valid, s_ang, 0.0) * rng.standard_normal(z.shape)
-    shadow = projector_shadow_mask(z, intrinsics, m.baseline, m.projector_side)
+    shadow = projector_shadow_mask(z, intrinsics, baseline=m.baseline, projector_side=m.projector_side)
     edge = np.zeros(z.shape, dtype=bool)
     if m.edge_dropout > 0 and m.edge_width_px > 0:
         disc = depth_discontinuities(z, m.edge_jump)
@@ -81,7 +81,7 @@ def twin_tof(depth, intrinsics, rng, model=TofModel(), *, supersample=1, reflect
     z = np.asarray(depth, dtype=float)
     r = depth_to_range(z, fine)
     cos = 1.0 if normals is None else np.nan_to_num(incidence_cosine(normals, fine), nan=0.0)
-    S = tof_amplitude(r, model, reflectivity, cos)
+    S = tof_amplitude(r, model=model, reflectivity=reflectivity, cos_incidence=cos)
     P = S * np.exp(1j * tof_phase(np.nan_to_num(r, nan=0.0), model.f_mod))
     Boff = model.ambient + S / model.modulation_contrast
     H, W = intrinsics.shape
@@ -93,8 +93,8 @@ def twin_tof(depth, intrinsics, rng, model=TofModel(), *, supersample=1, reflect
             1j * ndimage.gaussian_filter(P.imag, model.mixing_sigma_px)
         Boff = ndimage.gaussian_filter(Boff, model.mixing_sigma_px)
     noisy = model.shot_noise or model.read_noise > 0
-    samples = tof_samples(np.angle(P), np.abs(P), Boff, rng if noisy else None, model.read_noise,
-                          model.shot_noise)
+    samples = tof_samples(np.angle(P), np.abs(P), Boff, rng=rng if noisy else None, read_noise=model.read_noise,
+                          shot_noise=model.shot_noise)
     phase, amp, off = tof_demodulate(samples)
     rng_m = tof_distance(phase, model.f_mod)
     out = range_to_depth(rng_m, intrinsics)
@@ -161,7 +161,7 @@ SL_MODELS = [
 def _same_sl(z, cam, model, seed, **kw):
     a, ma = twin_structured_light(z, cam, np.random.default_rng(seed), model, **kw)
     rng = np.random.default_rng(seed)
-    b, mb = simulate_structured_light(z, cam, rng, model, return_masks=True, **kw)
+    b, mb = simulate_structured_light(z, cam, rng, model=model, return_masks=True, **kw)
     np.testing.assert_array_equal(a, b)  # bit-identical, NaN where NaN
     for name in ma:
         np.testing.assert_array_equal(ma[name], mb[name], err_msg=name)
@@ -194,7 +194,7 @@ def test_structured_light_kernels_against_numpy():
         z = random_scene(cam, 100 + seed)
         for side in (1, -1):
             np.testing.assert_array_equal(_k.shadow_mask(z, cam.fx, 0.075, side),
-                                          projector_shadow_mask(z, cam, 0.075, side))
+                                          projector_shadow_mask(z, cam, baseline=0.075, projector_side=side))
         H, W = z.shape
         cos, disc = _k.sl_geometry(z, _cam(cam), 0, H, 0, W, 0.04, True, True)
         ref = np.clip(incidence_cosine(normals_from_depth(z, cam), cam), 0.0, 1.0)
@@ -231,14 +231,14 @@ def test_tof_matches_twin_to_roundoff(model, body_frames):
         if ss > 1:
             kw["reflectivity"] = np.random.default_rng(k).uniform(0.2, 1.0, z.shape)
         a, da = twin_tof(z, cam, np.random.default_rng(k), model, **kw)
-        b, db = simulate_tof(z, cam, np.random.default_rng(k), model, return_details=True, **kw)
+        b, db = simulate_tof(z, cam, np.random.default_rng(k), model=model, return_details=True, **kw)
         _close_tof(a, da, b, db)
     # mixing blur and given normals
     cam, z = body_frames[0]
     n = normals_from_depth(z, cam)
     m = replace(model, mixing_sigma_px=0.8)
     a, da = twin_tof(z, cam, np.random.default_rng(9), m, normals=n)
-    b, db = simulate_tof(z, cam, np.random.default_rng(9), m, normals=n, return_details=True)
+    b, db = simulate_tof(z, cam, np.random.default_rng(9), model=m, normals=n, return_details=True)
     _close_tof(a, da, b, db)
 
 
@@ -249,7 +249,7 @@ def test_tof_fast_noise_has_the_twins_statistics():
     for dist, refl in ((1.3, 1.0), (2.0, 0.3), (4.0, 0.2)):
         z = range_to_depth(np.full(cam.shape, dist), cam)
         _, da = twin_tof(z, cam, np.random.default_rng(1), TofModel(), reflectivity=refl)
-        _, db = simulate_tof(z, cam, np.random.default_rng(1), TofModel(), reflectivity=refl,
+        _, db = simulate_tof(z, cam, np.random.default_rng(1), model=TofModel(), reflectivity=refl,
                              return_details=True)
         n = z.size
         sa, sb = np.std(da["range"]), np.std(db["range"])
@@ -265,7 +265,7 @@ def test_tof_fast_noise_has_the_twins_statistics():
     # nothing seen: the recovered amplitude of pure offset noise (½·Rayleigh(√(2B)))
     zn = np.full(cam.shape, np.nan)
     _, da = twin_tof(zn, cam, np.random.default_rng(2), TofModel())
-    _, db = simulate_tof(zn, cam, np.random.default_rng(2), TofModel(), return_details=True)
+    _, db = simulate_tof(zn, cam, np.random.default_rng(2), model=TofModel(), return_details=True)
     assert np.mean(db["amplitude"]) == pytest.approx(np.mean(da["amplitude"]), rel=5 / math.sqrt(zn.size))
 
 
@@ -278,7 +278,7 @@ def test_tof_depth_does_not_depend_on_details_and_low_counts_use_poisson():
     # integer counts, the twin's mean and variance
     m = replace(TofModel(), ambient=20.0, amplitude_1m=200.0, read_noise=0.0, min_amplitude=0.0)
     zf = range_to_depth(np.full(cam.shape, 2.0), cam)
-    _, db = simulate_tof(zf, cam, np.random.default_rng(4), m, return_details=True)
+    _, db = simulate_tof(zf, cam, np.random.default_rng(4), model=m, return_details=True)
     _, da = twin_tof(zf, cam, np.random.default_rng(4), m)
     s = db["samples"]
     np.testing.assert_array_equal(s, np.round(s))

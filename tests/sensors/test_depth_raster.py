@@ -284,7 +284,7 @@ def test_cube_back_faces_invisible():
     # camera off the +x, −y, +z diagonal: sees faces +x (0), −y (3), +z (4)
     pose = look_at([1.5, -2.0, 2.2], [0, 0, 1.0])
     d, ti = render_depth(V, F, KINECT_V1_320x240, pose)
-    vis = label_visibility(ti, F, L, 6)
+    vis = label_visibility(ti, F, L, n_labels=6)
     np.testing.assert_array_equal(vis, [1, 0, 0, 1, 1, 0])
     vf = visible_faces(ti, len(F))
     assert vf.sum() == 6
@@ -293,7 +293,7 @@ def test_cube_back_faces_invisible():
     counts = face_pixel_counts(ti, len(F))
     assert counts.sum() == (ti >= 0).sum()
     # an absent label gives NaN
-    assert np.isnan(label_visibility(ti, F, L, 7)[6])
+    assert np.isnan(label_visibility(ti, F, L, n_labels=7)[6])
     # per-pixel normals point towards the camera
     nrm = pixel_normals(ti, V, F, pose)
     P = pixel_rays(KINECT_V1_320x240)

@@ -51,8 +51,8 @@ def scene():
     zb, _ = render_depth(*merge(FLOOR, WALL), CAM, POSE)
     truth = ti >= n_bg
     m = StructuredLightModel()
-    noisy = simulate_structured_light(z, CAM, np.random.default_rng(11), m)
-    noisy_bg = simulate_structured_light(zb, CAM, np.random.default_rng(12), m)
+    noisy = simulate_structured_light(z, CAM, np.random.default_rng(11), model=m)
+    noisy_bg = simulate_structured_light(zb, CAM, np.random.default_rng(12), model=m)
     return noisy, noisy_bg, truth
 
 
@@ -96,7 +96,7 @@ def test_floor_plane_recovered_from_noisy_scene(scene):
     assert abs(d) < 0.01
     # the wall (vertical) is rejected by the tilt constraint even though it is large; of the
     # person only the band within 5 cm of the floor goes (5 cm of 1.7 m ≈ 3 % of its height)
-    fm = floor_mask(noisy, CAM, (n, d), POSE, 0.05)
+    fm = floor_mask(noisy, CAM, (n, d), POSE, max_distance=0.05)
     assert (fm & truth).sum() / truth.sum() < 0.05
 
 
@@ -110,7 +110,7 @@ def test_segment_foreground_floor_and_background(scene):
     assert plane is not None and plane[0] @ [0, 0, 1] > 0.999
     assert iou(mask, truth) > 0.85
     # background difference alone also finds the person
-    bd = background_difference_mask(noisy, noisy_bg, 0.1)
+    bd = background_difference_mask(noisy, noisy_bg, threshold=0.1)
     assert iou(bd, truth) > 0.75
     # NaN is never foreground
     assert not mask[np.isnan(noisy)].any()

@@ -20,7 +20,7 @@ def motion(hdm05_bd):
 
 
 def test_orientations_come_from_the_filter_not_the_truth(motion):
-    est, exact = realistic_imu(motion, "thesis-ch6", return_exact=True, rng=np.random.default_rng(0))
+    est, exact = realistic_imu(motion, sensors="thesis-ch6", return_exact=True, rng=np.random.default_rng(0))
     assert est.frame == "ENU" and est.meta["orientation_method"] == "ours"
     assert not np.allclose(est.acc, exact.acc)  # noise on the raw signals
     err = orientation_error_deg(est, exact)
@@ -32,7 +32,7 @@ def test_orientations_come_from_the_filter_not_the_truth(motion):
 
 def test_a_turned_north_is_the_earth_frame(motion):
     yaw = np.radians(30.0)
-    est, exact = realistic_imu(motion, "thesis-ch6", return_exact=True, earth_yaw=yaw, noise=NoiseModel.none())
+    est, exact = realistic_imu(motion, sensors="thesis-ch6", return_exact=True, earth_yaw=yaw, noise=NoiseModel.none())
     late = slice(STILL, None)
     assert np.median(orientation_error_deg(est, exact, earth_yaw=yaw)[late]) < 5.0
     assert np.median(orientation_error_deg(est, exact)[late]) > 20.0  # without undoing the yaw

@@ -154,11 +154,11 @@ def test_orientation_from_acc_mag_and_frames():
     mn = rot.rotate(ori.enu_to_nwu(q), mag)
     assert abs(mn[1]) < 1e-9 and mn[0] > 0
     np.testing.assert_allclose(ori.ned_to_enu(ori.enu_to_ned(q)), q, atol=1e-12)
-    np.testing.assert_allclose(rot.positive_w(ori.convert_earth_frame(ori.enu_to_ned(q), "NED", "NWU")),
+    np.testing.assert_allclose(rot.positive_w(ori.convert_earth_frame(ori.enu_to_ned(q), src="NED", dst="NWU")),
                                rot.positive_w(ori.enu_to_nwu(q)), atol=1e-12)
     assert np.isnan(ori.orientation_from_acc_mag([0, 0, 9.81], [0, 0, 5.0])).all()  # no horizontal field
     with pytest.raises(ValueError, match="earth frame"):
-        ori.convert_earth_frame(q, "ENU", "XYZ")
+        ori.convert_earth_frame(q, src="ENU", dst="XYZ")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -61,16 +61,16 @@ def test_gaps_and_partial_visibility_with_smoothing():
     # about their axis is interpolated), closer to the truth than the spline alone
     M2 = M.copy()
     M2[200:215, 2:4] = np.nan
-    f = fit_cluster(M2[:, :4], RATE)
+    f = fit_cluster(M2[:, :4], rate=RATE)
     assert f.filled[200:215].all()
     for k in (0, 1):
         placed = rot.rotate(f.q[200:215], f.reference[k]) + f.p[200:215]
         np.testing.assert_allclose(placed, M2[200:215, k], atol=1e-9)
-    exact = fit_cluster(M[:, :4], RATE)
+    exact = fit_cluster(M[:, :4], rate=RATE)
     err = np.abs(f.p[200:215] - exact.p[200:215]).max()
     M3 = M2.copy()
     M3[200:215, :4] = np.nan
-    err_spline = np.abs(fit_cluster(M3[:, :4], RATE).p[200:215] - exact.p[200:215]).max()
+    err_spline = np.abs(fit_cluster(M3[:, :4], rate=RATE).p[200:215] - exact.p[200:215]).max()
     assert err < err_spline
     # 0.5 mm marker noise (the Kiel clusters' median fit residual is 0.1–0.8 mm) and the default
     # 10 Hz low-pass: no abort, each group smoothed on its own
@@ -96,7 +96,7 @@ def test_a_mislabelled_marker_is_reported():
         s = simulate_imu_from_markers(_markers(M), RATE, GROUPS)
     assert s.meta["marker_fit"]["upper"]["fraction_above_tol"] > 0.15
     assert s.meta["marker_fit"]["lower"]["fraction_above_tol"] == 0.0
-    f = fit_cluster(M[:, :4], RATE)
+    f = fit_cluster(M[:, :4], rate=RATE)
     assert np.nanmedian(f.residual[swap]) > 10 * np.nanmedian(f.residual[~swap])
 
 

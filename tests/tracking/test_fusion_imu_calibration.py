@@ -93,7 +93,7 @@ def test_standing_still_with_the_filter_and_a_turned_north(body):
     stand = facing_pose(body, cam)
     sk = body.skeleton(None)
     m = Motion(sk, np.repeat(stand[None], 4 * 120, axis=0), 120.0)
-    imu = realistic_imu(m, "thesis-ch6", earth_yaw=np.radians(40.0), rng=np.random.default_rng(2))
+    imu = realistic_imu(m, sensors="thesis-ch6", earth_yaw=np.radians(40.0), rng=np.random.default_rng(2))
     cal = estimate_imu_calibration(imu.q[-240:], imu.names, body, stand)
     assert abs(cal.meta["yaw_deg"] - 40.0) < 3.0
     qv = pose_sensor_orientations(body, None, stand)[0]
@@ -127,7 +127,7 @@ def test_clock_offset_between_filtered_imu_and_30hz_depth(body, hdm05_bd):
 
     _, m = hdm05_bd
     bm = retarget(m, body)
-    imu = realistic_imu(bm, "thesis-ch6", rng=np.random.default_rng(5))
+    imu = realistic_imu(bm, sensors="thesis-ch6", rng=np.random.default_rng(5))
     j = imu.names.index("trunk")
     t_imu = np.arange(imu.n_samples) / imu.rate
     true_offset = 0.137  # depth time = IMU time + 0.137 s

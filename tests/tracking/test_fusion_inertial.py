@@ -100,7 +100,7 @@ def test_heading_from_filtered_noisy_imus(body):
     ch = np.zeros((n + 240, body.n_channels))
     yaw = np.concatenate([np.zeros(240), np.linspace(0, 4 * np.pi, n)])  # 2 s standing still first
     ch[:, body.channel_names.index("root.rz")] = yaw
-    imu = realistic_imu(Motion(sk, ch, 120.0), "thesis-ch6", earth_yaw=0.7, rng=np.random.default_rng(1))
+    imu = realistic_imu(Motion(sk, ch, 120.0), sensors="thesis-ch6", earth_yaw=0.7, rng=np.random.default_rng(1))
     q = imu.q[:, sensor_order(imu.names)]
     qv0 = pose_sensor_orientations(body, None, ch[239])[0, 0]
     f = heading_from_root(q[:, 0], q[239, 0], qv0, [1.0, 0.0, 0.0])
@@ -156,7 +156,7 @@ def test_imu_heading_is_robust_where_the_depth_estimate_fails(body):
     yaw = np.concatenate([np.zeros(240), np.linspace(0, 2 * np.pi, n)])
     ch = np.zeros((yaw.size, body.n_channels))
     ch[:, body.channel_names.index("root.rz")] = yaw
-    imu = realistic_imu(Motion(sk, ch, 120.0), "thesis-ch6", rng=np.random.default_rng(3))
+    imu = realistic_imu(Motion(sk, ch, 120.0), sensors="thesis-ch6", rng=np.random.default_rng(3))
     q = imu.q[:, sensor_order(imu.names)]
     qv0 = pose_sensor_orientations(body, None, ch[239])[0, 0]
     frames = np.arange(240, yaw.size, 24)  # 5 Hz

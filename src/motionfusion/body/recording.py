@@ -339,7 +339,7 @@ def _setup(motion, body, phi, camera, noise, camera_pose, placement, imu, seed, 
         # by our orientation filter (sensor → ENU; the world's +y is magnetic North)
         from ..sensors.imu_realism import realistic_imu
 
-        stream = realistic_imu(bm if m is motion else retarget(motion, body, phi), imu,
+        stream = realistic_imu(bm if m is motion else retarget(motion, body, phi), sensors=imu,
                                rng=np.random.default_rng([int(seed), 6]))
     meta = {"camera": str(camera), "noise": noise, "seed": int(seed), "source": motion.meta.get("source", motion.name),
             "mesh": mesh_used, "floor": bool(floor), "body": body_source or "model (φ)",

@@ -39,7 +39,7 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- planes
-def fit_plane_lstsq(points, up=None):
+def fit_plane_lstsq(points, *, up=None):
     """Least-squares (total least squares) plane through ``points``.
 
     The plane is ``n·x + d = 0`` with unit ``n`` the right singular vector of the centred
@@ -161,7 +161,7 @@ def fit_plane_ransac(points, rng: np.random.Generator, *, threshold: float = 0.0
 
 # --------------------------------------------------------------------------- segmentation
 def floor_mask(depth, intrinsics: CameraIntrinsics, plane, pose=None,
-               max_distance: float = 0.03) -> np.ndarray:
+               *, max_distance: float = 0.03) -> np.ndarray:
     """Pixels whose point lies within ``max_distance`` above the plane or anywhere below it.
 
     ``plane = (n, d)`` is in the world frame if ``pose`` is given, else in the camera frame,
@@ -172,7 +172,7 @@ def floor_mask(depth, intrinsics: CameraIntrinsics, plane, pose=None,
         return plane_distance(pts, plane) < max_distance
 
 
-def background_difference_mask(depth, background, threshold: float = 0.05) -> np.ndarray:
+def background_difference_mask(depth, background, *, threshold: float = 0.05) -> np.ndarray:
     """Foreground by depth difference: True where ``depth`` is closer than the background by
     more than ``threshold`` metres, or where the background has no measurement and ``depth``
     has one. NaN in ``depth`` is never foreground."""
@@ -220,7 +220,7 @@ def segment_foreground(depth, intrinsics: CameraIntrinsics, pose=None, *, backgr
     z = np.asarray(depth, dtype=float)
     mask = np.isfinite(z)
     if background is not None:
-        mask &= background_difference_mask(z, background, background_threshold)
+        mask &= background_difference_mask(z, background, threshold=background_threshold)
     plane = None
     pose = as_pose(pose)
     if floor is not None:
@@ -236,7 +236,7 @@ def segment_foreground(depth, intrinsics: CameraIntrinsics, pose=None, *, backgr
             plane = (n, d)
         else:
             plane = (np.asarray(floor[0], dtype=float), float(floor[1]))
-        mask &= ~floor_mask(z, intrinsics, plane, pose, floor_distance)
+        mask &= ~floor_mask(z, intrinsics, plane, pose, max_distance=floor_distance)
     if min_blob_px > 0 and mask.any():
         lab, nlab = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
         sizes = np.bincount(lab.ravel(), minlength=nlab + 1)

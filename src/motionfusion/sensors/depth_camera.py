@@ -234,7 +234,7 @@ def as_pose(pose) -> CameraPose | None:
     return CameraPose(q, t)
 
 
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> CameraPose:
+def look_at(eye, target, *, up=(0.0, 0.0, 1.0)) -> CameraPose:
     """Pose of a camera at ``eye`` whose optical axis (+z) points at ``target``.
 
     The camera's +x (image right) is ``forward × up`` and +y (image down) is

@@ -187,7 +187,7 @@ def depth_from_disparity(disparity, focal_px: float, baseline: float) -> np.ndar
         return np.where(d > 0, focal_px * baseline / d, np.nan)
 
 
-def quantize_depth(depth, focal_px: float = 580.0, baseline: float = 0.075,
+def quantize_depth(depth, *, focal_px: float = 580.0, baseline: float = 0.075,
                    subpixel: float = 1.0 / 8.0) -> np.ndarray:
     """Depth after rounding disparity to multiples of ``subpixel`` pixels (NaN kept)."""
     if subpixel <= 0:
@@ -196,14 +196,14 @@ def quantize_depth(depth, focal_px: float = 580.0, baseline: float = 0.075,
     return depth_from_disparity(np.round(d / subpixel) * subpixel, focal_px, baseline)
 
 
-def depth_quantization_step(z, focal_px: float = 580.0, baseline: float = 0.075,
+def depth_quantization_step(z, *, focal_px: float = 580.0, baseline: float = 0.075,
                             subpixel: float = 1.0 / 8.0) -> np.ndarray:
     """Spacing of representable depths near ``z``: ``Δz ≈ q z² / (f b)`` (first order)."""
     z = np.asarray(z, dtype=float)
     return subpixel * z * z / (focal_px * baseline)
 
 
-def structured_light_sigma(z, model: StructuredLightModel = StructuredLightModel()):
+def structured_light_sigma(z, *, model: StructuredLightModel = StructuredLightModel()):
     """Axial noise σ_z = σ_d z² / (f b) of the model at depth ``z`` (no angle term)."""
     z = np.asarray(z, dtype=float)
     return model.sigma_disparity * z * z / (model.focal_px * model.baseline)
@@ -242,7 +242,7 @@ def depth_discontinuities(depth, rel_jump: float) -> np.ndarray:
     return out & valid
 
 
-def projector_shadow_mask(depth, intrinsics: CameraIntrinsics, baseline: float = 0.075,
+def projector_shadow_mask(depth, intrinsics: CameraIntrinsics, *, baseline: float = 0.075,
                           projector_side: int = 1) -> np.ndarray:
     """Pixels whose surface point the projector cannot see (occluded from the projector).
 
@@ -276,8 +276,8 @@ def projector_shadow_mask(depth, intrinsics: CameraIntrinsics, baseline: float =
 
 
 def simulate_structured_light(depth, intrinsics: CameraIntrinsics, rng: np.random.Generator,
-                              model: StructuredLightModel = StructuredLightModel(), *,
-                              normals=None, return_masks: bool = False):
+                              *, model: StructuredLightModel = StructuredLightModel(), normals=None,
+                              return_masks: bool = False):
     """What a structured-light sensor reports for the ideal depth image ``depth``.
 
     Parameters
@@ -472,7 +472,7 @@ def tof_distance(phase, f_mod: float) -> np.ndarray:
     return SPEED_OF_LIGHT * np.asarray(phase, dtype=float) / (4.0 * np.pi * f_mod)
 
 
-def tof_samples(phase, amplitude, offset, rng: np.random.Generator | None = None,
+def tof_samples(phase, amplitude, offset, *, rng: np.random.Generator | None = None,
                 read_noise: float = 0.0, shot_noise: bool = True) -> np.ndarray:
     """The four correlation samples ``A_k = B + S cos(φ + kπ/2)``, k = 0…3 (eq. 2.24).
 
@@ -516,7 +516,7 @@ def tof_demodulate(samples):
     return phi, 0.5 * np.hypot(q, i), 0.25 * (A0 + A1 + A2 + A3)
 
 
-def tof_range_sigma(amplitude, offset, f_mod: float, read_noise: float = 0.0) -> np.ndarray:
+def tof_range_sigma(amplitude, offset, f_mod: float, *, read_noise: float = 0.0) -> np.ndarray:
     """Shot-noise-limited range σ (m): ``c/(4π f_mod) · √(B + σ_read²) / (√2 S)``."""
     S = np.asarray(amplitude, dtype=float)
     B = np.asarray(offset, dtype=float)
@@ -524,7 +524,7 @@ def tof_range_sigma(amplitude, offset, f_mod: float, read_noise: float = 0.0) ->
         return SPEED_OF_LIGHT / (4 * np.pi * f_mod) * np.sqrt(B + read_noise ** 2) / (np.sqrt(2) * S)
 
 
-def tof_amplitude(distance, model: TofModel = TofModel(), reflectivity=1.0, cos_incidence=1.0):
+def tof_amplitude(distance, *, model: TofModel = TofModel(), reflectivity=1.0, cos_incidence=1.0):
     """Sample amplitude S = amplitude_1m · ρ · cos θ / r² (electrons); 0 where r is NaN."""
     r = np.asarray(distance, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -533,7 +533,7 @@ def tof_amplitude(distance, model: TofModel = TofModel(), reflectivity=1.0, cos_
 
 
 def simulate_tof(depth, intrinsics: CameraIntrinsics, rng: np.random.Generator,
-                 model: TofModel = TofModel(), *, supersample: int = 1, reflectivity=1.0,
+                 *, model: TofModel = TofModel(), supersample: int = 1, reflectivity=1.0,
                  normals=None, return_details: bool = False):
     """What a continuous-wave ToF camera reports for the ideal depth image ``depth``.
 
@@ -671,7 +671,7 @@ def simulate_depth_sensor(depth, intrinsics: CameraIntrinsics, model, rng: np.ra
             z[(z < intrinsics.near) | (z > intrinsics.far)] = np.nan
         return z
     if isinstance(model, StructuredLightModel):
-        return simulate_structured_light(depth, intrinsics, rng, model, **kwargs)
+        return simulate_structured_light(depth, intrinsics, rng, model=model, **kwargs)
     if isinstance(model, TofModel):
-        return simulate_tof(depth, intrinsics, rng, model, **kwargs)
+        return simulate_tof(depth, intrinsics, rng, model=model, **kwargs)
     raise TypeError(f"unknown sensor model {type(model).__name__}")

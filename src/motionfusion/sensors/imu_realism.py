@@ -38,7 +38,7 @@ from .virtual import EARTH_FIELD, simulate_imu
 __all__ = ["realistic_imu", "orientation_error_deg"]
 
 
-def realistic_imu(motion, sensors="thesis-ch6", *, noise: NoiseModel | None = None, rng=None, method: str = "ours",
+def realistic_imu(motion, *, sensors="thesis-ch6", noise: NoiseModel | None = None, rng=None, method: str = "ours",
                   smooth_hz: float | None = 15.0, earth_yaw: float = 0.0, use_mag: bool = True,
                   return_exact: bool = False):
     """Virtual IMUs with sensor noise whose orientations come from the orientation filter.
@@ -79,7 +79,7 @@ def realistic_imu(motion, sensors="thesis-ch6", *, noise: NoiseModel | None = No
     >>> from motionfusion.datasets import bundled_clips
     >>> clip = bundled_clips()[0]
     >>> m = read_asf_amc(clip["asf_path"], clip["path"])[:240]
-    >>> est, exact = realistic_imu(m, "thesis-ch6", return_exact=True)
+    >>> est, exact = realistic_imu(m, sensors="thesis-ch6", return_exact=True)
     >>> est.frame, est.q.shape == exact.q.shape
     ('ENU', True)
     >>> err = orientation_error_deg(est, exact)

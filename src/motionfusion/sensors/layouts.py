@@ -236,7 +236,7 @@ def _forward(skeleton: Skeleton, p0) -> np.ndarray:
     return f / n if n > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
-def make_sensor(skeleton: Skeleton, name: str, bone: str, along: float = 0.5, x="bone", offset=None,
+def make_sensor(skeleton: Skeleton, name: str, bone: str, *, along: float = 0.5, x="bone", offset=None,
                 _rest=None) -> SensorSpec:
     """Build one :class:`SensorSpec` following the axis rules of the module docstring."""
     b = resolve_bone(skeleton, bone)
@@ -325,6 +325,6 @@ def layout(skeleton: Skeleton, spec) -> list[SensorSpec]:
     for i, e in enumerate(entries):
         if "bone" not in e:
             raise ParameterError(f"layout entry {i} has no 'bone'")
-        out.append(make_sensor(skeleton, e.get("name", f"s{i}"), e["bone"], float(e.get("along", 0.5)),
-                               e.get("x", "bone"), e.get("offset"), _rest=rest))
+        out.append(make_sensor(skeleton, e.get("name", f"s{i}"), e["bone"], along=float(e.get("along", 0.5)),
+                               x=e.get("x", "bone"), offset=e.get("offset"), _rest=rest))
     return out

@@ -188,7 +188,7 @@ def _earth_q(src: str, dst: str) -> np.ndarray:
     raise ParameterError(f"unknown earth frame {src!r} or {dst!r} (use 'ENU', 'NED' or 'NWU')")
 
 
-def convert_earth_frame(q, src: str = "ENU", dst: str = "NED") -> np.ndarray:
+def convert_earth_frame(q, *, src: str = "ENU", dst: str = "NED") -> np.ndarray:
     """Re-express sensor→earth quaternions in another earth frame.
 
     ``q_dst = Q_dst_src ∘ q_src`` with the constant rotation ``Q_dst_src`` between the earth
@@ -205,7 +205,7 @@ def convert_earth_frame(q, src: str = "ENU", dst: str = "NED") -> np.ndarray:
     --------
     >>> import numpy as np
     >>> q_enu = np.array([1.0, 0.0, 0.0, 0.0])      # sensor axes = East, North, Up
-    >>> np.round(convert_earth_frame(q_enu, "ENU", "NED"), 4)
+    >>> np.round(convert_earth_frame(q_enu, src="ENU", dst="NED"), 4)
     array([0.    , 0.7071, 0.7071, 0.    ])
     """
     return rot.multiply(_earth_q(src, dst), np.asarray(q, dtype=float))
@@ -220,7 +220,7 @@ def enu_to_ned(q):
     >>> np.allclose(ned_to_enu(enu_to_ned([1.0, 0, 0, 0])), [1, 0, 0, 0])
     True
     """
-    return convert_earth_frame(q, "ENU", "NED")
+    return convert_earth_frame(q, src="ENU", dst="NED")
 
 
 def ned_to_enu(q):
@@ -232,7 +232,7 @@ def ned_to_enu(q):
     >>> np.round(ned_to_enu([1.0, 0, 0, 0]), 4)    # NED axes seen from ENU (q ≡ −q)
     array([ 0.    , -0.7071, -0.7071,  0.    ])
     """
-    return convert_earth_frame(q, "NED", "ENU")
+    return convert_earth_frame(q, src="NED", dst="ENU")
 
 
 def enu_to_nwu(q):
@@ -244,7 +244,7 @@ def enu_to_nwu(q):
     >>> np.round(enu_to_nwu([1.0, 0, 0, 0]), 4)
     array([ 0.7071,  0.    ,  0.    , -0.7071])
     """
-    return convert_earth_frame(q, "ENU", "NWU")
+    return convert_earth_frame(q, src="ENU", dst="NWU")
 
 
 def nwu_to_enu(q):
@@ -256,7 +256,7 @@ def nwu_to_enu(q):
     >>> np.allclose(nwu_to_enu(enu_to_nwu([1.0, 0, 0, 0])), [1, 0, 0, 0])
     True
     """
-    return convert_earth_frame(q, "NWU", "ENU")
+    return convert_earth_frame(q, src="NWU", dst="ENU")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -594,7 +594,7 @@ def _madgwick(acc, gyr, mag, dt, rate, params):
 # ---------------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------------
-def estimate_orientation(acc, gyr, mag=None, rate=None, *, t=None, method: str = "ours",
+def estimate_orientation(acc, gyr, mag=None, *, rate=None, t=None, method: str = "ours",
                          return_info: bool = False, **params):
     r"""Sensor → ENU orientation of one IMU from raw samples.
 

@@ -399,7 +399,7 @@ def visible_vertices(tri_index, faces, n_vertices) -> np.ndarray:
     return out
 
 
-def label_visibility(tri_index, faces, labels, n_labels: int | None = None) -> np.ndarray:
+def label_visibility(tri_index, faces, labels, *, n_labels: int | None = None) -> np.ndarray:
     """Visibility per label (body part), thesis eq. 6.2:
 
     .. math::  V_b = \\frac{|\\mathcal{M}^b_\\chi \\cap \\mathcal{V}_\\chi|}{|\\mathcal{M}^b_\\chi|}

@@ -375,7 +375,7 @@ def _axes(ref: np.ndarray) -> np.ndarray:
     return np.stack([X, np.cross(Z, X), Z], axis=1)
 
 
-def fit_cluster(markers, rate: float | None = None, *, labels=None, reference=None, max_gap_s: float = MAX_GAP_S,
+def fit_cluster(markers, *, rate: float | None = None, labels=None, reference=None, max_gap_s: float = MAX_GAP_S,
                 edge_trim_s: float = EDGE_TRIM_S, min_markers: int = 3, tol: float = RIGID_TOL_M) -> ClusterFit:
     """Fit a rigid marker cluster to every frame (see the module docstring).
 
@@ -408,7 +408,7 @@ def fit_cluster(markers, rate: float | None = None, *, labels=None, reference=No
     >>> M = np.repeat(shape[None], 100, axis=0) + np.linspace(0, 1, 100)[:, None, None]
     >>> M[40:50, 1] = np.nan            # one marker missing: the other three carry the frame
     >>> M[60:64] = np.nan               # all missing for 4 frames: with the 2 trimmed samples on
-    >>> f = fit_cluster(M, 100.0)       # each side (edge_trim_s), 8 frames are spline-filled
+    >>> f = fit_cluster(M, rate=100.0)       # each side (edge_trim_s), 8 frames are spline-filled
     >>> bool(np.isfinite(f.p).all()), int(f.filled.sum()), float(np.nanmax(f.residual)) < 1e-9
     (True, 8, True)
     """
@@ -502,7 +502,7 @@ def marker_frame(markers, reference=None) -> tuple[np.ndarray, np.ndarray]:
     markers average out their noise. Frames with fewer than 3 markers give NaN (no gap filling
     here; :func:`fit_cluster` fills short gaps).
     """
-    f = fit_cluster(markers, None, reference=reference)
+    f = fit_cluster(markers, rate=None, reference=reference)
     return f.q, f.p
 
 
@@ -576,8 +576,8 @@ def simulate_imu_from_markers(markers, rate: float, groups: dict, *, smooth_hz: 
     for name, spec in groups.items():
         labels, off, rq = _placement(spec)
         idx = [markers.index(lab) for lab in labels]
-        f = fit_cluster(markers.positions[:, idx], rate, labels=labels, max_gap_s=max_gap_s, edge_trim_s=edge_trim_s,
-                        tol=rigid_tol)
+        f = fit_cluster(markers.positions[:, idx], rate=rate, labels=labels, max_gap_s=max_gap_s,
+                        edge_trim_s=edge_trim_s, tol=rigid_tol)
         rg = f.rigidity(rigid_tol)
         fits[name] = rg | {"filled_frames": int(f.filled.sum()), "missing_frames": int(np.isnan(f.p[:, 0]).sum())}
         if rg["fraction_above_tol"] > rigid_fraction:
@@ -674,7 +674,7 @@ def estimate_sensor_placement(markers, imu_acc, rate: float, *, smooth_hz: float
     >>> qc = rot.from_rotvec(np.stack([np.sin(2 * t), 0.5 * np.cos(3 * t), 0.3 * t], 1))
     >>> pc = np.stack([np.sin(t), 0.2 * t, 1 + 0.1 * np.sin(5 * t)], 1)
     >>> M = rot.rotate(qc[:, None], shape[None] - shape.mean(0)) + pc[:, None]
-    >>> f = fit_cluster(M, 100.0)
+    >>> f = fit_cluster(M, rate=100.0)
     >>> r_true, q_m = np.array([0.02, -0.08, 0.05]), rot.from_rotvec([0.3, -0.2, 1.0])
     >>> s = imu_from_trajectory(rot.multiply(f.q, q_m)[:, None], (f.p + rot.rotate(f.q, r_true))[:, None],
     ...                         100.0, ["x"], smooth_hz=None)
@@ -682,7 +682,7 @@ def estimate_sensor_placement(markers, imu_acc, rate: float, *, smooth_hz: float
     >>> np.round(est.offset, 3).tolist(), bool(est.rms_after < 1e-6 < est.rms_before)
     ([0.02, -0.08, 0.05], True)
     """
-    f = fit_cluster(markers, rate, max_gap_s=max_gap_s)
+    f = fit_cluster(markers, rate=rate, max_gap_s=max_gap_s)
     a = np.asarray(imu_acc, dtype=float)
     if a.shape != (f.p.shape[0], 3):
         raise ParameterError(f"imu_acc must be ({f.p.shape[0]}, 3) like the markers' frames, got {a.shape}")

@@ -238,7 +238,7 @@ def triangle_part_visibility(tri_index, body: BodyModel, *, mesh: str = "decimat
     m = body.mesh(mesh)
     ti = np.asarray(tri_index)
     ti = np.where(ti >= m.n_faces, -1, ti)
-    return label_visibility(ti, m.faces, m.parts, len(PART_NAMES))
+    return label_visibility(ti, m.faces, m.parts, n_labels=len(PART_NAMES))
 
 
 def render_visibility(body: BodyModel, phi, channels, intrinsics, camera_pose, *, mesh: str = "decimated",
@@ -283,5 +283,5 @@ def render_visibility(body: BodyModel, phi, channels, intrinsics, camera_pose, *
         vertices = body.pose(phi, np.asarray(channels, dtype=float).reshape(-1), mesh=mesh).vertices
     depth, tri = render_depth(vertices, m.faces, intrinsics, camera_pose, cull_backfaces=True)
     vv = visible_vertices(tri, m.faces, m.n_vertices)
-    frac = label_visibility(tri, m.faces, m.parts, len(PART_NAMES))
+    frac = label_visibility(tri, m.faces, m.parts, n_labels=len(PART_NAMES))
     return Visibility(frac, vv, depth, tri)
