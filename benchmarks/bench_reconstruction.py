@@ -134,6 +134,7 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label, tuned_on=N
     per_var["oracle_kb_frame"] = []
     per_var["mean_pose"] = []
     secs = {v: [] for v in variants}
+    cpu = {v: 0.0 for v in variants}  # CPU seconds of the whole reconstruct call (one core: the figure for the aim)
     for g in groups:
         keep = np.array([c["group"] != g for c in kb.clips])
         sub = kb.subset(keep)
@@ -163,7 +164,9 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label, tuned_on=N
             for v in variants:
                 lay, feat, _ = VARIANTS[v]
                 key = lay + OTHER_Q.get(v, "")
+                c0 = time.process_time()
                 res = reconstruct(streams[key], sub, layout=lay, feature=feat, reconstructor=recs[v])
+                cpu[v] += time.process_time() - c0
                 per_var[v].append(motion_errors(res.motion, truth))
                 groups_of[v].append(g)
                 secs[v].append(res.seconds)
@@ -180,6 +183,7 @@ def run_loao(kb, groups, tests_by_group, variants, max_frames, label, tuned_on=N
         if v in secs and secs[v]:
             s = np.concatenate(secs[v])
             out[v]["fps"] = float(len(s) / s.sum())
+            out[v]["fps_cpu"] = float(len(s) / max(cpu[v], 1e-9))
             out[v]["latency_ms"] = float(1e3 * s.mean())
             out[v]["latency_p95_ms"] = float(1e3 * np.percentile(s, 95))
     return out
@@ -394,11 +398,14 @@ def main():
     print(f"\nHDM05 leave-one-actor-out (5 folds; KB {kb_frames} frames at 60 Hz, built in {t_kb:.1f} s; "
           f"test: first take of each class of the held-out actor, first {a.max_frames} frames, noise on, filter orientations)")
     print(f"{'variant':33s} {'JPE cm':>7s} {'w/o bd':>7s} {'SIP °':>7s} {'ang °':>7s} {'jitter':>7s} {'fps':>7s} "
-          f"{'lat ms':>7s}")
+          f"{'fpsCPU':>7s} {'lat ms':>7s}")
     for v, r in h.items():
         print(f"{v:33s} {r['joint_position_error_cm']:7.2f} {r.get('joint_position_error_cm_untuned', float('nan')):7.2f} "
               f"{r['sip_error_deg']:7.2f} {r['angular_error_deg']:7.2f} "
-              f"{r['jitter_km_s3']:7.3f} {r.get('fps', float('nan')):7.1f} {r.get('latency_ms', float('nan')):7.2f}")
+              f"{r['jitter_km_s3']:7.3f} {r.get('fps', float('nan')):7.1f} {r.get('fps_cpu', float('nan')):7.1f} "
+              f"{r.get('latency_ms', float('nan')):7.2f}")
+    print("(fps, lat ms: wall clock per sample, as a user sees it on this shared machine; fpsCPU: CPU time of the "
+          "whole reconstruction on one core)")
     print(f"(JPE w/o bd: mean over the four folds the defaults were not tuned on; truth jitter "
           f"{np.mean([r['jitter_truth_km_s3'] for r in h.values()]):.3f} km/s³)")
     out = {"hdm05_loao": h}
@@ -441,6 +448,7 @@ def main():
         "angular_error_deg": {v: r["angular_error_deg"] for v, r in h.items()},
         "jitter_km_s3": {v: r["jitter_km_s3"] for v, r in h.items()},
         "fps": {v: r["fps"] for v, r in h.items() if "fps" in r},
+        "fps_cpu": {v: r["fps_cpu"] for v, r in h.items() if "fps_cpu" in r},
         "latency_ms": {v: r["latency_ms"] for v, r in h.items() if "latency_ms" in r},
         "ghat_over_a_jpe_ratio": (h["4acc_ghat_graph"]["joint_position_error_cm"]
                                   / h["4acc_a_graph"]["joint_position_error_cm"])
