@@ -281,3 +281,47 @@ def test_bad_marker_map_is_one_line_before_reading_markers(files, rec, capsys, t
     assert main(["evaluate-motion", str(rec), "--truth", str(tmp_path / "lab.c3d"),
                  "--marker-map", str(tmp_path / "map.json")]) == 2
     _one_line_error(capsys, *words)
+
+
+# ------------------------------------------------------------------------------- real mountings
+def test_mounting_estimate_turns_strapped_on_sensors_back(files, capsys, tmp_path):
+    """Sensors strapped on turned by 90° about their X axis (readings rotated, orientations dropped
+    as in a raw recording) on a clip of the knowledge base itself: there the true mounting makes
+    the samples coincide with the knowledge base's, so --mounting estimate must find 90° to the
+    twist search's 5° step (+ the gravity-direction fit); a stream that is not simulated gets a
+    note pointing at the option."""
+    import csv
+    import re
+    from dataclasses import replace
+
+    from motionfusion import rotations as rot
+    from motionfusion.io.formats import load_imu, save_imu
+
+    d, _, _ = files
+    row = next(csv.DictReader(open(d / "clips.csv")))
+    assert main(["simulate-imu", row["file"], "--asf", row["asf"], "--sensors", "tautges2011",
+                 "-o", str(tmp_path / "own.h5")]) == 0
+    s = load_imu(tmp_path / "own.h5")
+    turn = rot.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi / 2)
+    save_imu(tmp_path / "strapped.h5", replace(s, acc=rot.rotate(turn, s.acc), gyr=rot.rotate(turn, s.gyr), q=None,
+                                               mag=None, meta={k: v for k, v in s.meta.items() if k != "simulated"}))
+    capsys.readouterr()
+    imu = tmp_path / "strapped.h5"
+    assert _reconstruct(files, imu, tmp_path / "as_is.bvh") == 0
+    assert "--mounting estimate" in capsys.readouterr().err
+    assert _reconstruct(files, imu, tmp_path / "aligned.bvh", "--mounting", "estimate", "--format", "json") == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)[0]["mounting"] == "estimate"
+    angles = np.array([float(x) for x in re.findall(r"(?:wrist|ankle)_[lr] ([0-9.]+)", cap.err)])
+    # the gravity step turns the clip's mean specific-force direction onto the knowledge base's
+    # mean over *all* its clips: their angle is the error that step leaves; the twist search
+    # adds at most half its 5° step (and the 0.1° rounding of the log)
+    from motionfusion.features.inertial import C_A
+    from motionfusion.reconstruction.knowledge import KnowledgeBase
+
+    kb = KnowledgeBase.load(d / "kb.h5")
+    g_kb = (kb.features["tautges2011"]["a"].reshape(kb.n_frames, 4, 3) * C_A).mean(0)
+    g_clip = s.acc.mean(0)
+    cos = np.sum(g_kb * g_clip, axis=1) / np.linalg.norm(g_kb, axis=1) / np.linalg.norm(g_clip, axis=1)
+    bound = np.degrees(np.arccos(np.clip(cos, -1, 1))) + 2.5 + 0.1
+    assert len(angles) == 4 and np.all(np.abs(angles - 90) <= bound), (angles, bound)

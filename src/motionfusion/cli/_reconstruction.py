@@ -279,6 +279,23 @@ def cmd_reconstruct(a) -> int:
     names = _matched_sensors(stream, a.imu_file, wanted, sensor_map)
     n_in, rate_in, units = stream.n_samples, stream.rate, _units(stream)
     stream = stream.select(names) if names != stream.names else stream
+    if a.mounting == "estimate":
+        from ..reconstruction.alignment import align_to_knowledge_base
+
+        if stream.acc is None:
+            raise UserError(f"{a.imu_file}: --mounting estimate needs accelerations, and the file has none")
+        stream, q_mount = align_to_knowledge_base(stream, kb, layout)
+        if stream.q is not None and a.features in ("ghat", "orientation"):
+            log("note: the file's orientations were turned by the estimated mountings as well")
+        from .. import rotations as rot
+
+        turned = {n: round(float(np.degrees(rot.angle(q))), 1) for n, q in zip(names, q_mount)}
+        log("estimated sensor mountings (° turned onto the layout's axes): "
+            + ", ".join(f"{n} {v:g}" for n, v in turned.items()))
+    elif not stream.meta.get("simulated"):
+        log(f"note: {Path(a.imu_file).name} is a recording: its sensors' axes are taken to follow the layout's "
+            "(X along the bone, away from the body centre); --mounting estimate finds each sensor's mounting from "
+            "the data")
     if a.features in ("ghat", "orientation") and stream.q is None:
         if stream.gyr is None:
             raise UserError(f"{a.imu_file}: --features {a.features} needs orientations, and the file has no "
@@ -309,6 +326,7 @@ def cmd_reconstruct(a) -> int:
     s = res.seconds
     row = {"input": Path(a.imu_file).name, "input_samples": n_in, "input_rate_hz": round(rate_in, 3),
                   "units": units, "sensors": ",".join(f"{w}={n}" for w, n in zip(wanted, names)),
+                  "mounting": a.mounting,
                   "frames": res.motion.n_frames, "rate_hz": res.motion.rate,
                   "duration_s": round(res.motion.n_frames / res.motion.rate, 3), "layout": layout,
                   "feature": a.features, "graph": not a.no_graph, "synthesis": a.synthesis,
@@ -452,6 +470,10 @@ def register(sub, verb) -> None:
     sp.add_argument("--sensor-map", help="JSON {layout sensor: stream sensor} where names do not match")
     sp.add_argument("--units", help="BIDS input: units per channel type overriding metadata and detection, "
                     "e.g. ACC=g")
+    sp.add_argument("--mounting", choices=("layout", "estimate"), default="layout",
+                    help="sensor axes: layout = as the layout's (simulated or calibrated streams; default), "
+                    "estimate = each real sensor's mounting found from the data (gravity direction, then the "
+                    "twist whose samples lie closest to the knowledge base's)")
     sp.add_argument("--orient", default="ours", help="orientation filter for ghat/orientation without q "
                     "(ours, vqf, vqf_offline, fusion, madgwick)")
     sp.add_argument("--k", type=count_arg, default=64, help="neighbours per sample (default 64)")

@@ -7,6 +7,8 @@
   turned onto that of its virtual counterpart in the knowledge base, and the remaining twist
   about it is the one (of ``n_twist`` tried) whose rotated samples lie closest to the knowledge
   base's samples of that sensor (mean nearest-neighbour distance, ``scipy.spatial.cKDTree``).
+* :func:`align_to_knowledge_base` — the same, with the knowledge base's stored ``a`` feature of
+  a layout as the virtual counterpart (what ``motionfusion reconstruct --mounting estimate`` runs).
 * :func:`time_offset` — the clock offset between two systems from the normalized
   cross-correlation of two signals of the same motion (e.g. an ankle accelerometer's magnitude
   and the ankle marker's acceleration magnitude).
@@ -36,7 +38,7 @@ from ..errors import ParameterError
 from ..timebase import correlation_lag
 from ..sensors.imu import ImuStream
 
-__all__ = ["align_sensor_frames", "time_offset"]
+__all__ = ["align_sensor_frames", "align_to_knowledge_base", "time_offset"]
 
 
 def time_offset(t_a, a, t_b, b, *, max_lag: float = 1.0) -> tuple[float, float]:
@@ -115,3 +117,53 @@ def align_sensor_frames(stream: ImuStream, kb_acc: np.ndarray, *, n_twist: int =
     meta = dict(stream.meta)
     meta["sensor_alignment"] = {n: out[i].tolist() for i, n in enumerate(stream.names)}
     return replace(stream, meta=meta, **kw), out
+
+
+def align_to_knowledge_base(stream: ImuStream, kb, layout: str, *, n_twist: int = 72) -> tuple[ImuStream, np.ndarray]:
+    """:func:`align_sensor_frames` against the virtual sensors a knowledge base stores for ``layout``.
+
+    Parameters
+    ----------
+    stream : ImuStream
+        The layout's sensors, in the layout's order (``kb.sensors[layout]``), with ``acc`` (m/s²).
+    kb : KnowledgeBase
+        Its ``a`` feature of ``layout`` (accelerations / C_A, (N, 3 S)) gives the virtual samples.
+    layout : str
+    n_twist : int
+        Twist angles tried about the gravity direction.
+
+    Returns
+    -------
+    stream : ImuStream
+        Readings rotated into the virtual sensors' frames (``meta["sensor_alignment"]``).
+    q_virtual_real : (S, 4)
+
+    Examples
+    --------
+    A sensor strapped on turned by 90° about its X axis is turned back:
+
+    >>> from motionfusion.datasets import bundled
+    >>> from motionfusion.io.asf_amc import read_amc, read_asf
+    >>> from motionfusion.reconstruction.knowledge import KnowledgeBase, simulate_layout
+    >>> from motionfusion import rotations as rot
+    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
+    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+    >>> kb = KnowledgeBase.from_motions([m], layouts=("tautges2011",), rate=30.0)
+    >>> s, _ = simulate_layout(m, "tautges2011", rate=30.0)
+    >>> turn = rot.from_axis_angle(np.array([1.0, 0, 0]), np.pi / 2)
+    >>> mounted = replace(s, acc=rot.rotate(turn, s.acc), q=None, gyr=None, mag=None)
+    >>> back, q = align_to_knowledge_base(mounted, kb, "tautges2011")
+    >>> bool(np.degrees(rot.angle(rot.multiply(q[0], turn))) < 10)
+    True
+    """
+    from ..errors import UnknownNameError
+    from ..features.inertial import C_A
+
+    if layout not in kb.features or "a" not in kb.features[layout]:
+        raise UnknownNameError(f"knowledge base has no 'a' feature for layout {layout!r} (has {', '.join(kb.features)})")
+    S = len(kb.sensors[layout])
+    if stream.n_sensors != S:
+        raise ParameterError(f"align_to_knowledge_base: the stream has {stream.n_sensors} sensors, layout {layout!r} "
+                             f"{S} ({', '.join(kb.sensors[layout])})")
+    kb_acc = np.asarray(kb.features[layout]["a"], float).reshape(kb.n_frames, S, 3) * C_A
+    return align_sensor_frames(stream, kb_acc, n_twist=n_twist)
