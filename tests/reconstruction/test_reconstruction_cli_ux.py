@@ -325,3 +325,31 @@ def test_mounting_estimate_turns_strapped_on_sensors_back(files, capsys, tmp_pat
     cos = np.sum(g_kb * g_clip, axis=1) / np.linalg.norm(g_kb, axis=1) / np.linalg.norm(g_clip, axis=1)
     bound = np.degrees(np.arccos(np.clip(cos, -1, 1))) + 2.5 + 0.1
     assert len(angles) == 4 and np.all(np.abs(angles - 90) <= bound), (angles, bound)
+
+
+# ---------------------------------------------------------------------------- BIDS inputs, rates
+def test_bids_motion_file_without_its_channels_file(files, capsys, tmp_path):
+    (tmp_path / "sub-01_task-walk_tracksys-imu_motion.tsv").write_text("1.0\t0.0\t0.0\n")
+    assert _reconstruct(files, tmp_path / "sub-01_task-walk_tracksys-imu_motion.tsv", tmp_path / "rec.bvh") == 2
+    _one_line_error(capsys, "sub-01_task-walk_tracksys-imu_channels.tsv", "does not exist")
+
+
+def test_units_for_channels_reconstruct_does_not_read(files, capsys, tmp_path):
+    d, _, _ = files
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh", "--units", "POS=mm") == 2
+    _one_line_error(capsys, "--units", "POS")
+
+
+def test_a_stream_slower_than_the_knowledge_base_warns(files, capsys, tmp_path):
+    """The fixture's knowledge base runs at 30 Hz; a 20 Hz stream is upsampled (said), a 120 Hz one is not."""
+    from motionfusion.io.formats import load_imu, save_imu
+
+    d, _, _ = files
+    save_imu(tmp_path / "slow.h5", load_imu(d / "imu.h5").resample(20.0))
+    assert _reconstruct(files, tmp_path / "slow.h5", tmp_path / "slow.bvh", "--format", "json") == 0
+    cap = capsys.readouterr()
+    row = json.loads(cap.out)[0]
+    assert "upsampled" in cap.err and "--kb-rate 20" in cap.err
+    assert row["input_rate_hz"] == 20 and row["rate_hz"] == 30
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "fast.bvh") == 0
+    assert "upsampled" not in capsys.readouterr().err

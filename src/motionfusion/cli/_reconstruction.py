@@ -123,9 +123,18 @@ def cmd_kb(a) -> int:
 
 
 def _read_stream(path, units):
-    from ..io.bids import is_bids_motion, read_bids_imu
+    from ..io.bids import bids_paths, is_bids_motion, parse_units, read_bids_imu
     from ..io.formats import load_imu
 
+    name = Path(path).name
+    if name.endswith(("_motion.tsv", "_motion.tsv.gz", "_channels.tsv", "_motion.json")) and not is_bids_motion(path):
+        chan = bids_paths(path)[1]
+        raise UserError(f"{path}: a BIDS motion file needs its channels file beside it, and {chan} does not exist")
+    if units:
+        extra = sorted(set(parse_units(units)) - {"ACC", "ANGVEL", "MAGN", "ORNT"})
+        if extra:
+            raise UserError(f"--units {units}: reconstruct reads IMU channels (ACC, ANGVEL, MAGN, ORNT), not "
+                            f"{', '.join(extra)}")
     if is_bids_motion(path):
         import warnings
 
@@ -305,7 +314,7 @@ def cmd_reconstruct(a) -> int:
         log(f"estimating orientations with the '{a.orient}' filter")
         stream = orient_stream(stream, a.orient)
     if abs(stream.rate - kb.rate) > 1e-9:
-        if stream.rate < kb.rate / 1.5:
+        if stream.rate < 0.9 * kb.rate:
             log(f"warning: {a.imu_file} is sampled at {stream.rate:g} Hz and is upsampled to the knowledge base's "
                 f"{kb.rate:g} Hz (adds no detail); a knowledge base built with --kb-rate {stream.rate:g} matches it")
         stream = stream.resample(kb.rate)
