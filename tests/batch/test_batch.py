@@ -4,13 +4,12 @@ from pathlib import Path
 
 import pytest
 
+from batch_clips import DATA, write_clip_list
 from motionfusion.batch.manifest import content_digest
 from motionfusion.batch.run import cli_tasks, run_batch
 from motionfusion.batch.scheduler import parse_scheduler
 from motionfusion.cli import main
 from motionfusion.errors import ParameterError
-
-DATA = Path(__file__).resolve().parents[2] / "src" / "motionfusion" / "data" / "hdm05"
 
 
 def test_scheduler_specs():
@@ -21,8 +20,8 @@ def test_scheduler_specs():
             parse_scheduler(bad)
 
 
-def test_resume_and_failure_isolation(tmp_path, capsys, clip_list):
-    clips, rows = clip_list(3)
+def test_resume_and_failure_isolation(tmp_path, capsys):
+    clips, rows = write_clip_list(tmp_path, 3)
     out = tmp_path / "imu"
     argv = ["batch", "simulate-imu", "--clips", str(clips), "--out", str(out), "--format", "json",
             "--", "--sensors", "thesis-ch6", "--noise", "1", "--seed", "3"]
@@ -53,8 +52,8 @@ def test_resume_and_failure_isolation(tmp_path, capsys, clip_list):
     assert res[Path(good).name.split(".")[0]]["status"] == "done"
 
 
-def test_local_cluster_outputs_equal_serial(tmp_path, clip_list):
-    clips, rows = clip_list(4)
+def test_local_cluster_outputs_equal_serial(tmp_path):
+    clips, rows = write_clip_list(tmp_path, 4)
     files = [str(DATA / r["file"]) for r in rows]
     asf = {f: str(DATA / r["asf"]) for f, r in zip(files, rows)}
     serial = run_batch(cli_tasks("simulate-imu", files, tmp_path / "a", ext=".h5", asf=asf,

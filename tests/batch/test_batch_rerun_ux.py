@@ -4,14 +4,15 @@ import json
 
 import pytest
 
+from batch_clips import write_clip_list
 from motionfusion.batch.manifest import Manifest, content_digest
 from motionfusion.cli import main
 from motionfusion.errors import FormatError
 
 
 @pytest.fixture
-def clips(clip_list):
-    return clip_list(2)[0]
+def clips(tmp_path):
+    return write_clip_list(tmp_path, 2)[0]
 
 
 def test_force_redoes_and_changed_options_are_one_message(tmp_path, clips, capsys):
