@@ -12,6 +12,7 @@ import pytest
 
 from motionfusion.cli import main
 
+from conftest import SHARED, needs_shared
 from test_reconstruction_cli import files  # noqa: F401  (module fixture: kb.h5, imu.h5, truth)
 
 
@@ -353,3 +354,19 @@ def test_a_stream_slower_than_the_knowledge_base_warns(files, capsys, tmp_path):
     assert row["input_rate_hz"] == 20 and row["rate_hz"] == 30
     assert _reconstruct(files, d / "imu.h5", tmp_path / "fast.bvh") == 0
     assert "upsampled" not in capsys.readouterr().err
+
+
+@needs_shared
+def test_knowledge_base_from_two_rigs_says_which_skeleton(files, capsys, tmp_path):
+    """A Bandai BVH first, an HDM05 AMC second: the poses go onto the BVH rig, the user is told, and
+    the retargeting's warning is a logged line after the progress bar (not a raw Python warning)."""
+    d, amc, asf = files
+    bvh = SHARED / "mocap_bandai_namco_1" / "data" / "dataset-1_bow_active_001.bvh"
+    from motionfusion.io.formats import load_motion, save_motion
+
+    save_motion(tmp_path / "hdm.h5", load_motion(amc, asf=asf))
+    assert main(["kb", "build", str(bvh), str(tmp_path / "hdm.h5"), "--layouts", "tautges2011",
+                 "-o", str(tmp_path / "kb.h5")]) == 0
+    err = capsys.readouterr().err
+    assert "stored on the skeleton of dataset-1_bow_active_001.bvh; 1 clip(s) on other rigs" in err
+    assert "UserWarning" not in err and "warning: retarget by parts" in err

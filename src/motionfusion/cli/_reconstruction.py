@@ -53,6 +53,24 @@ def _motion_inputs(items, label_column, actor_column):
     return (load_motion(f) for f in files), info, len(files)
 
 
+class _logged_warnings:
+    """Collect Python warnings while a progress bar runs and log each distinct one afterwards."""
+
+    def __enter__(self):
+        import warnings
+
+        self._ctx = warnings.catch_warnings(record=True)
+        self._caught = self._ctx.__enter__()
+        warnings.simplefilter("always")
+        return self
+
+    def __exit__(self, *exc):
+        self._ctx.__exit__(*exc)
+        for msg in dict.fromkeys(str(w.message) for w in self._caught):
+            log(f"warning: {msg}")
+        return False
+
+
 def _finite_positive(value, option, *, zero_ok=False):
     """A float option that must be a finite number > 0 (≥ 0 with ``zero_ok``): else one line naming it."""
     import math
@@ -102,8 +120,15 @@ def cmd_kb(a) -> int:
     check_new([a.output], force=a.force)
     motions, info, n = _motion_inputs(a.inputs, a.label_column, a.actor_column)
     motions = list(motions)
-    kb = KnowledgeBase.from_motions(motions, layouts=layouts, rate=a.kb_rate,
-                                    smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz, clips=info, progress=True)
+    with _logged_warnings():  # after the progress bar, which would overwrite them
+        kb = KnowledgeBase.from_motions(motions, layouts=layouts, rate=a.kb_rate,
+                                        smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz, clips=info,
+                                        progress=True)
+    ref = motions[0].skeleton
+    others = sum(m.skeleton is not ref and m.skeleton.names != ref.names for m in motions)
+    if others:
+        log(f"note: the poses are stored on the skeleton of {Path(str(info[0]['file'])).name}; {others} clip(s) on "
+            "other rigs were retargeted onto it by body part")
     short = [Path(str(c.get("file", ""))).name for c, s0, s1 in zip(kb.clips, kb.starts, kb.stops)
              if s1 - s0 <= max(DEFAULT_WINDOW)]
     if short:
@@ -323,8 +348,9 @@ def cmd_reconstruct(a) -> int:
         log(f"warning: {a.db} holds {kb.n_frames} frames, fewer than --k {a.k}: every frame is a neighbour")
     params = ReconstructionParams.for_feature(a.features, k=a.k, graph=not a.no_graph, synthesis=a.synthesis,
                                               index=a.index)
-    res = reconstruct(stream, kb, layout=layout, feature=a.features, skeleton=skeleton, params=params,
-                      sensor_map=dict(zip(wanted, names)), progress=True)
+    with _logged_warnings():
+        res = reconstruct(stream, kb, layout=layout, feature=a.features, skeleton=skeleton, params=params,
+                          sensor_map=dict(zip(wanted, names)), progress=True)
     save_motion(a.output, res.motion, force=a.force)
     log(f"wrote {a.output}")
     if a.preview:
