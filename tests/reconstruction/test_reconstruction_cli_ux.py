@@ -370,3 +370,54 @@ def test_knowledge_base_from_two_rigs_says_which_skeleton(files, capsys, tmp_pat
     err = capsys.readouterr().err
     assert "stored on the skeleton of dataset-1_bow_active_001.bvh; 1 clip(s) on other rigs" in err
     assert "UserWarning" not in err and "warning: retarget by parts" in err
+
+
+def test_kb_rate_other_than_60_says_what_the_window_spans(files, capsys, tmp_path):
+    from motionfusion.io.formats import load_motion, save_motion
+
+    d, amc, asf = files
+    save_motion(tmp_path / "clip.h5", load_motion(amc, asf=asf))
+    assert main(["kb", "build", str(tmp_path / "clip.h5"), "--layouts", "tautges2011", "--kb-rate", "120",
+                 "-o", str(tmp_path / "kb120.h5")]) == 0
+    assert "spans 0, 25, 50 ms at --kb-rate 120" in capsys.readouterr().err
+    assert main(["kb", "build", str(tmp_path / "clip.h5"), "--layouts", "tautges2011",
+                 "-o", str(tmp_path / "kb60.h5")]) == 0
+    assert "chosen at 60 Hz" not in capsys.readouterr().err
+
+
+def test_ctrl_c_during_a_long_stream_keeps_the_old_output(files, tmp_path):
+    """A stream 30× the fixture's: progress is shown while it runs; SIGINT then exits 130, the
+    existing output (overwritten with --force) stays as it was and no temporary file is left."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from dataclasses import replace
+
+    from motionfusion.io.formats import load_imu, save_imu
+
+    d, _, _ = files
+    s = load_imu(d / "imu.h5")
+    kw = {f: np.concatenate([getattr(s, f)] * 30) for f in ("acc", "gyr", "mag", "q", "pos")
+          if getattr(s, f) is not None}
+    save_imu(tmp_path / "long.h5", replace(s, t=None, **kw))
+    out = tmp_path / "rec.bvh"
+    out.write_text("mine")
+    p = subprocess.Popen([sys.executable, "-m", "motionfusion.cli", "reconstruct", str(tmp_path / "long.h5"),
+                          "--db", str(d / "kb.h5"), "-o", str(out), "--force"],
+                         stderr=subprocess.PIPE, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    seen = b""
+    t0 = time.time()
+    while b"reconstruct:" not in seen and time.time() - t0 < 60:  # the progress bar has started
+        chunk = p.stderr.read1(4096)
+        if not chunk:
+            break
+        seen += chunk
+    assert b"reconstruct:" in seen, seen
+    p.send_signal(signal.SIGINT)
+    rest = p.communicate(timeout=60)[1]
+    assert p.returncode == 130, (seen + rest).decode()
+    assert b"no output was replaced" in rest and b"Traceback" not in rest
+    assert out.read_text() == "mine"
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["long.h5", "rec.bvh"]

@@ -114,6 +114,10 @@ def cmd_kb(a) -> int:
     _finite_positive(a.kb_rate, "--kb-rate")
     _finite_positive(a.smooth_hz, "--smooth-hz", zero_ok=True)
     layouts = _check_layouts(a.layouts)
+    if abs(a.kb_rate - 60.0) > 1e-9:
+        w = ", ".join(f"{1e3 * f / a.kb_rate:.0f}" for f in DEFAULT_WINDOW)
+        log(f"note: the reconstruction's defaults were chosen at 60 Hz; the feature window of "
+            f"{'/'.join(map(str, DEFAULT_WINDOW))} frames spans {w} ms at --kb-rate {a.kb_rate:g} (0, 50, 100 ms at 60)")
     from ..io.atomic import check_new, check_suffix
 
     check_suffix(a.output, (".h5", ".hdf5"), "the knowledge base (HDF5)")
