@@ -421,3 +421,17 @@ def test_ctrl_c_during_a_long_stream_keeps_the_old_output(files, tmp_path):
     assert b"no output was replaced" in rest and b"Traceback" not in rest
     assert out.read_text() == "mine"
     assert sorted(f.name for f in tmp_path.iterdir()) == ["long.h5", "rec.bvh"]
+
+
+def test_single_results_print_as_field_value_listings(files, rec, capsys):
+    d, amc, asf = files
+    assert main(["evaluate-motion", str(rec), "--truth", str(amc), "--asf", str(asf)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["field", "value"]
+    fields = {ln.split()[0]: ln.split()[1] for ln in lines[2:]}
+    assert {"joint_position_error_cm", "frames", "motion_s", "truth_s", "rate_hz"} <= set(fields)
+    assert main(["reconstruct", str(d / "imu.h5"), "--db", str(d / "kb.h5"), "-o", str(d / "ux_table.bvh"),
+                 "--force"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    fields = {ln.split()[0]: ln.split()[1] for ln in lines[2:]}
+    assert fields["sensors"].startswith("wrist_l=wrist_l") and fields["mounting"] == "layout"

@@ -470,7 +470,7 @@ def cmd_evaluate_motion(a) -> int:
         print(json.dumps(out))
     else:
         flat = {k: (json.dumps(v) if isinstance(v, dict) else v) for k, v in out.items()}
-        print_table([flat], a.format)
+        print_table(kv_rows(flat) if a.format == "table" else [flat], a.format)  # one result: field/value
     return 0
 
 
