@@ -84,7 +84,7 @@ class PointCloud:
             return np.full(3, np.nan), np.full(3, np.nan)
         return self.points.min(axis=0), self.points.max(axis=0)
 
-    def transformed(self, pose, frame: str = "world") -> "PointCloud":
+    def transformed(self, pose, *, frame: str = "world") -> "PointCloud":
         """The cloud mapped by ``pose`` (a :class:`CameraPose` camera → world or a (q, t) pair)."""
         pose = as_pose(pose)
         if pose is None:

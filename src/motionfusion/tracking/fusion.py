@@ -183,7 +183,7 @@ class SensorRig:
     parts: np.ndarray
 
     @classmethod
-    def build(cls, body, phi=None, sensors="thesis-ch6") -> "SensorRig":
+    def build(cls, body, phi=None, *, sensors="thesis-ch6") -> "SensorRig":
         """The sensors of layout ``sensors`` resolved on ``body.skeleton(phi)``, in role order.
 
         Parameters
@@ -441,7 +441,7 @@ class FusionTracker:
         self.rig = self.base.rig
         self.pose = self.base.pose
         self.intr = intrinsics
-        self.sensors = SensorRig.build(body, self.phi, sensors)
+        self.sensors = SensorRig.build(body, self.phi, sensors=sensors)
         self.inertial = InertialIndex.from_poses(body, self.phi, np.asarray(posedb.channels, float), sensors=sensors,
                                                  keep_channels=False)
         self.eps_ref = None if eps_ref is None else np.asarray(eps_ref, dtype=float)

@@ -364,7 +364,7 @@ class InertialIndex:
     def __len__(self) -> int:
         return self.features.shape[0]
 
-    def query(self, features, k: int = 1):
+    def query(self, features, *, k: int = 1):
         """Nearest database poses: distances (M, k) and indices (M, k) (−1 / inf for NaN queries).
 
         Parameters

@@ -239,7 +239,7 @@ class BodyRig:
         *_, R, t = self.transforms(ch)
         return K.skin_subset(self.Ve, self.Ne, self.idx_e, self.wts_e, R, t)[0]
 
-    def full_vertices(self, ch, mesh: str = "decimated") -> np.ndarray:
+    def full_vertices(self, ch, *, mesh: str = "decimated") -> np.ndarray:
         """All vertices (P, 3) of ``mesh`` at pose ``ch``."""
         return self.body.pose(self.phi, ch, mesh=mesh).vertices
 

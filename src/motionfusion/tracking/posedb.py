@@ -292,7 +292,7 @@ class PoseDatabase:
                 self._trees = {"full": cKDTree(full), "upper": cKDTree(upper), "head": cKDTree(head)}
         return self._trees[which]
 
-    def query(self, feature, which: str = "full", k: int = 1):
+    def query(self, feature, *, which: str = "full", k: int = 1):
         """(distances (k,), indices (k,)) of the nearest poses to one feature vector.
 
         Parameters

@@ -279,7 +279,7 @@ class TrackResult:
         """N, the number of frames."""
         return int(self.channels.shape[0])
 
-    def visible_parts(self, threshold: float = 0.10) -> list[list[str]]:
+    def visible_parts(self, *, threshold: float = 0.10) -> list[list[str]]:
         """Per frame the names of the parts with visibility above ``threshold`` (τ₃)."""
         from ..body.model import PART_NAMES
 
@@ -495,17 +495,17 @@ class Tracker:
             if all(n in lab for n in LABELS) and self.o.lookup_origin == "head":
                 e = np.stack([lab[n] for n in LABELS])
                 feat = (e - e[0]) @ Rn.T
-                d, i = self.db.query(feat[1:].ravel(), "head")
+                d, i = self.db.query(feat[1:].ravel(), which="head")
                 cand = (float(d[0]), int(i[0]), psi, "upper", labels, lab)
             elif all(n in lab for n in LABELS):
                 e = np.stack([lab[n] for n in LABELS])
                 feat = (e - c) @ Rn.T
-                d, i = self.db.query(pose_features(feat[None])[0][0], "full")
+                d, i = self.db.query(pose_features(feat[None])[0][0], which="full")
                 cand = (float(d[0]), int(i[0]), psi, "full", labels, lab)
             elif all(n in lab for n in ("head", "lhand", "rhand")):
                 e = np.stack([lab[n] for n in ("head", "lhand", "rhand")])
                 feat = (e - e[0]) @ Rn.T
-                d, i = self.db.query(np.concatenate([feat[1], feat[2]]), "upper")
+                d, i = self.db.query(np.concatenate([feat[1], feat[2]]), which="upper")
                 cand = (float(d[0]) * 1.5, int(i[0]), psi, "upper", labels, lab)  # fewer dims: penalize
             else:
                 continue

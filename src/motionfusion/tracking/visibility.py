@@ -63,7 +63,7 @@ class Visibility:
     depth: np.ndarray
     tri_index: np.ndarray
 
-    def parts(self, tau3: float = DEFAULT_TAU3) -> tuple[str, ...]:
+    def parts(self, *, tau3: float = DEFAULT_TAU3) -> tuple[str, ...]:
         """𝓑_vis: names of the parts with V_b > τ₃."""
         return visible_parts(self.fraction, tau3=tau3)
 
