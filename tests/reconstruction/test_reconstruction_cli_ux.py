@@ -435,3 +435,23 @@ def test_single_results_print_as_field_value_listings(files, rec, capsys):
     lines = capsys.readouterr().out.splitlines()
     fields = {ln.split()[0]: ln.split()[1] for ln in lines[2:]}
     assert fields["sensors"].startswith("wrist_l=wrist_l") and fields["mounting"] == "layout"
+
+
+@needs_shared
+def test_kiel_recording_reports_units_and_matching_and_unknown_markers(files, capsys, tmp_path):
+    """The real BIDS recording: accelerometers declared m/s² but in g, no wrist sensors (forearms
+    stand in), duplicated gyro/mag groups; the table says so, and a marker map naming a marker
+    the lab did not use is one line naming it."""
+    kiel = SHARED / "bids_motion_kiel_sample" / "sub-pp003_task-obstacleHigh_tracksys-"
+    d, _, _ = files
+    assert main(["reconstruct", str(kiel) + "imu_motion.tsv", "--db", str(d / "kb.h5"), "--mounting", "estimate",
+                 "--format", "json", "-o", str(tmp_path / "kiel.h5")]) == 0
+    cap = capsys.readouterr()
+    row = json.loads(cap.out)[0]
+    assert row["units"] == "ACC=g" and row["input_rate_hz"] == pytest.approx(199.875, abs=1e-3)
+    assert row["sensors"] == "wrist_l=leftForeArm,wrist_r=rightForeArm,ankle_l=leftAnkle,ankle_r=rightAnkle"
+    assert row["duration_s"] == pytest.approx(1.5, abs=0.05) and "estimated sensor mountings" in cap.err
+    (tmp_path / "map.json").write_text(json.dumps({"shank_l:tip": "lAnk", "shank_r:tip": "rKnee"}))
+    assert main(["evaluate-motion", str(tmp_path / "kiel.h5"), "--truth", str(kiel) + "omc_motion.tsv",
+                 "--marker-map", str(tmp_path / "map.json")]) == 2
+    _one_line_error(capsys, "'rKnee'", "omc_motion.tsv")
