@@ -22,7 +22,7 @@ def twin(acc, gyr, mag, dt, use_mag, prm, flags_in=None):
     """Returns (q (N,4), bias (N,3), offset (N,3), flags (N,) uint8) like the kernel."""
     p = prm._asdict()
     n = acc.shape[0]
-    nd = int(p["mag_delay"])
+    nd = int(np.floor(p["mag_delay"]))
     q_out = np.full((n, 4), np.nan)
     b_out = np.full((n, 3), np.nan)
     o_out = np.full((n, 3), np.nan)
@@ -32,7 +32,7 @@ def twin(acc, gyr, mag, dt, use_mag, prm, flags_in=None):
     q = np.array([1.0, 0, 0, 0])
     qi = np.array([1.0, 0, 0, 0])
     b = np.zeros(3)
-    ring = np.zeros((nd + 1, 4))
+    ring = np.zeros((nd + 2, 4))
     st = dict(n_ring=0, init=False, heading_known=False, gl=None, al=None, vg=None, rest_t=0.0,
               gate_fail_t=0.0, l1=None, l2=None, mref=None, mcur=None, mcurc=None, cand=[0.0, 0.0],
               cand_t=0.0, dist=False, undist_t=0.0, dist_t=0.0, gap_t=0.0, last_w=None, miss_t=0.0,
@@ -185,8 +185,8 @@ def twin(acc, gyr, mag, dt, use_mag, prm, flags_in=None):
                 fl |= K.F_ACC
 
         # ---- magnetometer
-        ring[k % (nd + 1)] = qi
-        st["n_ring"] = min(st["n_ring"] + 1, nd + 1)
+        ring[k % (nd + 2)] = qi
+        st["n_ring"] = min(st["n_ring"] + 1, nd + 2)
         if mag_ok and h > 0:
             fl |= _mag(st, P, H, dx, ring, q, qi, b, m, mn, h, k, nd, p, upd, g_mag)
 
@@ -221,8 +221,17 @@ def _mag(st, P, H, dx, ring, q, qi, b, m, mn, h, k, nd, p, upd, g_mag):
     if p["hard_iron_tau"] > 0 and gn >= p["mag_new_min_gyr"]:
         _hard_iron(st, H, m, h, p)
     qq = q
-    if nd > 0 and st["n_ring"] >= nd + 1:
-        qq = rot.multiply(q, rot.multiply(rot.conjugate(qi), ring[(k + 1) % (nd + 1)]))
+    d = p["mag_delay"]
+    nd = int(np.floor(d))
+    f = d - nd
+    if d > 0 and st["n_ring"] >= nd + (2 if f > 0 else 1):
+        old = ring[(k - nd) % (nd + 2)]
+        if f > 0:  # fractional latency: normalized blend of the two neighbouring samples
+            prev = ring[(k - nd - 1) % (nd + 2)]
+            prev = prev if old @ prev >= 0 else -prev
+            old = (1 - f) * old + f * prev
+            old = old / np.linalg.norm(old)
+        qq = rot.multiply(q, rot.multiply(rot.conjugate(qi), old))
     e = rot.rotate(qq, m)
     dip = math.asin(max(-1.0, min(1.0, e[2] / mn)))
     if st["mref"] is None:

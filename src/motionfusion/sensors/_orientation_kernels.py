@@ -86,7 +86,7 @@ class Params(NamedTuple):
     gap_rate: float
     gyr_range: float
     acc_range: float
-    mag_delay: int
+    mag_delay: float
 
 
 # ---- layout of the state vector S -------------------------------------------------------------
@@ -582,12 +582,21 @@ def mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k):
         hard_iron_update(S, H, C, prm, mx, my, mz, h)
     # μ_E: with a latency, μ_k is rotated with the orientation of k − d (seen with today's
     # corrections: q_k ∘ q̄_I,k ∘ q_I,k−d)
+    # A fractional latency d = nd + f blends q_I of k − nd and k − nd − 1 (normalized linear
+    # interpolation: consecutive samples are close rotations).
     qw, qx, qy, qz = S[Q], S[Q + 1], S[Q + 2], S[Q + 3]
-    nd = prm.mag_delay
-    if nd > 0 and S[N_RING] >= nd + 1:
-        old = (k + 1) % (nd + 1)
-        rw, rx, ry, rz = qmul(S[QI], -S[QI + 1], -S[QI + 2], -S[QI + 3],
-                              ring[old, 0], ring[old, 1], ring[old, 2], ring[old, 3])
+    nd = int(math.floor(prm.mag_delay))
+    f = prm.mag_delay - nd
+    m = nd + 2
+    if prm.mag_delay > 0.0 and S[N_RING] >= nd + (2.0 if f > 0.0 else 1.0):
+        a = (k - nd) % m
+        ow, ox, oy, oz = ring[a, 0], ring[a, 1], ring[a, 2], ring[a, 3]
+        if f > 0.0:
+            b = (k - nd - 1) % m
+            sg = 1.0 if ow * ring[b, 0] + ox * ring[b, 1] + oy * ring[b, 2] + oz * ring[b, 3] >= 0.0 else -1.0
+            ow, ox, oy, oz = qnormalize((1.0 - f) * ow + f * sg * ring[b, 0], (1.0 - f) * ox + f * sg * ring[b, 1],
+                                        (1.0 - f) * oy + f * sg * ring[b, 2], (1.0 - f) * oz + f * sg * ring[b, 3])
+        rw, rx, ry, rz = qmul(S[QI], -S[QI + 1], -S[QI + 2], -S[QI + 3], ow, ox, oy, oz)
         qw, qx, qy, qz = qmul(qw, qx, qy, qz, rw, rx, ry, rz)
     ex, ey, ez = rotate(qw, qx, qy, qz, mx, my, mz)
     dip = math.asin(max(-1.0, min(1.0, ez / mn)))
@@ -742,10 +751,10 @@ def run_filter(acc, gyr, mag, dt, use_mag, prm, q_out, b_out, o_out, flags):
     C = np.zeros(6)
     A = np.empty((3, 3))
     T = np.empty((3, 3))
-    nd = prm.mag_delay
+    nd = int(math.floor(prm.mag_delay))
     # ring buffer of the uncorrected gyro integration q_I (for the magnetometer latency):
     # the orientation at sample k − d, seen with today's corrections, is q_k ∘ q̄_I,k ∘ q_I,k−d
-    ring = np.empty((nd + 1, 4))
+    ring = np.empty((nd + 2, 4))
     for k in range(n):
         fl = int(flags[k]) & F_IMPOSSIBLE
         h = dt[k]
@@ -797,10 +806,10 @@ def run_filter(acc, gyr, mag, dt, use_mag, prm, q_out, b_out, o_out, flags):
             S[REST_T] = 0.0  # (a single missing acc/gyr sample neither counts nor resets)
         if acc_ok and h > 0.0:
             fl |= gravity_update(S, P, dx, W, C, prm, ax, ay, az, h)
-        slot = k % (nd + 1)
+        slot = k % (nd + 2)
         for c in range(4):
             ring[slot, c] = S[QI + c]
-        S[N_RING] = min(S[N_RING] + 1.0, nd + 1.0)
+        S[N_RING] = min(S[N_RING] + 1.0, nd + 2.0)
         if mag_ok and h > 0.0:
             fl |= mag_update(S, P, dx, W, C, ring, H, prm, mx, my, mz, mn, h, k)
         apply_correction(S, P, dx, prm, (fl & (F_REST | F_ACC | F_MAG)) != 0)

@@ -442,7 +442,7 @@ def _params(params, rate) -> _kern.Params:
     for k in _PARAM_ORDER:
         if not p[k] >= 0:
             raise ParameterError(f"parameter {k} must be >= 0, got {p[k]!r}")
-    p["mag_delay"] = int(round(p["mag_delay"] * rate))
+    p["mag_delay"] = float(p["mag_delay"] * rate)  # samples, fractional (interpolated in the kernel)
     return _kern.Params(**p)
 
 
@@ -626,7 +626,8 @@ def estimate_orientation(acc, gyr, mag=None, *, rate=None, t=None, method: str =
       corrects the heading only (and the bias with gain ``mag_bias_gain``), never the
       inclination, and once the heading is acquired never faster than the time constant
       ``mag_tau_min``. With ``mag_delay`` > 0 (a sensor property: BROAD's magnetometer lags
-      by 35 ms), μ_k is rotated with the orientation of ``mag_delay``·rate samples earlier.
+      by 35 ms), μ_k is rotated with the orientation of ``mag_delay``·rate samples earlier
+      (a fraction of a sample interpolated between the two neighbouring orientations).
     * **Magnetic disturbances** (after VQF's rules, Laidig & Seel 2023; our implementation).
       The field's norm and dip angle (low-passed, ``mag_current_tau``) are compared with a
       reference that is learned (``mag_ref_tau``) only while the field is judged undisturbed:
