@@ -455,3 +455,14 @@ def test_kiel_recording_reports_units_and_matching_and_unknown_markers(files, ca
     assert main(["evaluate-motion", str(tmp_path / "kiel.h5"), "--truth", str(kiel) + "omc_motion.tsv",
                  "--marker-map", str(tmp_path / "map.json")]) == 2
     _one_line_error(capsys, "'rKnee'", "omc_motion.tsv")
+
+
+@pytest.mark.parametrize("inputs, opts, words", [
+    (["{tmp}/takes/*.bvh"], [], ["takes/*.bvh", "no file matches"]),
+    (["{amc}"], ["--actor-column", "actor"], ["--actor-column", "clip list"]),
+])
+def test_kb_build_inputs(files, capsys, tmp_path, inputs, opts, words):
+    d, amc, asf = files
+    items = [x.format(tmp=tmp_path, amc=amc) for x in inputs]
+    assert main(["kb", "build", *items, *opts, "-o", str(tmp_path / "kb.h5")]) == 2
+    _one_line_error(capsys, *words)

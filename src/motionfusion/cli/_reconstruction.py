@@ -45,9 +45,14 @@ def _motion_inputs(items, label_column, actor_column):
         info = [{"file": r["file"], "label": r.get(label_column, "") if label_column else "",
                  "actor": r.get(actor_column, "") if actor_column else ""} for r in rows]
         return (load_clip(r) for r in rows), info, len(rows)
+    for opt, val in (("--label-column", label_column), ("--actor-column", actor_column)):
+        if val:
+            raise UserError(f"{opt} reads a column of a clip list (CSV); the inputs here are motion files")
     files = []
     for it in items:
         hits = sorted(glob.glob(it))
+        if not hits and glob.has_magic(it):
+            raise UserError(f"{it}: no file matches this pattern")
         files += hits if hits else [it]
     info = [{"file": f, "label": "", "actor": ""} for f in files]
     return (load_motion(f) for f in files), info, len(files)
