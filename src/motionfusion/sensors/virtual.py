@@ -324,7 +324,7 @@ class ClusterFit:
     filled: np.ndarray
     reference: np.ndarray
 
-    def rigidity(self, tol: float = RIGID_TOL_M) -> dict:
+    def rigidity(self, *, tol: float = RIGID_TOL_M) -> dict:
         """Summary of the fit residual: median and 95th percentile (mm), the fraction of frames
         that are not rigid (RMS residual above ``tol`` or ``stretch`` > 1) and the marker with the
         largest median residual in those frames."""
@@ -578,7 +578,7 @@ def simulate_imu_from_markers(markers, rate: float, groups: dict, *, smooth_hz: 
         idx = [markers.index(lab) for lab in labels]
         f = fit_cluster(markers.positions[:, idx], rate=rate, labels=labels, max_gap_s=max_gap_s,
                         edge_trim_s=edge_trim_s, tol=rigid_tol)
-        rg = f.rigidity(rigid_tol)
+        rg = f.rigidity(tol=rigid_tol)
         fits[name] = rg | {"filled_frames": int(f.filled.sum()), "missing_frames": int(np.isnan(f.p[:, 0]).sum())}
         if rg["fraction_above_tol"] > rigid_fraction:
             warnings.warn(f"marker cluster {name} ({'+'.join(labels)}) is not rigid in {rg['fraction_above_tol']:.0%} "

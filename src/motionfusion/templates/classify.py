@@ -114,7 +114,7 @@ def decide(d: np.ndarray, labels) -> tuple[str, float, str, float]:
     return best, float(d[order[0]]), "", float("inf")
 
 
-def classify(Y, tset: TemplateSet, mask: str | None = None, steps: str | None = None,
+def classify(Y, tset: TemplateSet, *, mask: str | None = None, steps: str | None = None,
              start: int = 0) -> SegmentResult:
     """Label one segment's feature matrix ``Y`` (L × f) by the nearest template."""
     d = distances(Y, tset, mask=mask, steps=steps)
@@ -157,7 +157,7 @@ def classify_whole(Y, tset: TemplateSet, *, mask: str | None = None, steps: str 
     ('wave', True)
     """
     Y = np.asarray(Y, dtype=float)
-    r = classify(Y, tset, mask, steps)
+    r = classify(Y, tset, mask=mask, steps=steps)
     L = Y.shape[0]
     costs = list(tset.costs(strategy=mask))
     too_long = [t.label for t, c in zip(tset.templates, costs) if not np.isfinite(r.costs[t.label]) and L > c.K]
@@ -181,7 +181,7 @@ def classify_segments(F, segments, tset: TemplateSet, *, mask: str | None = None
                       steps: str | None = None) -> list[SegmentResult]:
     """Label the segments ``[(start, stop), …]`` (samples) of a feature stream ``F`` (N × f)."""
     F = np.asarray(F, dtype=float)
-    return [classify(F[s:e], tset, mask, steps, start=s) for s, e in segments]
+    return [classify(F[s:e], tset, mask=mask, steps=steps, start=s) for s, e in segments]
 
 
 def example_distances(Y, tset: TemplateSet, *, mask: str | None = None, steps: str | None = None) -> np.ndarray:
