@@ -466,3 +466,14 @@ def test_kb_build_inputs(files, capsys, tmp_path, inputs, opts, words):
     items = [x.format(tmp=tmp_path, amc=amc) for x in inputs]
     assert main(["kb", "build", *items, *opts, "-o", str(tmp_path / "kb.h5")]) == 2
     _one_line_error(capsys, *words)
+
+
+@pytest.mark.parametrize("opts, words", [
+    (["--asf", "{asf}"], ["--asf", "--skeleton"]),
+    (["--skeleton", "{tmp}/none.bvh"], ["--skeleton", "none.bvh", "no such file"]),
+])
+def test_output_skeleton_options(files, capsys, tmp_path, opts, words):
+    d, amc, asf = files
+    opts = [o.format(asf=asf, tmp=tmp_path) for o in opts]
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh", *opts) == 2
+    _one_line_error(capsys, *words)

@@ -313,7 +313,12 @@ def cmd_reconstruct(a) -> int:
     wanted = kb.sensors[layout]
     sensor_map = _sensor_map(a.sensor_map, layout, wanted) if a.sensor_map else None
     skeleton = None
+    if a.asf and not a.skeleton:
+        raise UserError("--asf names the skeleton of an AMC --skeleton; without --skeleton the output uses the "
+                        "knowledge base's")
     if a.skeleton:
+        if not Path(a.skeleton).exists():
+            raise UserError(f"--skeleton {a.skeleton}: no such file")
         skeleton = load_motion(a.skeleton, asf=a.asf, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up).skeleton
     if amc and (skeleton or kb.skeleton).meta.get("asf") is None:
         raise UserError(f"{a.output}: AMC needs an ASF skeleton and the output's is not one (a BVH rig); write "
