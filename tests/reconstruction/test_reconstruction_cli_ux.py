@@ -477,3 +477,16 @@ def test_output_skeleton_options(files, capsys, tmp_path, opts, words):
     opts = [o.format(asf=asf, tmp=tmp_path) for o in opts]
     assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh", *opts) == 2
     _one_line_error(capsys, *words)
+
+
+def test_six_imus_on_a_four_sensor_layout_say_what_is_unused(files, capsys, tmp_path):
+    """A thesis-ch6 stream (trunk, forearms, shanks, head) on the 4-sensor Tautges layout: forearms and
+    shanks stand in for wrists and ankles (the table says so) and the unused sensors are named."""
+    d, amc, asf = files
+    assert main(["simulate-imu", str(amc), "--asf", str(asf), "--sensors", "thesis-ch6", "-o",
+                 str(tmp_path / "six.h5")]) == 0
+    capsys.readouterr()
+    assert _reconstruct(files, tmp_path / "six.h5", tmp_path / "rec.bvh", "--format", "json") == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)[0]["sensors"] == "wrist_l=forearm_l,wrist_r=forearm_r,ankle_l=shank_l,ankle_r=shank_r"
+    assert "uses 4 of the file's 6 sensors; not used: trunk, head" in cap.err
