@@ -18,10 +18,17 @@ EXAMPLES = {
           "  motionfusion kb build '../shared/data/mocap_bandai_namco_1/*walk*.bvh' -o bandai_walk_kb.h5",
     "reconstruct": "motionfusion reconstruct imu.h5 --db kb.h5 --sensors tautges2011 --features ghat -o motion.bvh\n"
                    "  motionfusion reconstruct imu.h5 --db kb.h5 -o motion.bvh --preview motion.mp4\n"
-                   "  motionfusion reconstruct sub-01_tracksys-imu_motion.tsv --db kb.h5 --features a -o rec.h5",
+                   "  motionfusion reconstruct sub-01_tracksys-imu_motion.tsv --db kb.h5 --features a --mounting estimate "
+                   "-o rec.h5\n"
+                   "  motionfusion reconstruct my_imus.csv --db kb.h5 --sensor-map map.json -o rec.bvh   "
+                   "# map.json: {\"wrist_l\": \"LeftWrist\", …}\n"
+                   "  motionfusion simulate-imu clip.amc --sensors tautges2011 --rest-before 2 --noise 1 -o imu.h5   "
+                   "# test input",
     "evaluate-motion": "motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --format json\n"
                        "  motionfusion evaluate-motion rec.bvh --truth clip.amc --asf HDM_bd.asf --preview cmp.gif\n"
-                       "  motionfusion evaluate-motion rec.h5 --truth omc_motion.tsv --marker-map map.json",
+                       "  motionfusion evaluate-motion rec.h5 --truth omc_motion.tsv --marker-map map.json\n"
+                       "  motionfusion evaluate-motion rec.bvh --truth imu.h5   # simulate-imu's .h5 holds its motion "
+                       "(with any --rest-before)",
 }
 
 
