@@ -338,7 +338,7 @@ def cmd_reconstruct(a) -> int:
         more = [f"--sensors {lay} with {len(ss)}" for lay, ss in kb.sensors.items() if len(ss) > len(wanted)]
         log(f"note: layout {layout} uses {len(names)} of the file's {stream.n_sensors} sensors; not used: "
             f"{', '.join(unused[:8])}{' …' if len(unused) > 8 else ''}"
-            + (f" ({a.db} also holds {', '.join(more)}: --sensors)" if more else ""))
+            + (f" ({a.db} also holds {', '.join(more)} sensors)" if more else ""))
     stream = stream.select(names) if names != stream.names else stream
     if a.mounting == "estimate":
         from ..reconstruction.alignment import align_to_knowledge_base
