@@ -490,3 +490,13 @@ def test_six_imus_on_a_four_sensor_layout_say_what_is_unused(files, capsys, tmp_
     cap = capsys.readouterr()
     assert json.loads(cap.out)[0]["sensors"] == "wrist_l=forearm_l,wrist_r=forearm_r,ankle_l=shank_l,ankle_r=shank_r"
     assert "uses 4 of the file's 6 sensors; not used: trunk, head" in cap.err
+
+
+@pytest.mark.parametrize("key, words", [("shin_l:tip", ["'shin_l'", "body part", "shank_l"]),
+                                        ("shank_l:middle", ["'shank_l:middle'", "NAME:tip"])])
+def test_marker_map_keys_checked_against_the_motion(files, rec, capsys, tmp_path, key, words):
+    (tmp_path / "map.json").write_text(json.dumps({key: "LANK"}))
+    assert main(["evaluate-motion", str(rec), "--truth", str(tmp_path / "lab.c3d"),
+                 "--marker-map", str(tmp_path / "map.json")]) == 2
+    line = _one_line_error(capsys, "--marker-map", *words)
+    assert "--bone-map" not in line  # evaluate-motion has no such option

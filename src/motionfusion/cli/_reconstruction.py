@@ -419,6 +419,21 @@ def _marker_map(path):
     return doc
 
 
+def _check_marker_map_joints(jm, path, motion, motion_path):
+    """Every key of the marker map names a bone or body part of the motion (``NAME`` or ``NAME:tip``)."""
+    from ..bodyparts import PARTS, bone_for
+
+    for key in jm:
+        name, _, where = key.partition(":")
+        if where not in ("", "tip"):
+            raise UserError(f"--marker-map {path}: key {key!r}: expected NAME or NAME:tip (the bone's far end)")
+        try:
+            bone_for(motion.skeleton, name)
+        except KeyError:
+            raise UserError(f"--marker-map {path}: {name!r} is neither a bone of {motion_path} nor a body part "
+                            f"({', '.join(PARTS)})") from None
+
+
 def _compare_durations(pred, truth, motion_path, truth_path):
     """Warn when the two motions last differently (the metrics compare the shorter span only)."""
     d_m, d_t = pred.n_frames / pred.rate, truth.n_frames / truth.rate
@@ -458,6 +473,7 @@ def cmd_evaluate_motion(a) -> int:
         jm = _marker_map(a.marker_map)
     pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
     if markers:
+        _check_marker_map_joints(jm, a.marker_map, pred, a.motion)
         if low.endswith(".c3d"):
             from ..io.c3d import read_c3d
 
