@@ -500,3 +500,23 @@ def test_marker_map_keys_checked_against_the_motion(files, rec, capsys, tmp_path
                  "--marker-map", str(tmp_path / "map.json")]) == 2
     line = _one_line_error(capsys, "--marker-map", *words)
     assert "--bone-map" not in line  # evaluate-motion has no such option
+
+
+def test_force_never_replaces_an_input(files, capsys, tmp_path):
+    import shutil
+
+    from motionfusion.io.formats import load_motion, save_motion
+
+    d, amc, asf = files
+    shutil.copy(d / "imu.h5", tmp_path / "imu.h5")
+    before = (tmp_path / "imu.h5").read_bytes()
+    assert _reconstruct(files, tmp_path / "imu.h5", tmp_path / "imu.h5", "--force") == 2
+    _one_line_error(capsys, "imu.h5", "also an input")
+    assert (tmp_path / "imu.h5").read_bytes() == before
+    # a clip named in a clip list is an input too
+    save_motion(tmp_path / "clip.h5", load_motion(amc, asf=asf))
+    (tmp_path / "clips.csv").write_text("file\nclip.h5\n")
+    before = (tmp_path / "clip.h5").read_bytes()
+    assert main(["kb", "build", str(tmp_path / "clips.csv"), "-o", str(tmp_path / "clip.h5"), "--force"]) == 2
+    _one_line_error(capsys, "clip.h5", "also an input")
+    assert (tmp_path / "clip.h5").read_bytes() == before

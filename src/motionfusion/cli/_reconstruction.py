@@ -50,7 +50,8 @@ def _motion_inputs(items, label_column, actor_column):
         if actor_column and actor_column not in rows[0]:
             raise UserError(f"{items[0]}: no column {actor_column!r} (columns: {', '.join(rows[0])})")
         info = [{"file": r["file"], "label": r.get(label_column, "") if label_column else "",
-                 "actor": r.get(actor_column, "") if actor_column else ""} for r in rows]
+                 "actor": r.get(actor_column, "") if actor_column else "", "path": r.get("path", r["file"])}
+                for r in rows]
         return (load_clip(r) for r in rows), info, len(rows)
     for opt, val in (("--label-column", label_column), ("--actor-column", actor_column)):
         if val:
@@ -61,7 +62,7 @@ def _motion_inputs(items, label_column, actor_column):
         if not hits and glob.has_magic(it):
             raise UserError(f"{it}: no file matches this pattern")
         files += hits if hits else [it]
-    info = [{"file": f, "label": "", "actor": ""} for f in files]
+    info = [{"file": f, "label": "", "actor": "", "path": f} for f in files]
     return (load_motion(f) for f in files), info, len(files)
 
 
@@ -81,6 +82,15 @@ class _logged_warnings:
         for msg in dict.fromkeys(str(w.message) for w in self._caught):
             log(f"warning: {msg}")
         return False
+
+
+def _not_an_input(outputs, inputs) -> None:
+    """An output that names one of the inputs is refused, --force or not (the input would be gone)."""
+    ins = {Path(str(i)).resolve(): str(i) for i in inputs if i}
+    for o in outputs:
+        if o and Path(str(o)).resolve() in ins:
+            raise UserError(f"{o}: this output is also an input ({ins[Path(str(o)).resolve()]}); name another file "
+                            "(--force does not replace inputs)")
 
 
 def _finite_positive(value, option, *, zero_ok=False):
@@ -135,6 +145,7 @@ def cmd_kb(a) -> int:
     check_suffix(a.output, (".h5", ".hdf5"), "the knowledge base (HDF5)")
     check_new([a.output], force=a.force)
     motions, info, n = _motion_inputs(a.inputs, a.label_column, a.actor_column)
+    _not_an_input([a.output], list(a.inputs) + [c["path"] for c in info])
     motions = list(motions)
     with _logged_warnings():  # after the progress bar, which would overwrite them
         kb = KnowledgeBase.from_motions(motions, layouts=layouts, rate=a.kb_rate,
@@ -302,6 +313,7 @@ def cmd_reconstruct(a) -> int:
     if amc:  # the AMC writer adds its ASF beside it
         outputs.append(str(Path(a.output).with_suffix(".asf")))
     check_new(outputs, force=a.force)
+    _not_an_input(outputs, [a.imu_file, a.db, a.skeleton, a.sensor_map, a.asf])
     if a.preview:
         from ..viz.motion import check_video_path
 
