@@ -520,3 +520,15 @@ def test_force_never_replaces_an_input(files, capsys, tmp_path):
     assert main(["kb", "build", str(tmp_path / "clips.csv"), "-o", str(tmp_path / "clip.h5"), "--force"]) == 2
     _one_line_error(capsys, "clip.h5", "also an input")
     assert (tmp_path / "clip.h5").read_bytes() == before
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--sensors", "tautges"], ["--sensors tautges", "not a layout of", "tautges2011"]),
+    (["--sensors", "thesis-ch3"], ["'thesis-ch3'", "kb build --layouts thesis-ch3"]),
+    (["--orient", "vqf"], ["--orient", "--features a uses none"]),
+    (["--orient", "vqf", "--features", "ghat"], ["--orient", "has its own"]),  # the fixture stream has q
+])
+def test_options_that_would_be_ignored_or_mistyped(files, capsys, tmp_path, extra, words):
+    d, _, _ = files
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh", *extra) == 2
+    _one_line_error(capsys, *words)

@@ -305,6 +305,8 @@ def cmd_reconstruct(a) -> int:
     from ..reconstruction.online import ReconstructionParams, reconstruct
     from ..sensors.orientation import METHODS
 
+    orient_given = a.orient is not None
+    a.orient = a.orient or "ours"
     if a.orient not in METHODS:
         raise UserError(f"--orient: unknown orientation filter {a.orient!r}; expected one of {', '.join(METHODS)}")
     check_suffix(a.output, tuple(MOTION_FORMATS), "the reconstructed motion")
@@ -321,8 +323,13 @@ def cmd_reconstruct(a) -> int:
     kb = KnowledgeBase.load(a.db)
     layout = a.sensors
     if layout not in kb.features:
-        raise UserError(f"{a.db}: no features for layout {layout!r} (has {', '.join(kb.features)}); "
-                        f"rebuild with kb build --layouts {layout}")
+        from ..reconstruction.knowledge import LAYOUTS
+        from ..sensors.layouts import PRESETS
+
+        if layout in LAYOUTS or layout in PRESETS or Path(layout).is_file():
+            raise UserError(f"{a.db}: no features for layout {layout!r} (has {', '.join(kb.features)}); "
+                            f"rebuild with kb build --layouts {layout}")
+        raise UserError(f"--sensors {layout}: not a layout of {a.db} (has {', '.join(kb.features)})")
     if a.features not in kb.features[layout]:
         alt = [lay for lay, fs in kb.features.items() if a.features in fs]
         raise UserError(f"--features {a.features}: layout {layout!r} has no {a.features!r} feature (has "
@@ -369,6 +376,9 @@ def cmd_reconstruct(a) -> int:
         log(f"note: {Path(a.imu_file).name} is a recording: its sensors' axes are taken to follow the layout's "
             "(X along the bone, away from the body centre); --mounting estimate finds each sensor's mounting from "
             "the data")
+    if orient_given and (stream.q is not None or a.features not in ("ghat", "orientation")):
+        raise UserError(f"--orient estimates orientations for --features ghat/orientation from a file without "
+                        f"them; {f'--features {a.features} uses none' if a.features not in ('ghat', 'orientation') else 'the file has its own'}")
     if a.features in ("ghat", "orientation") and stream.q is None:
         if stream.gyr is None:
             raise UserError(f"{a.imu_file}: --features {a.features} needs orientations, and the file has no "
@@ -564,8 +574,8 @@ def register(sub, verb) -> None:
                     help="sensor axes: layout = as the layout's (simulated or calibrated streams; default), "
                     "estimate = each real sensor's mounting found from the data (gravity direction, then the "
                     "twist whose samples lie closest to the knowledge base's)")
-    sp.add_argument("--orient", default="ours", help="orientation filter for ghat/orientation without q "
-                    "(ours, vqf, vqf_offline, fusion, madgwick)")
+    sp.add_argument("--orient", default=None, help="orientation filter for ghat/orientation when the file has "
+                    "no orientations (ours, vqf, vqf_offline, fusion, madgwick; default ours)")
     sp.add_argument("--k", type=count_arg, default=64, help="neighbours per sample (default 64)")
     sp.add_argument("--no-graph", action="store_true", help="per-frame nearest neighbours (no neighbourhood graph)")
     sp.add_argument("--synthesis", default="gn", choices=["nn", "average", "gn"])
