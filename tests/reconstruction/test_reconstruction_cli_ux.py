@@ -532,3 +532,12 @@ def test_options_that_would_be_ignored_or_mistyped(files, capsys, tmp_path, extr
     d, _, _ = files
     assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh", *extra) == 2
     _one_line_error(capsys, *words)
+
+
+def test_an_empty_stream(files, capsys, tmp_path):
+    from motionfusion.io.formats import load_imu, save_imu
+
+    d, _, _ = files
+    save_imu(tmp_path / "empty.h5", load_imu(d / "imu.h5")[:0])
+    assert _reconstruct(files, tmp_path / "empty.h5", tmp_path / "rec.bvh") == 2
+    _one_line_error(capsys, "empty.h5", "no samples")

@@ -350,6 +350,8 @@ def cmd_reconstruct(a) -> int:
         raise UserError(f"{a.output}: AMC needs an ASF skeleton and the output's is not one (a BVH rig); write "
                         ".bvh or .h5, or give --skeleton CLIP.amc --asf SKELETON.asf")
     stream = _read_stream(a.imu_file, a.units)
+    if stream.n_samples == 0:
+        raise UserError(f"{a.imu_file}: the stream has no samples")
     names = _matched_sensors(stream, a.imu_file, wanted, sensor_map)
     n_in, rate_in, units = stream.n_samples, stream.rate, _units(stream)
     unused = [n for n in stream.names if n not in names]
