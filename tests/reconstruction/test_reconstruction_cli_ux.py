@@ -63,6 +63,7 @@ def test_kb_build_from_one_short_clip_warns(files, capsys, tmp_path):
     row = json.loads(cap.out)[0]
     assert row["frames"] == 6 and row["clips"] == 1 and row["rate_hz"] == 60  # 12 frames at 120 Hz → 6 at 60
     assert "only 0.10 s of motion" in cap.err and "shorter than the feature window" in cap.err
+    assert "reading clips" in cap.err and "knowledge base:" in cap.err  # both stages show progress
 
 
 # ------------------------------------------------------------------------- damaged knowledge bases

@@ -144,10 +144,12 @@ def cmd_kb(a) -> int:
 
     check_suffix(a.output, (".h5", ".hdf5"), "the knowledge base (HDF5)")
     check_new([a.output], force=a.force)
-    motions, info, n = _motion_inputs(a.inputs, a.label_column, a.actor_column)
-    _not_an_input([a.output], list(a.inputs) + [c["path"] for c in info])
-    motions = list(motions)
-    with _logged_warnings():  # after the progress bar, which would overwrite them
+    from ..progress import track
+
+    with _logged_warnings():  # readers' and the retargeting's warnings, after the progress bars
+        motions, info, n = _motion_inputs(a.inputs, a.label_column, a.actor_column)
+        _not_an_input([a.output], list(a.inputs) + [c["path"] for c in info])
+        motions = list(track(motions, progress=True, total=n, desc="reading clips"))
         kb = KnowledgeBase.from_motions(motions, layouts=layouts, rate=a.kb_rate,
                                         smooth_hz=None if a.smooth_hz <= 0 else a.smooth_hz, clips=info,
                                         progress=True)
