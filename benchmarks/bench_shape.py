@@ -3,7 +3,8 @@
 Bodies: anny adults sampled once by ``motionfusion body sample --seed S`` (phenotypes + local
 changes, NOT on the PCA space), stored as float16 offsets in ``benchmarks/data/anny_bodies.npz``
 (seeds 1–40; ``anny_bodies.json`` lists sex and height). Seeds 1–10 were used to tune the fit's
-options (τ, the mesh → cloud incidence limit); this benchmark reports seeds 11–30 by default
+options (τ, the mesh → cloud incidence limit, the turn prior, view weighting, the full-mesh final
+stage, the side-view segmentation); this benchmark reports seeds 11–30 by default
 (``--seeds`` to change), none of which the options were tuned on; the PCA's own seeds
 (20130/20131) are never sampled.
 
@@ -128,9 +129,18 @@ def main(argv=None) -> int:
     for key, label in names:
         if rows and key in rows[0]:
             print(f"{label:28s} {m(key):7.2f} {m(key, 'std_mm_no_head'):7.2f} {m(key, 'max_mm_no_head'):7.2f}")
-    per_part = {p: float(np.mean([r["fit_mm"]["per_part"][p]["mean_mm"] for r in rows]))
-                for p in rows[0]["fit_mm"]["per_part"]} if rows else {}
+    def parts(key):
+        return {p: float(np.mean([r[key]["per_part"][p]["mean_mm"] for r in rows]))
+                for p in rows[0][key]["per_part"]} if rows and key in rows[0] else {}
+
+    per_part = parts("fit_mm")
     print("per part (fit, mean mm):", {k: round(v, 2) for k, v in per_part.items()})
+    print("per part (PCA floor, mean mm):", {k: round(v, 2) for k, v in parts("floor_mm").items()})
+    if rows and "k4_mm" in rows[0]:
+        print("per part (K=4, mean mm):", {k: round(v, 2) for k, v in parts("k4_mm").items()})
+        d = np.array([r["k4_mm"]["mean_mm_no_head"] - r["fit_mm"]["mean_mm_no_head"] for r in rows])
+        print(f"K=4 - K=2 per body: mean {d.mean():+.2f} mm, sigma {d.std():.2f}, K=4 better on {(d < 0).sum()} of "
+              f"{d.size}; K=4 seconds per fit {np.mean([r['k4_seconds_cpu'] for r in rows]):.2f}")
     sec = float(np.mean([r["seconds_cpu"] for r in rows]))
     print(f"seconds per fit (cpu, one core): mean {sec:.2f}, max {max(r['seconds_cpu'] for r in rows):.2f}; "
           f"wall mean {np.mean([r['seconds_wall'] for r in rows]):.2f}")
@@ -142,7 +152,9 @@ def main(argv=None) -> int:
         "vertex_error_max_mm": m("fit_mm", "max_mm_no_head"),
         "vertex_error_mm_with_head": m("fit_mm", "mean_mm"),
         "pca_floor_mm": m("floor_mm"), "mean_body_mm": m("mean_body_mm"), "point_only_mm": m("point_only_mm"),
-        "k4_mm": m("k4_mm"), "distance_to_floor_mm": m("fit_mm") - m("floor_mm"),
+        "k4_mm": m("k4_mm"), "k4_std_mm": m("k4_mm", "std_mm_no_head"), "k4_max_mm": m("k4_mm", "max_mm_no_head"),
+        "per_part_floor_mm": parts("floor_mm"), "per_part_k4_mm": parts("k4_mm"),
+        "distance_to_floor_mm": m("fit_mm") - m("floor_mm"),
         "seconds_per_fit": sec, "seconds_per_fit_wall": float(np.mean([r["seconds_wall"] for r in rows])),
         "iterations": float(np.mean([r["iterations"] for r in rows])), "per_part_mm": per_part,
         "method": "levenberg-marquardt ICP", "noise": "structured-light", "pose_jitter_deg": 15.0,

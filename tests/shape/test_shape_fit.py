@@ -144,3 +144,47 @@ def test_side_views_keep_the_whole_body(body, scanned4):
         # every visible body part: the near arm reaches towards the camera
         near = V[:, 0] > np.percentile(V[:, 0], 95)
         assert cKDTree(P).query(V[near])[0].mean() < 0.03
+
+
+def _turn_errors_deg(body, r, truth):
+    iz = body.channel_names.index("root.rz")
+    jz = list(truth["channel_names"]).index("root.rz")
+    d = np.degrees(r.poses[:, iz] - truth["poses"][:, jz])
+    return (d + 180.0) % 360.0 - 180.0
+
+
+def test_four_views_are_not_worse_than_two(body, scanned4):
+    """K = 4 (every 90°) on a held-out body is not worse than front/back alone.
+
+    Tolerance: on the tuning bodies (seeds 1-10) the per-body difference K4 - K2 has mean
+    -0.02 mm and sigma 1.0 mm (max +1.4); 2 sigma = 2 mm. Before the side views were segmented
+    whole and the turn was held, K = 4 was 4-80 mm worse on 8 of those 10 bodies."""
+    Vt, sc4 = scanned4
+    sc2 = scan_body(body, rest_vertices=Vt, views=2, noise="structured-light", jitter_deg=15.0, seed=SEED4)
+    r2 = fit_shape(body, views_from_depth(sc2.depth, sc2.intrinsics, sc2.pose, sc2.facing))
+    r4 = fit_shape(body, views_from_depth(sc4.depth, sc4.intrinsics, sc4.pose, sc4.facing))
+    e2 = evaluate_shape(body, r2.phi, Vt)["mean_mm_no_head"]
+    e4 = evaluate_shape(body, r4.phi, Vt)["mean_mm_no_head"]
+    assert e4 < e2 + 2.0
+    # every view keeps its turn: the user's turn is jittered by +-15 deg, the fit finds it to
+    # within half of that (side views drifted by 20-90 deg)
+    assert np.abs(_turn_errors_deg(body, r4, sc4.truth)).max() < 7.5
+    assert np.abs(_turn_errors_deg(body, r2, sc2.truth)).max() < 7.5
+
+
+def test_fit_recovers_a_body_of_the_model(body):
+    """A body on the model's own PCA space (known phi, +-1.5 sigma per component), scanned with
+    structured-light noise: the fit averages the per-pixel noise (sigma_z = 10.4 mm at 2.7 m)
+    down to well under half of it (measured 2.0-3.3 mm on three such bodies; 1.1-1.4 mm noiseless:
+    the decimated mesh and unseen flanks)."""
+    rng = np.random.default_rng(5)
+    phi = body.shape_std * rng.uniform(-1.5, 1.5, body.n_shape)
+    sc = scan_body(body, phi=phi, views=2, noise="structured-light", jitter_deg=15.0, seed=100)
+    r = fit_shape(body, views_from_depth(sc.depth, sc.intrinsics, sc.pose, sc.facing))
+    e = evaluate_shape(body, r.phi, body.shape(phi, mesh="full"))["mean_mm_no_head"]
+    e0 = evaluate_shape(body, None, body.shape(phi, mesh="full"))["mean_mm_no_head"]
+    sigma_z = 1.43e-3 * 2.7 ** 2 * 1000
+    assert e < 0.5 * sigma_z
+    assert e < 0.2 * e0  # measured 0.14 of the mean body's error
+    # the dominant components (stature, girth) are found to a fraction of their spread
+    assert np.all(np.abs(r.phi[:3] - phi[:3]) < 0.3 * body.shape_std[:3])

@@ -87,7 +87,7 @@ def test_kernel_matches_body_model_jacobians(body):
 def test_fast_frame_matches_the_model(body):
     rng = np.random.default_rng(2)
     rig, phi, ch, fr, _ = _params(body, rng)
-    R, t, q, p, axes, piv, sk = body._frame(phi, ch)
+    _, _, _, R, t, q, p, axes, piv, sk = body._frame(phi, ch, "decimated")
     assert np.allclose(fr["R"], R, atol=1e-12) and np.allclose(fr["t"], t, atol=1e-12)
     assert np.allclose(fr["axes"], axes[rig.dof], atol=1e-12)
     rot = rig.dof_rot

@@ -53,17 +53,26 @@ Initialization (§5.2.3): φ = 0, χ_k = the standard pose turned so that the bo
 camera (``facing`` 0°) or away from it (180°), then moved so that the centroid of its visible
 vertices is the centroid of the cloud.
 
-Limitations (measured, ``benchmarks/bench_shape.py``): side views hurt — with K = 4 (every
-90°) the mean error is 9.4 mm against 5.3 mm for front/back only, because in profile the ICP
-often settles on a wrong turn or puts an arm into the torso (a turn prior and a rigid-first
-schedule did not cure it); a 320×240 depth image gives 4–11 mm where 640×480 gives ~5 mm on
-the same bodies.
+Side views (K = 4, every 90°; diagnosed on the tuning seeds 1–10, where K = 4 was 16.4 mm
+against 5.0 mm for K = 2): (1) segmentation kept only part of the body in profile — the near
+arm hides a band of the torso and the far leg is behind a depth jump, and the largest image
+region (a leg and the lower torso) was taken for the person without head and upper torso
+(:mod:`.clouds` now joins the regions in 3-D; 16.4 → 5.35 mm); (2) in profile the torso's turn
+is barely observable and the ICP drifted 20–40° even when started from the true pose (the
+``turn_prior`` from the rough facing holds it: every turn within 5° of the truth); (3) the
+mean-per-view energy gave the data of four views twice the weight against the shape prior,
+and equal view weights counted each side-view point twice (``shape_prior`` scaled by K/2,
+``view_weighting="points"``). With these, K = 4 is 4.48 mm against 4.50 mm for K = 2 on the
+tuning seeds — as good, not better: the remaining error is mostly the torso, whose PCA floor
+alone is 3.5–8 mm on these bodies. A last stage on the full mesh (``final_iterations``)
+brought K = 2 from 5.09 to 4.54 mm. A 320×240 depth image gives 4–11 mm where 640×480 gives
+~5 mm on the same bodies (measured before these changes).
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -107,11 +116,22 @@ class FitOptions:
     robust_scale : float
         Huber scale (m) of the residuals.
     shape_prior, pose_prior : float
-        Weights (m²) of ½Σ(φ_i/σ_i)² and ½Σθ² (non-root rotations, rad).
+        Weights (m²) of ½Σ(φ_i/σ_i)² and ½Σθ² (non-root rotations, rad). Each view's data term
+        is a mean, so the data of K views weighs K; the shape prior is scaled by K/2 so that
+        its balance against the data is the tuned one of two views for any K (without it K = 4
+        halved the prior and fitted noise: 4.75 → 4.59 mm on seeds 1–10).
     turn_prior : float
         Weight (m²/rad²) of ½(ψ_k − ψ_k⁰)² on each view's turn about the vertical (root.rz) from
-        its rough facing. Off by default: on side views (K = 4) it did not stop the arm/turn
-        failures, and on front/back views it biases the turn (the user turns only roughly 180°).
+        its rough facing ψ_k⁰. In profile the torso's turn is barely seen (its narrow side turns
+        about its own axis, the arms can compensate), and without this term side views drifted
+        by 20–40° (seeds 3, 4, 9 of 1–10); with 1e-4 a 15° turn error costs as much as the mean
+        residual (~8 mm) growing by ~0.4 mm, and front/back views, whose turn the data fixes, are
+        not biased by it (K = 2: 4.54 → 4.48 mm, K = 4: 4.95 → 4.75 mm, seeds 1–10).
+    view_weighting : "equal" or "points"
+        Weight of each view's (mean) data term: 1, or K·n_k/Σn with n_k its number of cloud
+        points (the K weights still sum to K). Side views show half the body's surface of a
+        front view, at grazing angles, and equal weights count each of their points twice
+        (K = 4: 4.59 → 4.48 mm on seeds 1–10; K = 2 front/back views have equal counts).
     spacing_factor : float
         A cloud → mesh pair ends at the closest *vertex*, up to about one edge length from the
         closest surface point; its τ is widened by this factor times the vertex's mean edge
@@ -120,6 +140,17 @@ class FitOptions:
         Mesh → cloud pairs only for vertices seen at an incidence below this angle (deg): depth
         sensors lose the surface near silhouettes (edge and grazing dropouts), and vertices there
         would pull the model inside the data's shrunken outline. 90 = every visible vertex.
+    final_iterations : int
+        LM iterations of a last stage on the **full** mesh (13,492 vertices, ~1 cm apart), every
+        visible vertex and every cloud point, after the decimated schedule (0 = none; only when
+        the fit runs on the decimated mesh). The decimated mesh's vertices are ~2 cm apart, so
+        its cloud → mesh pairs end up to a centimetre from the closest surface point (tuned on
+        seeds 1–10: 5.09 → 4.54 mm mean vertex error, +0.4 s).
+    final_gate : float
+        Correspondence gate (m) of that stage.
+    final_m2c_max_angle : float
+        ``m2c_max_angle`` of that stage (deg): at 1 cm spacing the vertices up to 60° still see
+        data.
     method : "lm" or "gd"
     point_only : bool
         No point-to-plane term (d_τ = d_point everywhere).
@@ -136,8 +167,12 @@ class FitOptions:
     shape_prior: float = 5e-7
     pose_prior: float = 5e-5
     spacing_factor: float = 1.0
-    turn_prior: float = 0.0
+    turn_prior: float = 1e-4
     m2c_max_angle: float = 45.0
+    view_weighting: str = "points"
+    final_iterations: int = 4
+    final_gate: float = 0.05
+    final_m2c_max_angle: float = 60.0
     method: str = "lm"
     point_only: bool = False
     both_directions: bool = True
@@ -145,6 +180,8 @@ class FitOptions:
     dofs: tuple = FIT_DOFS
 
     def __post_init__(self):
+        if self.view_weighting not in ("equal", "points"):
+            raise ParameterError(f"view_weighting must be 'equal' or 'points', got {self.view_weighting!r}")
         if self.method not in ("lm", "gd"):
             raise ParameterError(f"method must be 'lm' or 'gd', got {self.method!r}")
         if len(self.gates) != len(self.levels):
@@ -419,7 +456,7 @@ def _prior(theta, rig, K, opt, center):
     (0, except each view's initial turn for ``root.rz``)."""
     R, A = rig.R, rig.A
     d = np.zeros(theta.size)
-    d[:R] = opt.shape_prior / rig.body.shape_std ** 2
+    d[:R] = opt.shape_prior * (K / 2.0) / rig.body.shape_std ** 2  # per two views: see FitOptions
     wp = np.where(rig.is_rot & ~rig.is_root_rot, opt.pose_prior, 0.0)
     wp = np.where(rig.is_yaw, opt.turn_prior, wp)
     for k in range(K):
@@ -472,7 +509,17 @@ def fit_shape(body, views, *, options: FitOptions | None = None, phi0=None, prog
     if not views:
         raise ParameterError("fit_shape: no views")
     with _one_blas_thread():
-        return _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0)
+        r = _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0)
+        if opt.final_iterations > 0 and mesh == "decimated":
+            fin = replace(opt, levels=((None, None, int(opt.final_iterations)),), gates=(opt.final_gate,),
+                          m2c_max_angle=opt.final_m2c_max_angle, final_iterations=0)
+            r2 = _fit_shape(body, views, fin, r.phi, progress, "full", fit_phi, r.poses, r.meta["turn0"])
+            r2.iterations += r.iterations
+            r2.seconds += r.seconds
+            r2.meta["history"] = r.meta["history"] + r2.meta["history"]
+            r2.meta["mesh"] = "decimated, then full"
+            r = r2
+        return r
 
 
 def _one_blas_thread():
@@ -486,14 +533,20 @@ def _one_blas_thread():
     return threadpool_limits(1)
 
 
-def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
+def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None, turn0=None):
+    """One schedule; ``turn0`` (K,) the turn prior's centres (default: the initial turns)."""
     t0 = time.perf_counter()
     rig = _Rig(body, mesh, opt.dofs)
     R, A, K = rig.R, rig.A, len(views)
     phi = np.zeros(R) if phi0 is None else np.asarray(phi0, dtype=float).reshape(R).copy()
     chans = _views_init(rig, views, phi) if chans0 is None else [np.asarray(c, float).copy() for c in chans0]
     theta = np.concatenate([phi] + [c[rig.chan] for c in chans])
-    center = np.where(np.r_[np.zeros(R, bool), np.tile(rig.is_yaw, K)], theta, 0.0)
+    is_turn = np.r_[np.zeros(R, bool), np.tile(rig.is_yaw, K)]
+    center = np.where(is_turn, theta, 0.0)
+    if turn0 is not None:
+        center[is_turn] = np.asarray(turn0, dtype=float)
+    npts = np.array([v.points.shape[0] for v in views], dtype=float)
+    vw = K * npts / npts.sum() if opt.view_weighting == "points" else np.ones(K)
     trees = [cKDTree(v.points) for v in views]
     cams = [_visibility_camera(v.camera_center, v.points) for v in views]
     rng = np.random.default_rng(opt.seed)
@@ -556,7 +609,7 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
                 n1 = p_list[0].size
                 tau[n1:] += opt.spacing_factor * rig.spacing[p[n1:]]
                 plane = (dist <= tau) if not opt.point_only else np.zeros(p.size, bool)
-                pairs.append(_Pairs(p, T, N[p], plane, np.concatenate(wd)))
+                pairs.append(_Pairs(p, T, N[p], plane, vw[k] * np.concatenate(wd)))
             final_pairs = pairs
             # linearize
             Htot = np.zeros((theta.size, theta.size))
@@ -644,9 +697,10 @@ def _fit_shape(body, views, opt, phi0, progress, mesh, fit_phi, chans0=None):
         model=str(body.source),
         meta={"history": history, "n_points": [int(v.points.shape[0]) for v in views],
               "facing_deg": [float(v.facing) for v in views], "median_residual_mm": float(np.median(rr) * 1000.0),
-              "options": {k: getattr(opt, k) for k in ("tau", "robust_scale", "shape_prior", "pose_prior", "method",
+              "options": {k: getattr(opt, k) for k in ("tau", "robust_scale", "shape_prior", "pose_prior", "turn_prior",
+                                                       "view_weighting", "final_iterations", "method",
                                                        "point_only", "both_directions")},
-              "mesh": mesh, "fitted_dofs": list(opt.dofs)})
+              "mesh": mesh, "fitted_dofs": list(opt.dofs), "turn0": center[is_turn].tolist()})
 
 
 def fit_to_vertices(body, targets, *, phi0=None, chans0=None, fit_phi: bool = True, mesh: str = "full",
