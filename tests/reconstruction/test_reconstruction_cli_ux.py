@@ -542,3 +542,14 @@ def test_an_empty_stream(files, capsys, tmp_path):
     save_imu(tmp_path / "empty.h5", load_imu(d / "imu.h5")[:0])
     assert _reconstruct(files, tmp_path / "empty.h5", tmp_path / "rec.bvh") == 2
     _one_line_error(capsys, "empty.h5", "no samples")
+
+
+def test_accelerations_in_g_read_as_m_s2_warn(files, capsys, tmp_path):
+    """A file whose accelerations are in g but declared (or forced) m/s²: its average |a| is ~1, not ~9.8."""
+    imu = _stream_variant(files, tmp_path, "in_g.h5", lambda s: {"acc": s.acc / 9.81})
+    assert _reconstruct(files, imu, tmp_path / "rec.bvh") == 0
+    err = capsys.readouterr().err
+    assert "median |acc|" in err and "are the units right" in err
+    d, _, _ = files
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "ok.bvh") == 0
+    assert "median |acc|" not in capsys.readouterr().err

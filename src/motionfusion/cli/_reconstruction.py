@@ -356,6 +356,12 @@ def cmd_reconstruct(a) -> int:
         raise UserError(f"{a.imu_file}: the stream has no samples")
     names = _matched_sensors(stream, a.imu_file, wanted, sensor_map)
     n_in, rate_in, units = stream.n_samples, stream.rate, _units(stream)
+    if stream.acc is not None and np.isfinite(stream.acc).any():
+        med = float(np.nanmedian(np.linalg.norm(stream.acc[:, [stream.names.index(n) for n in names]], axis=-1)))
+        if not 4.0 < med < 25.0:  # gravity dominates a body-worn accelerometer's average reading
+            log(f"warning: {a.imu_file}: the median |acc| of the layout's sensors is {med:.3g} m/s² (units read: "
+                f"{units}); body-worn accelerometers read ~9.8 m/s² on average — are the units right? "
+                f"(--units ACC=g|mg|m/s^2 for BIDS files)")
     unused = [n for n in stream.names if n not in names]
     if unused:
         more = [f"--sensors {lay} with {len(ss)}" for lay, ss in kb.sensors.items() if len(ss) > len(wanted)]
