@@ -553,3 +553,13 @@ def test_accelerations_in_g_read_as_m_s2_warn(files, capsys, tmp_path):
     d, _, _ = files
     assert _reconstruct(files, d / "imu.h5", tmp_path / "ok.bvh") == 0
     assert "median |acc|" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content, words", [(None, ["clips.csv", "no such clip list"]),
+                                            (b"", ["clips.csv:1", "empty"]),
+                                            (b"\xff\xfe\x00\x01", ["clips.csv", "not a text file"])])
+def test_bad_clip_list_files(files, capsys, tmp_path, content, words):
+    if content is not None:
+        (tmp_path / "clips.csv").write_bytes(content)
+    assert main(["kb", "build", str(tmp_path / "clips.csv"), "-o", str(tmp_path / "kb.h5")]) == 2
+    _one_line_error(capsys, *words)

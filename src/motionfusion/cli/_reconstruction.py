@@ -43,8 +43,17 @@ def _motion_inputs(items, label_column, actor_column):
 
         import csv
 
-        with open(items[0], newline="") as fh:
-            head = next(csv.reader(fh), [])
+        from ..errors import FormatError
+
+        if not Path(items[0]).is_file():
+            raise UserError(f"{items[0]}: no such clip list")
+        try:
+            with open(items[0], newline="") as fh:
+                head = next(csv.reader(fh), [])
+        except UnicodeDecodeError:
+            raise FormatError(items[0], "not a text file; expected a clip list (CSV with a 'file' column)") from None
+        if not head:
+            raise FormatError(items[0], "empty; expected a clip list (CSV with a 'file' column)", 1)
         col = label_column or ("file" if "file" in head else head[0])
         rows = read_clip_list(items[0], col)
         if actor_column and actor_column not in rows[0]:
