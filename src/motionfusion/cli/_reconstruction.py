@@ -363,6 +363,11 @@ def cmd_reconstruct(a) -> int:
     stream = _read_stream(a.imu_file, a.units)
     if stream.n_samples == 0:
         raise UserError(f"{a.imu_file}: the stream has no samples")
+    if orient_given and (stream.q is not None or a.features not in ("ghat", "orientation")):
+        why = (f"--features {a.features} uses none" if a.features not in ("ghat", "orientation")
+               else "the file has its own")
+        raise UserError(f"--orient estimates orientations for --features ghat/orientation from a file without "
+                        f"them; {why}")
     names = _matched_sensors(stream, a.imu_file, wanted, sensor_map)
     n_in, rate_in, units = stream.n_samples, stream.rate, _units(stream)
     if stream.acc is not None and np.isfinite(stream.acc).any():
@@ -395,9 +400,6 @@ def cmd_reconstruct(a) -> int:
         log(f"note: {Path(a.imu_file).name} is a recording: its sensors' axes are taken to follow the layout's "
             "(X along the bone, away from the body centre); --mounting estimate finds each sensor's mounting from "
             "the data")
-    if orient_given and (stream.q is not None or a.features not in ("ghat", "orientation")):
-        raise UserError(f"--orient estimates orientations for --features ghat/orientation from a file without "
-                        f"them; {f'--features {a.features} uses none' if a.features not in ('ghat', 'orientation') else 'the file has its own'}")
     if a.features in ("ghat", "orientation") and stream.q is None:
         if stream.gyr is None:
             raise UserError(f"{a.imu_file}: --features {a.features} needs orientations, and the file has no "
@@ -428,16 +430,16 @@ def cmd_reconstruct(a) -> int:
         log(f"wrote {a.preview}")
     s = res.seconds
     row = {"input": Path(a.imu_file).name, "input_samples": n_in, "input_rate_hz": round(rate_in, 3),
-                  "units": units, "sensors": ",".join(f"{w}={n}" for w, n in zip(wanted, names)),
-                  "mounting": a.mounting,
-                  "frames": res.motion.n_frames, "rate_hz": res.motion.rate,
-                  "duration_s": round(res.motion.n_frames / res.motion.rate, 3), "layout": layout,
-                  "feature": a.features, "graph": not a.no_graph, "synthesis": a.synthesis,
-                  "held_samples": int(np.sum(res.path_length == 0)), "kb_frames": kb.n_frames,
-                  "fps": round(res.fps, 1),
-                  "latency_ms_mean": round(1e3 * float(s.mean()), 3),
-                  "latency_ms_p95": round(1e3 * float(np.percentile(s, 95)), 3),
-                  "lookahead_frames": 0, "median_path_length": float(np.median(res.path_length))}
+           "units": units, "sensors": ",".join(f"{w}={n}" for w, n in zip(wanted, names)),
+           "mounting": a.mounting,
+           "frames": res.motion.n_frames, "rate_hz": res.motion.rate,
+           "duration_s": round(res.motion.n_frames / res.motion.rate, 3), "layout": layout,
+           "feature": a.features, "graph": not a.no_graph, "synthesis": a.synthesis,
+           "held_samples": int(np.sum(res.path_length == 0)), "kb_frames": kb.n_frames,
+           "fps": round(res.fps, 1),
+           "latency_ms_mean": round(1e3 * float(s.mean()), 3),
+           "latency_ms_p95": round(1e3 * float(np.percentile(s, 95)), 3),
+           "lookahead_frames": 0, "median_path_length": float(np.median(res.path_length))}
     # one result: a field/value listing reads better than a 20-column line (csv/json keep the row)
     print_table(kv_rows(row) if a.format == "table" else [row], a.format)
     return 0
