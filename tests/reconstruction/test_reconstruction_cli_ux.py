@@ -563,3 +563,24 @@ def test_bad_clip_list_files(files, capsys, tmp_path, content, words):
         (tmp_path / "clips.csv").write_bytes(content)
     assert main(["kb", "build", str(tmp_path / "clips.csv"), "-o", str(tmp_path / "kb.h5")]) == 2
     _one_line_error(capsys, *words)
+
+
+def test_bvh_unit_describes_the_truth_not_the_motion(files, capsys, tmp_path):
+    """The same truth written in cm and in mm gives the same errors when --bvh-unit says so (the
+    option used to rescale the reconstructed BVH as well)."""
+    from motionfusion.io import bvh
+    from motionfusion.io.formats import load_motion
+
+    d, amc, asf = files
+    assert _reconstruct(files, d / "imu.h5", tmp_path / "rec.bvh") == 0
+    truth = load_motion(amc, asf=asf)
+    bvh.write_bvh(tmp_path / "cm.bvh", truth, unit=0.01)
+    bvh.write_bvh(tmp_path / "mm.bvh", truth, unit=0.001)
+    capsys.readouterr()
+    out = []
+    for name, unit in (("cm.bvh", "0.01"), ("mm.bvh", "0.001")):
+        assert main(["evaluate-motion", str(tmp_path / "rec.bvh"), "--truth", str(tmp_path / name),
+                     "--bvh-unit", unit, "--format", "json"]) == 0
+        out.append(json.loads(capsys.readouterr().out))
+    assert out[0]["joint_position_error_cm"] == pytest.approx(out[1]["joint_position_error_cm"], abs=1e-6)
+    assert 0 < out[0]["joint_position_error_cm"] < 40

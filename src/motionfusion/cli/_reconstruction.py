@@ -514,7 +514,9 @@ def cmd_evaluate_motion(a) -> int:
         if not a.marker_map:
             raise UserError(f"{truth_path}: a marker file needs --marker-map MAP.json ({{\"joint\": \"MARKER\" | [...]}})")
         jm = _marker_map(a.marker_map)
-    pred = load_motion(a.motion, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
+    # --bvh-unit/--bvh-up describe the truth; the motion is read as reconstruct writes it (cm, y up)
+    # unless --motion-bvh-unit says otherwise — one unit for both scaled one of them wrongly
+    pred = load_motion(a.motion, bvh_unit=a.motion_bvh_unit, bvh_up=a.motion_bvh_up)
     if markers:
         _check_marker_map_joints(jm, a.marker_map, pred, a.motion)
         if low.endswith(".c3d"):
@@ -586,8 +588,9 @@ def register(sub, verb) -> None:
                     "still lasts as long as the motion)")
     sp.add_argument("--skeleton", help="motion file whose skeleton the output uses (default: the knowledge base's)")
     sp.add_argument("--asf", help="ASF of an AMC --skeleton")
-    sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH unit")
-    sp.add_argument("--bvh-up", choices=("y", "z"), default="y")
+    sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH unit of a BVH --skeleton "
+                    "(default 0.01; a BVH output is always written in cm, y up)")
+    sp.add_argument("--bvh-up", choices=("y", "z"), default="y", help="up axis of a BVH --skeleton")
     sp.add_argument("--sensor-map", help="JSON {layout sensor: stream sensor} where names do not match")
     sp.add_argument("--units", help="BIDS input: units per channel type overriding metadata and detection, "
                     "e.g. ACC=g")
@@ -609,8 +612,11 @@ def register(sub, verb) -> None:
     sp.add_argument("--truth", required=True, help="true motion (AMC/BVH/h5) or markers (C3D, BIDS)")
     sp.add_argument("--asf", help="ASF of an AMC truth")
     sp.add_argument("--rate", type=float, help="rate of an AMC truth in Hz")
-    sp.add_argument("--bvh-unit", type=float, default=0.01)
-    sp.add_argument("--bvh-up", choices=("y", "z"), default="y")
+    sp.add_argument("--bvh-unit", type=float, default=0.01, help="metres per BVH unit of a BVH truth (default 0.01)")
+    sp.add_argument("--bvh-up", choices=("y", "z"), default="y", help="up axis of a BVH truth (default y)")
+    sp.add_argument("--motion-bvh-unit", type=float, default=0.01,
+                    help="metres per BVH unit of a BVH motion (default 0.01: what reconstruct writes)")
+    sp.add_argument("--motion-bvh-up", choices=("y", "z"), default="y", help="up axis of a BVH motion (default y)")
     sp.add_argument("--marker-map", help="JSON {joint or part[:tip]: marker | [markers]} for marker truth")
     sp.add_argument("--time-offset", type=float, default=0.0, help="seconds added to the motion's times for markers")
     sp.add_argument("--units", help="BIDS marker truth: unit override, e.g. POS=mm")
