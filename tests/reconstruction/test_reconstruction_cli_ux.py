@@ -584,3 +584,14 @@ def test_bvh_unit_describes_the_truth_not_the_motion(files, capsys, tmp_path):
         out.append(json.loads(capsys.readouterr().out))
     assert out[0]["joint_position_error_cm"] == pytest.approx(out[1]["joint_position_error_cm"], abs=1e-6)
     assert 0 < out[0]["joint_position_error_cm"] < 40
+
+
+def test_kb_build_uses_a_file_named_twice_once(files, capsys, tmp_path):
+    from motionfusion.io.formats import load_motion, save_motion
+
+    d, amc, asf = files
+    save_motion(tmp_path / "walk_a.h5", load_motion(amc, asf=asf))
+    assert main(["kb", "build", str(tmp_path / "*.h5"), str(tmp_path / "walk_a.h5"), "--layouts", "tautges2011",
+                 "--format", "json", "-o", str(tmp_path / "kb.out.h5")]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)[0]["clips"] == 1 and "named more than once" in cap.err

@@ -71,6 +71,10 @@ def _motion_inputs(items, label_column, actor_column):
         if not hits and glob.has_magic(it):
             raise UserError(f"{it}: no file matches this pattern")
         files += hits if hits else [it]
+    uniq = list({str(Path(f).resolve()): f for f in reversed(files)}.values())[::-1]  # first mention kept
+    if len(uniq) < len(files):
+        log(f"warning: {len(files) - len(uniq)} file(s) named more than once (overlapping patterns?); each is used once")
+        files = uniq
     info = [{"file": f, "label": "", "actor": "", "path": f} for f in files]
     return (load_motion(f) for f in files), info, len(files)
 
