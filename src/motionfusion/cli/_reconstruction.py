@@ -411,7 +411,7 @@ def cmd_reconstruct(a) -> int:
         from ..sensors.orientation import orient_stream
 
         log(f"estimating orientations with the '{a.orient}' filter")
-        stream = orient_stream(stream, a.orient)
+        stream = orient_stream(stream, method=a.orient)
     if abs(stream.rate - kb.rate) > 1e-9:
         if stream.rate < 0.9 * kb.rate:
             log(f"warning: {a.imu_file} is sampled at {stream.rate:g} Hz and is upsampled to the knowledge base's "
