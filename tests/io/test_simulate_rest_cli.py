@@ -32,7 +32,17 @@ def test_rest_before_prepends_rest_to_stream_and_motion(tmp_path, capsys):
 def test_rest_before_must_be_non_negative(tmp_path, capsys):
     amc = bundled("hdm05", "amc", "HDM_bd_squat1Reps_001_120.amc.gz")
     asf = bundled("hdm05", "asf", "HDM_bd.asf.gz")
-    assert main(["simulate-imu", str(amc), "--asf", str(asf), "--rest-before", "-1", "-o",
-                 str(tmp_path / "x.h5")]) == 2
-    assert "--rest-before" in capsys.readouterr().err
+    for bad in ("-1", "1e9", "nan"):
+        assert main(["simulate-imu", str(amc), "--asf", str(asf), "--rest-before", bad, "-o",
+                     str(tmp_path / "x.h5")]) == 2
+        assert "--rest-before" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_dip6_layout_makes_test_input(tmp_path, capsys):
+    """The 6-IMU layout of the reconstruction is a sensor preset too (simulate-imu --sensors dip6)."""
+    amc = bundled("hdm05", "amc", "HDM_bd_squat1Reps_001_120.amc.gz")
+    asf = bundled("hdm05", "asf", "HDM_bd.asf.gz")
+    assert main(["simulate-imu", str(amc), "--asf", str(asf), "--sensors", "dip6", "--rest-before", "1",
+                 "-o", str(tmp_path / "d.h5")]) == 0
+    assert load_imu(str(tmp_path / "d.h5")).names == ["pelvis", "forearm_l", "forearm_r", "shank_l", "shank_r", "head"]

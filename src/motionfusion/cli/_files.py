@@ -76,6 +76,10 @@ def cmd_convert(a) -> int:
     return 0
 
 
+#: longest rest simulate-imu prepends (s): filters settle in seconds; more only costs memory
+MAX_REST_S = 600.0
+
+
 def cmd_simulate_imu(a) -> int:
     import numpy as np
 
@@ -155,7 +159,9 @@ def cmd_simulate_imu(a) -> int:
         m = load_motion(a.motion, asf=a.asf, rate=a.rate, bvh_unit=a.bvh_unit, bvh_up=a.bvh_up)
         _apply_bone_map(m, a.bone_map)
         if a.rest_before:
-            m = m.with_rest(check_positive("--rest-before", a.rest_before, allow_zero=True))
+            if not 0 <= a.rest_before <= MAX_REST_S:
+                raise UserError(f"--rest-before: expected 0–{MAX_REST_S:g} s of rest, got {a.rest_before:g}")
+            m = m.with_rest(a.rest_before)
         s = simulate_imu(m, a.sensors, smooth_hz=smooth_hz, noise=noise, rng=np.random.default_rng(a.seed),
                          progress=True)
     if s.n_samples > 100_000:

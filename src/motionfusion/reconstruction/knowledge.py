@@ -59,15 +59,7 @@ DEFAULT_WINDOW = (0, 3, 6)  # frames at 60 Hz: now, 50 ms and 100 ms ago
 #: sensor layouts of the reconstruction (names → entries for :func:`motionfusion.sensors.layouts.layout`)
 LAYOUTS = {
     "tautges2011": "tautges2011",  # accelerometers at both wrists and ankles
-    # DIP / TransPose / PIP: forearms (near the wrist), lower legs, head, pelvis
-    "dip6": [
-        {"name": "pelvis", "bone": "pelvis", "along": 0.0, "x": "up"},
-        {"name": "forearm_l", "bone": "forearm_l", "along": 0.8, "x": "bone"},
-        {"name": "forearm_r", "bone": "forearm_r", "along": 0.8, "x": "bone"},
-        {"name": "shank_l", "bone": "shank_l", "along": 0.5, "x": "bone"},
-        {"name": "shank_r", "bone": "shank_r", "along": 0.5, "x": "bone"},
-        {"name": "head", "bone": "head", "along": 0.5, "x": "bone"},
-    ],
+    "dip6": "dip6",  # DIP / TransPose / PIP: pelvis, forearms (near the wrist), lower legs, head
     "thesis-ch6": "thesis-ch6",
 }
 

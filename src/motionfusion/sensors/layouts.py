@@ -24,6 +24,8 @@ Presets
 ``thesis-ch4``  trunk, forearms, upper legs, lower legs (7 sensors, §4.2, Fig. 4.4)
 ``thesis-ch6``  trunk, forearms, lower legs, head (6 sensors, §6.2, Fig. 6.6)
 ``tautges2011`` accelerometers at both wrists and ankles (4 sensors, Tautges et al. 2011)
+``dip6``        the 6 IMUs of DIP, TransPose and PIP: pelvis, forearms (near the wrist), lower
+                legs, head
 
 Custom layouts are JSON files::
 
@@ -79,6 +81,14 @@ PRESETS = {
         ("wrist_r", "forearm_r", 1.0, "bone"),
         ("ankle_l", "shank_l", 1.0, "bone"),
         ("ankle_r", "shank_r", 1.0, "bone"),
+    ],
+    "dip6": [
+        ("pelvis", "pelvis", 0.0, "up"),
+        ("forearm_l", "forearm_l", 0.8, "bone"),
+        ("forearm_r", "forearm_r", 0.8, "bone"),
+        ("shank_l", "shank_l", 0.5, "bone"),
+        ("shank_r", "shank_r", 0.5, "bone"),
+        ("head", "head", 0.5, "bone"),
     ],
 }
 
