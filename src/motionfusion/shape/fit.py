@@ -37,13 +37,15 @@ and visibility are recomputed after every LM step, the model is linearised with 
 Jacobians (eq. 5.9–5.15, the model's exact shape Jacobian including the joints moving with φ;
 normal derivatives neglected, as in eq. 5.12), and the step is accepted only if it lowers the
 energy with the correspondences held fixed. Multi-scale as in the thesis: few correspondences
-first (random subsets of the visible vertices and of the cloud), all of them in the last level.
+first (random subsets of the visible vertices and of the cloud), all of them in the last level,
+then a few iterations on the full mesh (``final_iterations``).
 ``method="gd"`` runs the thesis's conditioned gradient descent instead (the gradient scaled by
 the inverse diagonal of the Gauss–Newton matrix, backtracking line search) on the same energy
-and the same schedule of correspondence updates. Measured (``bench_shape.py
---compare-methods``, 20 held-out bodies): LM 5.3 mm mean vertex error, gradient descent
-10.2 mm, both ≈0.7 s per fit — in 19 ICP iterations the first-order method has not
-converged, and LM's step solves the coupled shape/pose system (13 + 49·K unknowns) exactly.
+and the same schedule of correspondence updates. Measured (``bench_shape.py --seeds 11-30
+--compare-methods``, 20 held-out bodies): LM 5.00 mm mean vertex error (K = 4: 4.66 mm),
+gradient descent 9.8 mm, both ≈0.9 s CPU per fit (K = 4: 1.7 s) — in 23 ICP iterations the
+first-order method has not converged, and LM's step solves the coupled shape/pose system
+(13 + 49·K unknowns) exactly.
 
 Parameters fitted: φ (R = the model's ``n_shape``) and per view the DOFs in :data:`FIT_DOFS`
 (root translation and rotation, spine, neck, clavicles, shoulders, elbows, hips, knees, feet:
@@ -63,8 +65,11 @@ is barely observable and the ICP drifted 20–40° even when started from the tr
 mean-per-view energy gave the data of four views twice the weight against the shape prior,
 and equal view weights counted each side-view point twice (``shape_prior`` scaled by K/2,
 ``view_weighting="points"``). With these, K = 4 is 4.48 mm against 4.50 mm for K = 2 on the
-tuning seeds — as good, not better: the remaining error is mostly the torso, whose PCA floor
-alone is 3.5–8 mm on these bodies. A last stage on the full mesh (``final_iterations``)
+tuning seeds, and 4.66 against 5.00 mm on the held-out seeds 11–30 (better on 13 of 20). The
+remaining error is mostly the torso (9.2 mm, its PCA floor 4.7 mm), which the fit leaves 4–8 mm
+inside the true surface although the residuals at the true shape are unbiased (< 0.5 mm): the
+energy is flat along torso depth (each view has its own root translation) and the noisy
+minimum lies inside. A last stage on the full mesh (``final_iterations``)
 brought K = 2 from 5.09 to 4.54 mm. A 320×240 depth image gives 4–11 mm where 640×480 gives
 ~5 mm on the same bodies (measured before these changes).
 """
