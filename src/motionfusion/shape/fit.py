@@ -67,9 +67,10 @@ and equal view weights counted each side-view point twice (``shape_prior`` scale
 ``view_weighting="points"``). With these, K = 4 is 4.48 mm against 4.50 mm for K = 2 on the
 tuning seeds, and 4.66 against 5.00 mm on the held-out seeds 11–30 (better on 13 of 20). The
 remaining error is mostly the torso (9.2 mm, its PCA floor 4.7 mm), which the fit leaves 4–8 mm
-inside the true surface although the residuals at the true shape are unbiased (< 0.5 mm): the
-energy is flat along torso depth (each view has its own root translation) and the noisy
-minimum lies inside. A last stage on the full mesh (``final_iterations``)
+inside the true surface although the residuals at the true shape are unbiased (< 0.5 mm) and
+a fit started at the PCA floor's φ ends in the same place (seeds 1, 3, 7) — the noisy energy's
+minimum lies inside (noiseless scans: 1–3 mm inside). Not yet explained; restricting cloud →
+mesh pairs to vertices below the sensor's grazing limit did not change it. A last stage on the full mesh (``final_iterations``)
 brought K = 2 from 5.09 to 4.54 mm. A 320×240 depth image gives 4–11 mm where 640×480 gives
 ~5 mm on the same bodies (measured before these changes).
 """
