@@ -220,10 +220,8 @@ class Motion:
 
         Examples
         --------
-        >>> from motionfusion.datasets import bundled
-        >>> from motionfusion.io.asf_amc import read_amc, read_asf
-        >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-        >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+        >>> from motionfusion.datasets import bundled_motion
+        >>> m = bundled_motion("bd", "kickLFront1Reps")
         >>> r = m.with_rest(0.5)
         >>> r.n_frames - m.n_frames, bool((r.channels[:60] == m.channels[0]).all())
         (60, True)

@@ -29,10 +29,8 @@ the compared point sets are aligned by a rotation about the vertical and a trans
 
 Examples
 --------
->>> from motionfusion.datasets import bundled
->>> from motionfusion.io.asf_amc import read_amc, read_asf
->>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
->>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+>>> from motionfusion.datasets import bundled_motion
+>>> m = bundled_motion("bd", "kickLFront1Reps")
 >>> e = motion_errors(m, m)
 >>> e["joint_position_error_cm"], e["sip_error_deg"], e["frames"] == m.n_frames
 (0.0, 0.0, True)
@@ -100,10 +98,9 @@ def root_aligned(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> from motionfusion.datasets import bundled
-    >>> from motionfusion.io.asf_amc import read_amc, read_asf
-    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)   # 161 frames
+    >>> from motionfusion.datasets import bundled_motion
+    >>> m = bundled_motion("bd", "kickLFront1Reps")   # 161 frames
+    >>> sk = m.skeleton
     >>> P, Q = root_aligned(m)
     >>> P.shape, Q.shape, float(np.abs(P[:, 0]).max())               # the pelvis (bone 0) at the origin
     ((161, 31, 3), (161, 31, 4), 0.0)
@@ -245,10 +242,9 @@ def motion_errors(pred: Motion, truth: Motion, *, frames=None) -> dict:
     --------
     A motion against itself 50 ms later (6 frames at 120 Hz):
 
-    >>> from motionfusion.datasets import bundled
-    >>> from motionfusion.io.asf_amc import read_amc, read_asf
-    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)   # 161 frames
+    >>> from motionfusion.datasets import bundled_motion
+    >>> m = bundled_motion("bd", "kickLFront1Reps")   # 161 frames
+    >>> sk = m.skeleton
     >>> e = motion_errors(m[6:], m[:-6])
     >>> round(e["joint_position_error_cm"], 1), round(e["sip_error_deg"], 1), e["frames"], e["same_skeleton"]
     (2.9, 6.8, 155, True)
@@ -399,10 +395,9 @@ def marker_errors(pred: Motion, markers, joint_map: dict, *, time_offset: float 
     Markers on the knees and the head of the motion itself, in a lab turned by 30° and shifted:
 
     >>> from motionfusion.io.c3d import MarkerData
-    >>> from motionfusion.datasets import bundled
-    >>> from motionfusion.io.asf_amc import read_amc, read_asf
-    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)   # 161 frames
+    >>> from motionfusion.datasets import bundled_motion
+    >>> m = bundled_motion("bd", "kickLFront1Reps")   # 161 frames
+    >>> sk = m.skeleton
     >>> Q, P = m.forward_kinematics()
     >>> parts = ["shank_l", "shank_r", "head"]
     >>> from motionfusion.bodyparts import bone_for

@@ -24,10 +24,8 @@ differencing, resampled to the knowledge base's ``rate``; orientations are the e
 
 Examples
 --------
->>> from motionfusion.datasets import bundled
->>> from motionfusion.io.asf_amc import read_amc, read_asf
->>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
->>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+>>> from motionfusion.datasets import bundled_motion
+>>> m = bundled_motion("bd", "kickLFront1Reps")
 >>> kb = KnowledgeBase.from_motions([m], layouts=("tautges2011",), rate=30.0)
 >>> kb.n_frames == len(m.resample(30.0)), sorted(kb.features["tautges2011"])
 (True, ['a', 'ahat', 'ghat'])
@@ -127,10 +125,8 @@ def simulate_layout(motion: Motion, layout_name, *, rate: float, smooth_hz=DEFAU
 
     Examples
     --------
-    >>> from motionfusion.datasets import bundled
-    >>> from motionfusion.io.asf_amc import read_amc, read_asf
-    >>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
-    >>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+    >>> from motionfusion.datasets import bundled_motion
+    >>> m = bundled_motion("bd", "kickLFront1Reps")
     >>> s, specs = simulate_layout(m, "dip6", rate=60.0, lead_in=1.0)
     >>> s.n_samples == len(m.resample(60.0)), [sp.name for sp in specs][:2]
     (True, ['pelvis', 'forearm_l'])

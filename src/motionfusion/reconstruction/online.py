@@ -38,11 +38,9 @@ interpolated).
 
 Examples
 --------
->>> from motionfusion.datasets import bundled
->>> from motionfusion.io.asf_amc import read_amc, read_asf
+>>> from motionfusion.datasets import bundled_motion
 >>> from motionfusion.reconstruction.knowledge import KnowledgeBase, simulate_layout
->>> sk = read_asf(bundled("hdm05", "asf", "HDM_bd.asf.gz"))
->>> m = read_amc(bundled("hdm05", "amc", "HDM_bd_kickLFront1Reps_001_120.amc.gz"), sk)
+>>> m = bundled_motion("bd", "kickLFront1Reps")
 >>> kb = KnowledgeBase.from_motions([m], layouts=("tautges2011",), rate=30.0)
 >>> stream, _ = simulate_layout(m, "tautges2011", rate=30.0)
 >>> res = reconstruct(stream, kb, layout="tautges2011", feature="a", params=ReconstructionParams(k=8))
