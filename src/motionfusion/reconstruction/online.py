@@ -21,7 +21,10 @@ Per incoming sample (causal: nothing after the current sample is used):
      with the backward second difference, ``R_s(t−1)ᵀ[(x_s(t) − 2x_s(t−1) + x_s(t−2))/Δt² + g] =
      a_s(t−1)``, which (the norm being rotation-invariant) is a target point for each sensor; with
      orientations (``ghat``: the filter's up direction; ``orientation``: every sensor's axes in the
-     root sensor's heading frame) the sensors' axes are pulled to the measured ones;
+     root sensor's heading frame) the sensors' axes are pulled to the measured ones. The
+     acceleration part is off by default (``sigma_ctrl=None``): with noisy sensors and 60 Hz
+     it made every variant worse on the tuning fold, since the double difference amplifies
+     the previous poses' errors; the direction part is on;
    * *smoothness prior*: joint accelerations near the neighbours' accelerations (this limits the
      change between consecutive frames that sensor noise would cause).
 
