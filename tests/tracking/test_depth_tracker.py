@@ -116,3 +116,46 @@ def test_real_kinect_upper_bodies(world):
     legs = [PART_NAMES.index("lleg"), PART_NAMES.index("rleg")]
     assert np.all(r.visibility[:, legs] < 0.10)  # reported as not visible (outside the image)
     assert np.all(r.visibility[:, PART_NAMES.index("body")] > 0.10)
+
+
+def test_channel_parts_follow_the_skinning(world):
+    from motionfusion.body.model import PART_NAMES
+    from motionfusion.tracking.tracker import _channel_parts
+
+    body, _ = world
+    names = list(body.skeleton().channel_names)
+    part = dict(zip(names, (PART_NAMES[p] for p in _channel_parts(body, names))))
+    for bone, want in (("root", "body"), ("lowerback", "body"), ("thorax", "body"), ("head", "body"),
+                       ("lhumerus", "larm"), ("lradius", "larm"), ("rhumerus", "rarm"), ("rradius", "rarm"),
+                       ("lfemur", "lleg"), ("ltibia", "lleg"), ("rfemur", "rleg"), ("rfoot", "rleg")):
+        got = {p for n, p in part.items() if n.split(".")[0] == bone}
+        assert got == {want}, (bone, got)
+
+
+@pytest.mark.parametrize("limbs", [0.0, 0.5])
+def test_previous_hypothesis_extrapolates_the_trunk_not_the_limbs(world, recording, monkeypatch, limbs):
+    """The start of the tracked hypothesis: trunk at constant velocity, limbs × ``extrapolate_limbs``."""
+    import motionfusion.tracking.tracker as T
+    from motionfusion.body.model import PART_NAMES
+
+    body, db = world
+    seq = recording.sequence
+    tr = T.Tracker(body, None, db, seq.intrinsics, seq.pose,
+                   options=T.TrackerOptions(mode="opt", extrapolate=0.5, extrapolate_limbs=limbs))
+    starts = []
+    real = T.optimize_pose
+    monkeypatch.setattr(T, "optimize_pose", lambda rig, ch0, *a, **k: (starts.append(np.array(ch0)),
+                                                                        real(rig, ch0, *a, **k))[1])
+    tr.step(seq.frame(0))
+    tr.step(seq.frame(4))
+    p2, p1 = tr.prev2.copy(), tr.prev.copy()
+    starts.clear()
+    tr.step(seq.frame(8))
+    start = starts[0]  # mode "opt": the only hypothesis is the previous one
+    delta = T._wrap_delta(p1 - p2)
+    part = T._channel_parts(body, tr.rig.channel_names)
+    trunk = part == PART_NAMES.index("body")
+    moving = np.abs(delta) > 1e-4
+    assert np.any(moving & trunk) and np.any(moving & ~trunk)  # the test sees motion in both
+    np.testing.assert_allclose(start[trunk], (p1 + 0.5 * delta)[trunk], atol=1e-12)
+    np.testing.assert_allclose(start[~trunk], (p1 + limbs * delta)[~trunk], atol=1e-12)

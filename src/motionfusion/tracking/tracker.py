@@ -11,7 +11,12 @@ Per frame of a :class:`~motionfusion.sensors.depth_sequence.DepthSequence`:
    relative to the head) when the feet are not seen. Headings tried: the one estimated from the
    torso points and, while tracking, the previous frame's; the nearer database pose wins.
 4. **Generative step** (:mod:`.optimize`): local optimization from the previous frame's pose and
-   from the database pose.
+   from the database pose. The previous hypothesis extrapolates the root and trunk at constant
+   velocity (``extrapolate``) but starts the arms and legs where they were (``extrapolate_limbs``
+   = 0): limbs reverse within a few frames (kicks, arm swings), and a limb carried past its turning
+   point — or while occluded, with no data to pull it back — ends in a wrong local minimum (on
+   the tuning takes of the mean body, 3 noise seeds: hand error 135 → 112 mm, joint error
+   68.2 → 59.3 mm).
 5. **Late fusion**: the hypothesis with the lower energy (eq. 6.3) wins; ``winner`` says which.
    A hard frame (winner's energy above ``refine_energy``, e.g. fast arm motion at 30 Hz) gives the
    winner ``refine_iterations`` more Gauss–Newton iterations (chosen on the HDM05 ``tr`` takes of
@@ -58,6 +63,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..body.model import PART_NAMES
 from ..errors import ParameterError
 from ..progress import track as _progress
 from ..sensors.depth_camera import CameraPose, as_pose, look_at
@@ -70,6 +76,7 @@ __all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "Foregroun
            "default_camera_pose"]
 
 WINNERS = ("none", "previous", "database")
+_BODY_PART = PART_NAMES.index("body")
 
 
 @dataclass
@@ -98,7 +105,9 @@ class TrackerOptions:
     lost_energy : float
         Energy (eq. 6.3, m) above which a frame is flagged lost.
     extrapolate : float
-        The previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2)).
+        The previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2)) (root and trunk channels).
+    extrapolate_limbs : float
+        The same factor for the channels of the arms and legs (0 = they start at χ(t−1)).
     refine_energy : float
         Frames whose winner has a higher energy (m) get ``refine_iterations`` more iterations.
     refine_iterations : int
@@ -134,7 +143,8 @@ class TrackerOptions:
     background: np.ndarray | None = None  #: depth of the empty scene (H, W) [m]
     min_nodes: int = 60  #: fewer person grid nodes: failed frame
     lost_energy: float = 0.10  #: energy (eq. 6.3, m) above which a frame is flagged lost
-    extrapolate: float = 0.5  #: the previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2))
+    extrapolate: float = 0.5  #: the previous hypothesis starts at χ(t−1) + this × (χ(t−1) − χ(t−2)) (trunk)
+    extrapolate_limbs: float = 0.0  #: the same for the arm and leg channels (0: they start at χ(t−1))
     refine_energy: float = 0.065  #: frames whose winner has a higher energy [m] get more iterations ...
     refine_iterations: int = 4  #: ... this many (0 = off)
     max_db_distance: float = np.inf  #: while tracking, skip database poses farther than this in feature space [m]
@@ -284,6 +294,26 @@ class TrackResult:
         from ..body.model import PART_NAMES
 
         return [[p for p, v in zip(PART_NAMES, row) if v > threshold] for row in self.visibility]
+
+
+def _channel_parts(body, channel_names) -> np.ndarray:
+    """Per channel the body part (index into ``PART_NAMES``) its bone moves, (C,).
+
+    A bone's part is the part most of the decimated-mesh vertices it dominantly skins carry;
+    bones that skin no vertex take their parent's; the root is the body.
+    """
+    m = body.decimated
+    w = np.asarray(m.skin_weight)
+    dom = np.asarray(m.skin_index)[np.arange(len(w)), np.argmax(w, axis=1)]
+    parts = np.asarray(m.parts)
+    parents = body.skeleton().parents
+    bone_part = np.full(body.n_bones, _BODY_PART, np.int64)
+    for b in range(body.n_bones):  # parents come before their children
+        sel = parts[dom == b]
+        if b == 0:
+            continue
+        bone_part[b] = np.bincount(sel, minlength=len(PART_NAMES)).argmax() if len(sel) else bone_part[parents[b]]
+    return bone_part[[body.bone_index(n.split(".")[0]) for n in channel_names]]
 
 
 def _wrap_delta(d):
@@ -451,6 +481,7 @@ class Tracker:
         self.prev = None  # channels of the last tracked frame
         self.prev2 = None  # and of the one before (constant-velocity start)
         self.prev_front = None
+        self.channel_part = _channel_parts(body, self.rig.channel_names)
         self.segmenter = Foreground(self.intr, self.pose, floor=self.o.floor, floor_distance=self.o.floor_distance,
                                     background=self.o.background, seed=self.o.seed)
         self.rng = np.random.default_rng(self.o.seed)
@@ -575,7 +606,8 @@ class Tracker:
         if o.mode in ("fusion", "opt") and self.prev is not None:
             start = self.prev
             if self.prev2 is not None and o.extrapolate > 0:
-                start = self.prev + o.extrapolate * _wrap_delta(self.prev - self.prev2)
+                k = np.where(self.channel_part == _BODY_PART, o.extrapolate, o.extrapolate_limbs)
+                start = self.prev + k * _wrap_delta(self.prev - self.prev2)
             hyp["previous"] = start
         if not hyp:
             self.prev = self.prev2 = None
