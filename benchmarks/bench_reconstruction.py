@@ -325,7 +325,7 @@ def index_timing(kb, n_queries=300, k=64):
     out = {}
     rng = np.random.default_rng(0)
     for lay, feat in (("tautges2011", "a"), ("tautges2011", "ghat"), ("dip6", "orientation")):
-        X = stack_window(kb.features[lay][feat].astype(np.float64), (0, 3, 6), kb.starts)
+        X = stack_window(kb.features[lay][feat].astype(np.float64), (0, 3, 6), starts=kb.starts)
         Q = X[rng.integers(0, len(X), n_queries)] + rng.normal(0, 0.01, (n_queries, X.shape[1]))
         row = {"dims": int(X.shape[1]), "frames": int(len(X))}
         for name in ("kdtree", "pykdtree", "brute"):

@@ -17,12 +17,12 @@ import pkgutil
 
 import pytest
 
-ROOMS = ("retrieval", "tracking", "evaluation", "templates", "sensors", "features", "shape", "body")
+ROOMS = ("retrieval", "tracking", "evaluation", "templates", "sensors", "features", "shape", "body", "reconstruction")
 
 _POSE = "the camera pose (camera → world), data beside the intrinsics"
 _PHI = "the body shape φ the model is evaluated at (data; None = the mean body)"
 _PHI_CH = "the body shape φ and the channels χ the model is evaluated at (data)"
-_PENDING = "an option, but reconstruction/ (being edited elsewhere) still passes it by position"
+_PENDING = "an option, still passed by position at many call sites (to be converted with them)"
 
 #: qualified name → {parameter: reason}
 POSITIONAL: dict[str, dict[str, str]] = {
@@ -68,6 +68,10 @@ POSITIONAL: dict[str, dict[str, str]] = {
     "motionfusion.sensors.point_cloud.PointCloud.from_depth": {"pose": _POSE},
     "motionfusion.sensors.orientation.estimate_orientation": {"mag": "the magnetometer samples (data)"},
     "motionfusion.sensors.orientation.orient_stream": {"method": _PENDING},
+    "motionfusion.reconstruction.knowledge.KnowledgeBase.prepare": {"skeleton": "the output skeleton the poses are expanded on (data)"},
+    "motionfusion.reconstruction.knowledge.Prepared.build": {"skeleton": "the output skeleton the poses are expanded on (data)"},
+    "motionfusion.reconstruction.online.Reconstructor.step": {"acc_prev": "the previous sample's accelerations (data)",
+                                                             "q_now": "this sample's orientations (data)"},
     "motionfusion.sensors.virtual.simulate_imu": {"sensors": _PENDING},
     "motionfusion.sensors.virtual.marker_frame": {"reference": "the reference marker configuration (data)"},
     "motionfusion.features.segmentation.jumps_from_contacts": {"a_filtered": "the filtered acceleration norm (data)"},

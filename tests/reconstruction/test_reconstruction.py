@@ -113,7 +113,7 @@ def test_sensor_matching():
     assert match_stream_sensors(["pelvis", "lower_arm_left", "lower_arm_right", "lower_leg_left", "lower_leg_right",
                                  "head"], ["pelvis", "forearm_l", "forearm_r", "shank_l", "shank_r", "head"]) \
         == ["pelvis", "lower_arm_left", "lower_arm_right", "lower_leg_left", "lower_leg_right", "head"]
-    assert match_stream_sensors(["a", "b"], ["wrist_l"], {"wrist_l": "b"}) == ["b"]
+    assert match_stream_sensors(["a", "b"], ["wrist_l"], sensor_map={"wrist_l": "b"}) == ["b"]
     with pytest.raises(UnknownNameError):
         match_stream_sensors(["leftThigh"], ["wrist_l"])
 

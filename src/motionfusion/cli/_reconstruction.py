@@ -252,7 +252,7 @@ def _matched_sensors(stream, path, layout_sensors, sensor_map):
     from ..reconstruction.online import match_stream_sensors
 
     try:
-        names = match_stream_sensors(stream.names, layout_sensors, sensor_map)
+        names = match_stream_sensors(stream.names, layout_sensors, sensor_map=sensor_map)
     except UnknownNameError as e:
         raise UserError(f"{path}: {e.args[0] if e.args else e}") from None
     for i, n in enumerate(names):

@@ -101,7 +101,7 @@ def frame_features(stream: ImuStream, feature: str, *, root_forward=(0.0, 0.0, -
     raise ParameterError(f"unknown feature {feature!r}; expected one of {', '.join(FEATURES)}")
 
 
-def stack_window(f: np.ndarray, window, starts=None) -> np.ndarray:
+def stack_window(f: np.ndarray, window, *, starts=None) -> np.ndarray:
     """Stack ``f[t − w]`` for every offset ``w`` of ``window`` (frames), clamped at segment starts.
 
     ``starts`` (M,) optional first frame of every segment (clip) of ``f``; by default one segment.

@@ -208,7 +208,7 @@ class Reconstructor:
         self.P = prepared if prepared is not None else kb.prepare(skeleton)
         self.sk = self.P.skeleton
         self.dt = 1.0 / kb.rate
-        X = stack_window(kb.features[self.layout][feature].astype(np.float64), self.p.window, kb.starts)
+        X = stack_window(kb.features[self.layout][feature].astype(np.float64), self.p.window, starts=kb.starts)
         self.X = X
         if self.p.index not in INDEXES:
             raise ParameterError(f"index: expected one of {', '.join(INDEXES)}, got {self.p.index!r}")
@@ -499,7 +499,7 @@ _PLACE_WORDS = {"wrist": ("wrist", "hand", "forearm", "lowerarm"), "ankle": ("an
                 "head": ("head",), "trunk": ("trunk", "sternum", "chest", "upperback")}
 
 
-def match_stream_sensors(available, wanted, sensor_map=None) -> list[str]:
+def match_stream_sensors(available, wanted, *, sensor_map=None) -> list[str]:
     """For each layout sensor in ``wanted``, the stream sensor of ``available`` at that place.
 
     Order of rules: ``sensor_map`` (layout name → stream name), exact names and the aliases of
@@ -546,7 +546,7 @@ def match_stream_sensors(available, wanted, sensor_map=None) -> list[str]:
 
 
 def _stream_inputs(stream: ImuStream, rec: Reconstructor, sensor_map=None):
-    names = match_stream_sensors(stream.names, rec.sensor_names, sensor_map)
+    names = match_stream_sensors(stream.names, rec.sensor_names, sensor_map=sensor_map)
     s = stream.select(names) if names != stream.names else stream
     if abs(s.rate - rec.kb.rate) > 1e-9:
         s = s.resample(rec.kb.rate)
