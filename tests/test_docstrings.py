@@ -26,7 +26,8 @@ import textwrap
 
 import pytest
 
-ROOMS = ("retrieval", "tracking", "evaluation", "rotations", "timebase", "motion", "skeleton", "features")
+ROOMS = ("retrieval", "tracking", "evaluation", "rotations", "timebase", "motion", "skeleton", "features",
+         "reconstruction")
 #: rooms whose every public callable also has a running example
 EXAMPLE_ROOMS = ("retrieval", "tracking", "evaluation")
 #: (qualified name, check) → reason

@@ -40,7 +40,23 @@ ROOT_SENSOR_NAMES = ("pelvis", "hip", "root", "sacrum", "lower_back")
 
 
 def yaw_quat(psi) -> np.ndarray:
-    """Rotation about +z by ``psi`` (rad), (…, 4)."""
+    """Rotation about +z by ``psi``.
+
+    Parameters
+    ----------
+    psi : float or array_like, shape (…)
+        Angles in radians.
+
+    Returns
+    -------
+    q : ndarray, shape (…, 4)
+        Unit quaternions (w, x, y, z).
+
+    Examples
+    --------
+    >>> yaw_quat(np.pi).round(6).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
     psi = np.asarray(psi, dtype=float)
     out = np.zeros(psi.shape + (4,))
     out[..., 0] = np.cos(psi / 2)
@@ -49,7 +65,25 @@ def yaw_quat(psi) -> np.ndarray:
 
 
 def heading_angle(q, forward_local) -> np.ndarray:
-    """Heading (rad about +z) of the horizontal projection of ``q[forward_local]``; q (…, 4)."""
+    """Heading about +z of the horizontal projection of ``q[forward_local]``.
+
+    Parameters
+    ----------
+    q : array_like, shape (…, 4)
+        Orientations (w, x, y, z), local → world (z up).
+    forward_local : array_like, shape (3,)
+        The forward direction in the local frame.
+
+    Returns
+    -------
+    psi : ndarray, shape (…)
+        Radians, 0 = +x, π/2 = +y.
+
+    Examples
+    --------
+    >>> round(float(heading_angle(yaw_quat(0.3), [1.0, 0.0, 0.0])), 6)
+    0.3
+    """
     f = rot.rotate(q, np.asarray(forward_local, dtype=float))
     return np.arctan2(f[..., 1], f[..., 0])
 
@@ -104,7 +138,25 @@ def frame_features(stream: ImuStream, feature: str, *, root_forward=(0.0, 0.0, -
 def stack_window(f: np.ndarray, window, *, starts=None) -> np.ndarray:
     """Stack ``f[t − w]`` for every offset ``w`` of ``window`` (frames), clamped at segment starts.
 
-    ``starts`` (M,) optional first frame of every segment (clip) of ``f``; by default one segment.
+    Parameters
+    ----------
+    f : array_like, shape (N, d)
+        Per-frame features.
+    window : sequence of int
+        Offsets in frames (0 = the frame itself).
+    starts : array_like of int, shape (M,), optional
+        First frame of every segment (clip) of ``f``; before a segment's first frame its first
+        frame is repeated. Default: one segment.
+
+    Returns
+    -------
+    X : ndarray, shape (N, d · len(window))
+
+    Examples
+    --------
+    >>> f = np.arange(5.0)[:, None]
+    >>> stack_window(f, (0, 2), starts=[0, 3])[:, 1].tolist()
+    [0.0, 0.0, 0.0, 3.0, 3.0]
     """
     f = np.asarray(f)
     N = f.shape[0]

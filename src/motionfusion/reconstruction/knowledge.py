@@ -63,7 +63,29 @@ LAYOUTS = {
 
 
 def layout_entries(name):
-    """What :func:`~motionfusion.sensors.layouts.layout` takes for a layout name, preset or JSON file."""
+    """What :func:`~motionfusion.sensors.layouts.layout` takes for a layout name, preset or JSON file.
+
+    Parameters
+    ----------
+    name : str or list
+        A :data:`LAYOUTS` name, a ``sensors.layouts`` preset, a JSON file ``{"sensors": [...]}``
+        or a list of entries.
+
+    Returns
+    -------
+    entries : str or list
+        A preset name or the list of sensor entries.
+
+    Raises
+    ------
+    FormatError
+        A JSON file without a ``sensors`` list.
+
+    Examples
+    --------
+    >>> layout_entries("dip6"), layout_entries([{"name": "s", "bone": "head"}])
+    ('dip6', [{'name': 's', 'bone': 'head'}])
+    """
     if isinstance(name, (list, tuple)):
         return list(name)
     if name in LAYOUTS:
@@ -78,7 +100,22 @@ def layout_entries(name):
 
 
 def layout_features(names) -> list[str]:
-    """Features a layout supports: the chapter-3 ones always, ``orientation`` with a root (pelvis) sensor."""
+    """Features a layout supports: the chapter-3 ones always, ``orientation`` with a root (pelvis) sensor.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The layout's sensor names.
+
+    Returns
+    -------
+    features : list of str
+
+    Examples
+    --------
+    >>> layout_features(["wrist_l", "wrist_r"]), layout_features(["pelvis", "head"])[-1]
+    (['a', 'ahat', 'ghat'], 'orientation')
+    """
     from .features import ROOT_SENSOR_NAMES
 
     out = ["a", "ahat", "ghat"]
@@ -88,7 +125,23 @@ def layout_features(names) -> list[str]:
 
 
 def rest_forward(skeleton) -> np.ndarray:
-    """World forward direction of the skeleton at rest (``left × up``, as the layouts use)."""
+    """World forward direction of the skeleton at rest (``left × up``, as the layouts use).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+
+    Returns
+    -------
+    forward : ndarray, shape (3,)
+        Unit vector, horizontal.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled_motion
+    >>> rest_forward(bundled_motion().skeleton).round(3).tolist()   # ASF skeletons face +x at rest
+    [1.0, 0.0, 0.0]
+    """
     from ..sensors.layouts import _forward, _rest_frame
 
     return _forward(skeleton, _rest_frame(skeleton)[1])
@@ -162,7 +215,26 @@ def _root_forward_local(motion_skeleton, specs) -> np.ndarray:
 def onto_skeleton(motion: Motion, skeleton) -> Motion:
     """The motion on ``skeleton``: its channels as they are where both rigs have the same channels
     and rest frames (the actors of one data set; BVH position channels stay intact), else
-    :meth:`Motion.retarget`."""
+    :meth:`Motion.retarget`.
+
+    Parameters
+    ----------
+    motion : Motion
+    skeleton : Skeleton
+        The target rig.
+
+    Returns
+    -------
+    motion : Motion
+        On ``skeleton`` (``motion`` itself when it is already on it).
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled_motion
+    >>> m, other = bundled_motion("bd"), bundled_motion("bk", "squat1Reps").skeleton
+    >>> onto_skeleton(m, other).skeleton is other, bool((onto_skeleton(m, other).channels == m.channels).all())
+    (True, True)
+    """
     sk = motion.skeleton
     if skeleton is sk:
         return motion
@@ -174,7 +246,22 @@ def onto_skeleton(motion: Motion, skeleton) -> Motion:
 
 def motion_root(skeleton) -> int:
     """The bone that carries the body's global motion: the pelvis where the rig has a static bone
-    above it (Bandai Namco's ``joint_Root`` stays at the origin while ``Hips`` walks), else bone 0."""
+    above it (Bandai Namco's ``joint_Root`` stays at the origin while ``Hips`` walks), else bone 0.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+
+    Returns
+    -------
+    bone : int
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled_motion
+    >>> motion_root(bundled_motion().skeleton)
+    0
+    """
     from ..bodyparts import bone_for
 
     try:
@@ -206,6 +293,8 @@ class KnowledgeBase:
     layouts : dict
         ``{layout: entries}`` as resolved by ``sensors.layouts.layout``.
     rate, smooth_hz : float
+    meta : dict
+        Provenance (``source`` file after :meth:`load`).
     """
 
     poses: Motion
@@ -413,13 +502,31 @@ class KnowledgeBase:
 
 @dataclass
 class Prepared:
-    """Synthesis data of a knowledge base on one output skeleton (all (N, …) per database frame).
+    """Synthesis data of a knowledge base on one output skeleton (built by :meth:`KnowledgeBase.prepare`).
 
-    ``pos`` joint positions in the frame's heading frame (root above the origin, facing +x),
-    ``vel``/``acc`` joint velocities (m/s) and accelerations (m/s²) in the same frame, ``heading``
-    ψ (rad) of the root bone (:func:`motion_root`; ``q_local`` holds its *world* rotation without
-    heading), ``dpsi`` yaw change from the previous frame, ``droot`` horizontal root displacement
-    from the previous frame (in the previous frame's heading frame), ``q_local`` joint rotations with the root's heading removed.
+    Parameters
+    ----------
+    skeleton : Skeleton
+        The output skeleton (B bones, C channels).
+    channels : ndarray, shape (N, C)
+        Every database frame's pose on it.
+    q_local : ndarray, shape (N, B, 4)
+        Joint rotations in the parent frame; for the root bone (:func:`motion_root`) its *world*
+        rotation with the heading removed.
+    pos : ndarray, shape (N, B, 3)
+        Joint positions in the frame's heading frame (root above the origin, facing +x), m.
+    vel, acc : ndarray, shape (N, B, 3)
+        Joint velocities (m/s) and accelerations (m/s²) in the same frame.
+    heading : ndarray, shape (N,)
+        ψ of the root bone, rad.
+    dpsi : ndarray, shape (N,)
+        Yaw change from the previous frame, rad.
+    droot : ndarray, shape (N, 3)
+        Horizontal root displacement from the previous frame, in the previous frame's heading frame.
+    forward : ndarray, shape (3,)
+        Forward direction in the root bone's frame.
+    root : int
+        The root bone.
     """
 
     skeleton: object

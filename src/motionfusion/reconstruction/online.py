@@ -156,7 +156,21 @@ class ReconstructionParams:
 
 @dataclass
 class ReconstructionResult:
-    """Output of :func:`reconstruct`: the motion, per-sample processing times and lookup facts."""
+    """Output of :func:`reconstruct`: the motion, per-sample processing times and lookup facts.
+
+    Parameters
+    ----------
+    motion : Motion
+        The reconstruction (N frames at the knowledge base's rate).
+    seconds : ndarray, shape (N,)
+        Processing time of every sample (wall clock).
+    path_length : ndarray of int, shape (N,)
+        Length of the best neighbourhood-graph path (1 without the graph).
+    neighbours : ndarray of int, shape (N,)
+        Database frame of the best candidate.
+    meta : dict
+        Layout and feature.
+    """
 
     motion: Motion
     seconds: np.ndarray  # (N,) processing time per sample
@@ -194,6 +208,10 @@ class Reconstructor:
     skeleton : Skeleton, optional
         Output skeleton (default: the knowledge base's); must carry the database's bone names.
     params : ReconstructionParams
+    prepared : Prepared, optional
+        The knowledge base expanded on the output skeleton (reuse it across reconstructors).
+    tree : optional
+        A prebuilt search tree over the windowed features (reused across reconstructors).
     """
 
     def __init__(self, kb: KnowledgeBase, layout: str, feature: str, *, skeleton=None,
@@ -507,6 +525,25 @@ def match_stream_sensors(available, wanted, *, sensor_map=None) -> list[str]:
     (:func:`motionfusion.bodyparts.normalize_name`: side and place word, e.g. Kiel's
     ``leftAnkle`` for ``ankle_l``, ``leftForeArm`` for ``wrist_l`` when no wrist sensor exists).
 
+    Parameters
+    ----------
+    available : sequence of str
+        The stream's sensor names.
+    wanted : sequence of str
+        The layout's sensor names.
+    sensor_map : dict, optional
+        ``{layout sensor: stream sensor}`` taking precedence over the name rules.
+
+    Returns
+    -------
+    names : list of str
+        One stream sensor per layout sensor, in the layout's order.
+
+    Raises
+    ------
+    UnknownNameError
+        A layout sensor with no stream sensor at its place, or a map naming a missing sensor.
+
     Examples
     --------
     >>> match_stream_sensors(["leftForeArm", "rightForeArm", "leftAnkle", "rightAnkle", "leftFoot"],
@@ -604,6 +641,8 @@ def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: s
         Reuse one (its k-d tree and prepared poses); it is reset first.
     sensor_map : dict, optional
         Layout sensor → stream sensor names (:func:`match_stream_sensors`).
+    progress : bool or callable
+        Progress over the samples (:func:`motionfusion.progress.track`).
 
     Returns
     -------
@@ -632,8 +671,35 @@ def reconstruct(stream: ImuStream, kb: KnowledgeBase, *, layout: str, feature: s
 
 
 def mean_pose_motion(kb: KnowledgeBase, n_frames: int, *, skeleton=None, prepared: Prepared | None = None) -> Motion:
-    """The mean-pose baseline: the database's average pose (joint angles averaged, wrapped; the root rotation on the quaternion
-    manifold, root at the mean height, facing +x) in every frame."""
+    """The mean-pose baseline: the database's average pose in every frame.
+
+    Joint angles are averaged (wrapped), the root rotation on the quaternion manifold; the root
+    stands at the mean height, facing +x.
+
+    Parameters
+    ----------
+    kb : KnowledgeBase
+    n_frames : int
+        Frames of the returned motion.
+    skeleton : Skeleton, optional
+        Output skeleton (default: the knowledge base's).
+    prepared : Prepared, optional
+        ``kb`` already expanded on the output skeleton.
+
+    Returns
+    -------
+    motion : Motion
+        ``n_frames`` identical frames at the knowledge base's rate.
+
+    Examples
+    --------
+    >>> from motionfusion.datasets import bundled_motion
+    >>> from motionfusion.reconstruction.knowledge import KnowledgeBase
+    >>> kb = KnowledgeBase.from_motions([bundled_motion()], layouts=("tautges2011",), rate=30.0)
+    >>> m = mean_pose_motion(kb, 5)
+    >>> m.n_frames, bool((m.channels == m.channels[0]).all())
+    (5, True)
+    """
     P = prepared if prepared is not None else kb.prepare(skeleton)
     w = np.full(len(P.q_local), 1.0 / len(P.q_local))
     C = P.channels
