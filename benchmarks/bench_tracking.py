@@ -35,10 +35,16 @@ Tuning: every tracker option was chosen on HDM05 actor ``tr`` takes rendered on 
 and D4 here are the same motions on other bodies; D2 and all second takes were never looked at;
 ``per_sequence`` lists them apart), before the sampled bodies were used:
 Gauss–Newton iterations / samples (speed vs error), the constant-velocity start, the hard-frame
-refinement (0.065 m, 4 iterations). Options measured there and left off: trying the torso heading
+refinement (0.065 m, 4 iterations), and starting the limbs at the previous pose while the trunk keeps
+the constant velocity (``extrapolate_limbs=0``: 68.1 → 62.4 mm on those four takes rendered with 9
+noise seeds — chosen there; the sampled bodies were run only before and after). Options measured there and left off: trying the torso heading
 turned by ±90°/180° in the lookup, a margin for the database hypothesis, a rendered-depth term in
-the late fusion, head-relative lookup features, a gate on the database feature distance. No option
-was tuned on the sampled bodies; the figures below are the first runs on them.
+the late fusion, head-relative lookup features, a gate on the database feature distance, no hand
+label for extrema lower than 0.4 m below the centre (knees), restarting from the database after a
+lost frame. No option was tuned on the sampled bodies.
+
+Diagnostics per sequence: ``extrema_label_correct`` (labelled extrema within 15 cm of their own true
+end effector) and ``extrema_not_effector`` (within 15 cm of none: knees and elbows labelled hands).
 
 ``python benchmarks/bench_tracking.py`` (env: BODIES="4,2,6", FRAMES=120, DB_RATE=120); the last
 line is one JSON object.
@@ -123,6 +129,27 @@ def evaluate(res, rec, body, surface=False):
                             depth=rec.sequence if surface else None, normalize=False)
     nrm = evaluate_tracking(res, rec.joints, q, names, normalize=True)
     return raw, nrm
+
+
+def label_check(res, rec, effector_ids, radius=0.15):
+    """Labelled extrema: (fraction at their own end effector, fraction at no end effector).
+
+    An extremum is "at" an end effector (true head/hand/foot vertex of the rendered pose) within
+    ``radius``; the rest are at another one (left/right or hand/foot swapped).
+    """
+    from motionfusion.tracking.extrema import LABELS
+
+    n = own = none = 0
+    for i in range(res.n_frames):
+        E = rec.vertices[i][effector_ids]  # (5, 3) the true end effectors
+        for k, lb in enumerate(res.extrema_labels[i]):
+            if lb < 0:
+                continue
+            d = np.linalg.norm(E - res.extrema_xyz[i, k], axis=1)
+            n += 1
+            own += bool(d[lb] <= radius and np.argmin(d) == lb)
+            none += bool(d.min() > radius)
+    return (own / n, none / n) if n else (float("nan"), float("nan"))
 
 
 def peers(db, grids):
@@ -256,6 +283,7 @@ def main():
             row["surface_error_q97_mm"] = ev["fusion"][0]["surface_error_q97_mm"]
             row["surface_error_q97_mm_generic"] = ev["generic"][0]["surface_error_q97_mm"]
             row["won_database"] = ev["fusion"][0]["winner_counts"]["database"]
+            row["extrema_label_correct"], row["extrema_not_effector"] = label_check(res["fusion"], rec, db.effector_ids)
             rows.append(row)
             print(f"body {seed} {dname}: fusion {row['joint_error_mm_fusion']:.1f} mm, generic "
                   f"{row['joint_error_mm_generic']:.1f}, db {row['joint_error_mm_db_only']:.1f}, opt "
@@ -302,7 +330,8 @@ def main():
 
     per_diff = {d: {k: mean(k, [r for r in rows if r["difficulty"] == d])
                     for k in ("joint_error_mm_fusion", "joint_error_mm_generic", "joint_error_mm_db_only",
-                              "joint_error_mm_opt_only", "surface_error_q97_mm", "surface_error_q97_mm_generic")}
+                              "joint_error_mm_opt_only", "surface_error_q97_mm", "surface_error_q97_mm_generic",
+                              "extrema_label_correct", "extrema_not_effector")}
                 for d in DIFFICULTIES}
     out = {
         "joint_error_mm": mean("joint_error_mm_fusion"),

@@ -15,8 +15,8 @@ Per frame of a :class:`~motionfusion.sensors.depth_sequence.DepthSequence`:
    velocity (``extrapolate``) but starts the arms and legs where they were (``extrapolate_limbs``
    = 0): limbs reverse within a few frames (kicks, arm swings), and a limb carried past its turning
    point — or while occluded, with no data to pull it back — ends in a wrong local minimum (on
-   the tuning takes of the mean body, 3 noise seeds: hand error 135 → 112 mm, joint error
-   68.2 → 59.3 mm).
+   the tuning takes of the mean body, 9 noise seeds: hand error 141 → 127 mm, joint error
+   68.1 → 62.4 mm).
 5. **Late fusion**: the hypothesis with the lower energy (eq. 6.3) wins; ``winner`` says which.
    A hard frame (winner's energy above ``refine_energy``, e.g. fast arm motion at 30 Hz) gives the
    winner ``refine_iterations`` more Gauss–Newton iterations (chosen on the HDM05 ``tr`` takes of
