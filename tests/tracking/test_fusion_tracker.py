@@ -139,3 +139,26 @@ def test_track_fused_follows_a_held_out_motion(body, hdm05_bd):
     assert len(res.meta["fusion"]["lookup"]) == 8
     assert set(res.meta["fusion"]["lookup"]) <= {"depth", "inertial"}
     assert res.mode == "fusion-hybrid+orientation"
+
+
+def test_fusion_tracker_starts_where_the_depth_tracker_does(body, hdm05_bd, monkeypatch):
+    """The fused tracker's tracked hypothesis starts by the depth tracker's rule (trunk
+    extrapolated, limbs as they were: ``tracker.start_pose``), with the depth tracker's options."""
+    import motionfusion.tracking.fusion as Fu
+    from motionfusion.tracking.tracker import TrackerOptions
+
+    calls = []
+    real = Fu.start_pose
+    monkeypatch.setattr(Fu, "start_pose", lambda *a, **k: (calls.append(k), real(*a, **k))[1])
+    db = build_posedb(_clips(), body, None, rate=15.0)
+    bm = retarget(hdm05_bd[1], body)
+    ch = bm.channels[60:60 + 3 * 4:4]
+    yaw, root = ch[0, body.channel_names.index("root.rz")], ch[0, :3]
+    cam = look_at([root[0] + 3.0 * np.cos(yaw), root[1] + 3.0 * np.sin(yaw), 1.1], [root[0], root[1], 0.95])
+    depth = np.stack([render_depth(body.pose(None, c).vertices, body.decimated.faces, INTR, cam,
+                                   cull_backfaces=True)[0] for c in ch])
+    seq = DepthSequence(depth, INTR, rate=30.0, pose=cam)
+    q = pose_sensor_orientations(body, None, ch)
+    opts = fusion_options(mode="both", tracker=TrackerOptions(floor=None, extrapolate=0.5, extrapolate_limbs=0.25))
+    track_fused(seq, body, None, db, q, options=opts, calibration_pose=bm.channels[60], q_calibration=q[0])
+    assert calls and all(c == {"trunk": 0.5, "limbs": 0.25} for c in calls)

@@ -30,7 +30,7 @@ _ATTRS = {
                 "frame_grid"],
     "posedb": ["PoseDatabase", "build_posedb", "write_posedb", "read_posedb", "effector_vertices"],
     "optimize": ["OptimOptions", "BodyRig", "optimize_pose", "active_channels", "DEFAULT_ACTIVE_BONES"],
-    "tracker": ["TrackerOptions", "Tracker", "TrackResult", "track", "WINNERS"],
+    "tracker": ["TrackerOptions", "Tracker", "TrackResult", "track", "WINNERS", "start_pose"],
     "io": ["write_track", "read_track"],
     "visibility": ["DEFAULT_TAU3", "Visibility", "bone_parts", "part_channels", "part_active_channels",
                    "visible_parts", "triangle_part_visibility", "render_visibility"],

@@ -60,7 +60,7 @@ from .inertial import (DEFAULT_TAU1, DEFAULT_TAU2, InertialIndex, extrema_reliab
                        inertial_features, orientation_discrepancy, relative_orientations, select_lookup, sensor_order)
 from .optimize import FrameData, OptimOptions, OptimResult, optimize_pose, part_visibility, visible_samples
 from .posedb import PoseDatabase
-from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult, _wrap_delta
+from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult, start_pose
 from .visibility import DEFAULT_TAU3, part_active_channels
 
 __all__ = ["FUSION_MODES", "LOOKUPS", "FusionOptions", "FusionFrame", "SensorRig", "orientation_term",
@@ -572,11 +572,9 @@ class FusionTracker:
         hyp = {}
         if chi_db is not None:
             hyp["database"] = chi_db
-        if self.prev is not None:  # constant-velocity start, as the depth tracker
-            start = self.prev
-            if self.prev2 is not None and o.tracker.extrapolate > 0:
-                start = self.prev + o.tracker.extrapolate * _wrap_delta(self.prev - self.prev2)
-            hyp["previous"] = start
+        if self.prev is not None:  # the depth tracker's start: trunk extrapolated, limbs as they were
+            hyp["previous"] = start_pose(self.prev, self.prev2, self.base.channel_part, trunk=o.tracker.extrapolate,
+                                         limbs=o.tracker.extrapolate_limbs)
         if not hyp:
             self.prev = self.prev2 = None
             return b._failed(t_start, ex), info

@@ -296,6 +296,38 @@ class TrackResult:
         return [[p for p, v in zip(PART_NAMES, row) if v > threshold] for row in self.visibility]
 
 
+def start_pose(prev, prev2, channel_part, *, trunk: float, limbs: float) -> np.ndarray:
+    """Start of the tracked hypothesis: χ(t−1) + k·Δχ, k = ``trunk`` for the trunk's channels and
+    ``limbs`` for the arms' and legs' (limbs reverse within a few frames; extrapolated they
+    overshoot their turning point). The depth and the fusion tracker both start here.
+
+    Parameters
+    ----------
+    prev, prev2 : ndarray, shape (C,)
+        The poses of the last two frames (``prev2`` None: no velocity yet).
+    channel_part : ndarray of int, shape (C,)
+        Body part of every channel (:data:`motionfusion.body.model.PART_NAMES`; "body" = trunk).
+    trunk, limbs : float
+        Fractions of the last frame-to-frame change added (0: start at χ(t−1)); ``trunk`` 0
+        switches extrapolation off.
+
+    Returns
+    -------
+    start : ndarray, shape (C,)
+
+    Examples
+    --------
+    >>> from motionfusion.body.model import PART_NAMES
+    >>> part = np.array([PART_NAMES.index("body"), PART_NAMES.index("body") + 1])
+    >>> start_pose(np.array([1.0, 1.0]), np.array([0.0, 0.0]), part, trunk=0.5, limbs=0.0).tolist()
+    [1.5, 1.0]
+    """
+    if prev2 is None or trunk <= 0:
+        return prev
+    k = np.where(np.asarray(channel_part) == _BODY_PART, trunk, limbs)
+    return prev + k * _wrap_delta(prev - prev2)
+
+
 def _channel_parts(body, channel_names) -> np.ndarray:
     """Per channel the body part (index into ``PART_NAMES``) its bone moves, (C,).
 
@@ -604,11 +636,8 @@ class Tracker:
                 if self.prev is None:
                     ex.labels = lk[3]
         if o.mode in ("fusion", "opt") and self.prev is not None:
-            start = self.prev
-            if self.prev2 is not None and o.extrapolate > 0:
-                k = np.where(self.channel_part == _BODY_PART, o.extrapolate, o.extrapolate_limbs)
-                start = self.prev + k * _wrap_delta(self.prev - self.prev2)
-            hyp["previous"] = start
+            hyp["previous"] = start_pose(self.prev, self.prev2, self.channel_part, trunk=o.extrapolate,
+                                         limbs=o.extrapolate_limbs)
         if not hyp:
             self.prev = self.prev2 = None
             return self._failed(t0, ex)
