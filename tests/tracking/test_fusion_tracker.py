@@ -115,20 +115,26 @@ def _clips(cls="kickLFront1Reps", actors=("bk", "dg", "mm", "tr")):
             if r["hdm05_class"] == cls and r["actor"] in actors]
 
 
-def test_track_fused_follows_a_held_out_motion(body, hdm05_bd):
-    """8 frames of actor bd's kick, database from the other actors' kicks (bd held out), exact IMUs;
-    the fused tracker stays within a few centimetres of the truth and reports which lookup won."""
-    from motionfusion.tracking.tracker import TrackerOptions
-
+def _kick_sequence(body, hdm05_bd, n):
+    """Database of the other actors' kicks, ``n`` frames (every 4th) of bd's kick on the body seen
+    from 3 m in front, and the exact IMU orientations."""
     db = build_posedb(_clips(), body, None, rate=15.0)
     bm = retarget(hdm05_bd[1], body)
-    ch = bm.channels[60:60 + 8 * 4:4]
+    ch = bm.channels[60:60 + n * 4:4]
     yaw, root = ch[0, body.channel_names.index("root.rz")], ch[0, :3]
     cam = look_at([root[0] + 3.0 * np.cos(yaw), root[1] + 3.0 * np.sin(yaw), 1.1], [root[0], root[1], 0.95])
     depth = np.stack([render_depth(body.pose(None, c).vertices, body.decimated.faces, INTR, cam,
                                    cull_backfaces=True)[0] for c in ch])
     seq = DepthSequence(depth, INTR, rate=30.0, pose=cam)
-    q = pose_sensor_orientations(body, None, ch)
+    return db, bm, ch, seq, pose_sensor_orientations(body, None, ch)
+
+
+def test_track_fused_follows_a_held_out_motion(body, hdm05_bd):
+    """8 frames of actor bd's kick, database from the other actors' kicks (bd held out), exact IMUs;
+    the fused tracker stays within a few centimetres of the truth and reports which lookup won."""
+    from motionfusion.tracking.tracker import TrackerOptions
+
+    db, bm, ch, seq, q = _kick_sequence(body, hdm05_bd, 8)
     opts = fusion_options(mode="both", tracker=TrackerOptions(floor=None))
     res = track_fused(seq, body, None, db, q, options=opts, calibration_pose=bm.channels[60], q_calibration=q[0])
     J = body.pose(None, ch).joint_positions
@@ -150,15 +156,7 @@ def test_fusion_tracker_starts_where_the_depth_tracker_does(body, hdm05_bd, monk
     calls = []
     real = Fu.start_pose
     monkeypatch.setattr(Fu, "start_pose", lambda *a, **k: (calls.append(k), real(*a, **k))[1])
-    db = build_posedb(_clips(), body, None, rate=15.0)
-    bm = retarget(hdm05_bd[1], body)
-    ch = bm.channels[60:60 + 3 * 4:4]
-    yaw, root = ch[0, body.channel_names.index("root.rz")], ch[0, :3]
-    cam = look_at([root[0] + 3.0 * np.cos(yaw), root[1] + 3.0 * np.sin(yaw), 1.1], [root[0], root[1], 0.95])
-    depth = np.stack([render_depth(body.pose(None, c).vertices, body.decimated.faces, INTR, cam,
-                                   cull_backfaces=True)[0] for c in ch])
-    seq = DepthSequence(depth, INTR, rate=30.0, pose=cam)
-    q = pose_sensor_orientations(body, None, ch)
+    db, bm, ch, seq, q = _kick_sequence(body, hdm05_bd, 3)
     opts = fusion_options(mode="both", tracker=TrackerOptions(floor=None, extrapolate=0.5, extrapolate_limbs=0.25))
     track_fused(seq, body, None, db, q, options=opts, calibration_pose=bm.channels[60], q_calibration=q[0])
     assert calls and all(c == {"trunk": 0.5, "limbs": 0.25} for c in calls)
