@@ -67,7 +67,6 @@ POSITIONAL: dict[str, dict[str, str]] = {
     "motionfusion.sensors.depth.floor_mask": {"pose": _POSE},
     "motionfusion.sensors.point_cloud.PointCloud.from_depth": {"pose": _POSE},
     "motionfusion.sensors.orientation.estimate_orientation": {"mag": "the magnetometer samples (data)"},
-    "motionfusion.sensors.orientation.orient_stream": {"method": _PENDING},
     "motionfusion.reconstruction.knowledge.KnowledgeBase.prepare": {"skeleton": "the output skeleton the poses are expanded on (data)"},
     "motionfusion.reconstruction.knowledge.Prepared.build": {"skeleton": "the output skeleton the poses are expanded on (data)"},
     "motionfusion.reconstruction.online.Reconstructor.step": {"acc_prev": "the previous sample's accelerations (data)",

@@ -264,11 +264,11 @@ def test_orient_stream_multi_sensor():
     parts = [_static(q, n=3000, seed=i) for i, q in enumerate(q0)]
     s = ImuStream(names=["a", "b"], rate=100.0, acc=np.stack([p[0] for p in parts], 1),
                   gyr=np.stack([p[1] for p in parts], 1), mag=np.stack([p[2] for p in parts], 1))
-    o = orient_stream(s, "ours")
+    o = orient_stream(s, method="ours")
     assert o.q.shape == (3000, 2, 4) and o.frame == "ENU" and o.meta["orientation_method"] == "ours"
     for j in range(2):
         assert np.degrees(rot.angle_between(o.q[-1, j], q0[j])) < 1.0
-    o6 = orient_stream(s, "vqf", use_mag=False)
+    o6 = orient_stream(s, method="vqf", use_mag=False)
     assert o6.meta["orientation_6d"]
     with pytest.raises(ValueError, match="needs acc and gyr"):
         orient_stream(ImuStream(names=["a"], rate=100.0, acc=s.acc[:, :1]))
@@ -327,7 +327,7 @@ def test_body_worn_sanity_on_real_imus(qmt, tmp_path):
     """16 real body-worn IMUs, 6-D, 100 s. Measured: worst segment's median rest inclination
     0.58° (VQF 0.39°), worst neighbour drift at rest 10.2°/min (VQF 5.6°/min); bounds 2° and
     15°/min."""
-    o = orient_stream(qmt, "ours")
+    o = orient_stream(qmt, method="ours")
     chk = body_sanity(o)
     inc = chk["rest_inclination"]
     assert len(inc) == 16 and min(v["n"] for v in inc.values()) > 500
@@ -352,8 +352,8 @@ def test_body_worn_drift_detects_gyro_bias(qmt):
     s.gyr[:, j, 2] += np.radians(0.5)
     pairs = [("foot_left", "lower_leg_left"), ("lower_leg_left", "upper_leg_left")]
     sub = s.select(["foot_left", "lower_leg_left", "upper_leg_left"])
-    ours = neighbour_rest_drift(orient_stream(sub, "ours"), pairs)
-    raw = neighbour_rest_drift(orient_stream(sub, "ours", acc_noise=1e6, rest_gyr_th=1e-9,
+    ours = neighbour_rest_drift(orient_stream(sub, method="ours"), pairs)
+    raw = neighbour_rest_drift(orient_stream(sub, method="ours", acc_noise=1e6, rest_gyr_th=1e-9,
                                              bias_init_sigma=1e-9), pairs)
     assert max(v["max_deg_per_min"] for v in raw.values()) > 25.0
     assert max(v["max_deg_per_min"] for v in ours.values()) < 15.0

@@ -112,7 +112,7 @@ def test_virtual_imus_30hz_close_to_120hz():
             s = simulate_imu(read_amc(fn, sk).resample(rate), "thesis-ch6", noise=NoiseModel(),
                              rng=np.random.default_rng(0))
             up_t = rotate(conjugate(s.q), z)
-            up_e = rotate(conjugate(orient_stream(s, "ours", use_mag=True).q), z)
+            up_e = rotate(conjugate(orient_stream(s, method="ours", use_mag=True).q), z)
             ang = np.degrees(np.arccos(np.clip((up_t * up_e).sum(-1), -1, 1)))
             e.append(np.nanmean(ang[len(ang) // 3:]))
         err[rate] = float(np.mean(e))

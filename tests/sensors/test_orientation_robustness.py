@@ -109,7 +109,7 @@ def test_orient_stream_warning_names_the_sensor():
     s = ImuStream(names=["wrist", "ankle"], rate=100.0, acc=acc, gyr=np.zeros((n, 2, 3)))
     for method in ("ours", "vqf"):
         with pytest.warns(ImplausibleSampleWarning, match="sensor 'ankle': .*acc: 1 sample"):
-            o = orient_stream(s, method)
+            o = orient_stream(s, method=method)
         assert np.isfinite(o.q).all()
 
 

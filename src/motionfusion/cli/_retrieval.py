@@ -80,7 +80,7 @@ def _query_features(db, path, asf):
             from ..sensors.orientation import orient_stream
 
             log(f"{path}: no orientations in the query; estimating them (orient_stream, method 'ours')")
-            s = orient_stream(s, "ours", t=s.t)
+            s = orient_stream(s, method="ours", t=s.t)
         if s.rate != db.rate:
             s = s.resample(db.rate)
         return stream_features(s)

@@ -45,7 +45,7 @@ def orient_file(in_path, out_path, *, method: str = "ours", force: bool = False,
     p = dict(params)
     if method == "ours" and str(in_path).lower().endswith((".hdf5", ".h5")) and is_broad(in_path):
         p = {**BROAD_SENSOR_PARAMS, **p}
-    out = orient_stream(stream, method, t=t, use_mag=use_mag, **p)
+    out = orient_stream(stream, method=method, t=t, use_mag=use_mag, **p)
     out.meta["orientation_params"] = p
     if t is not None:
         out.meta["time_stamps_irregular"] = bool(np.ptp(np.diff(t)) > 1e-3 * np.median(np.diff(t))) if len(t) > 2 else False
@@ -140,7 +140,7 @@ def evaluate_body_worn(path, *, methods=("ours", "vqf"), out_dir=None, force: bo
     rows, results = [], {}
     for m in methods:
         t0 = time.perf_counter()
-        o = orient_stream(stream, m, use_mag=False, **params.get(m, {}))
+        o = orient_stream(stream, method=m, use_mag=False, **params.get(m, {}))
         dt = time.perf_counter() - t0
         chk = body_sanity(o)
         results[m] = (o, chk)

@@ -190,7 +190,7 @@ def simulate_layout(motion: Motion, layout_name, *, rate: float, smooth_hz=DEFAU
     if estimate:
         from ..sensors.orientation import orient_stream
 
-        s = orient_stream(s, estimate)
+        s = orient_stream(s, method=estimate)
     if abs(s.rate - rate) > 1e-9:
         s = s.resample(rate)
     if lead_in:

@@ -142,7 +142,7 @@ def clip_stream(motion: Motion, sensors, *, rate: float = DEFAULT_RATE, smooth_h
     if estimate_orientation:
         from ..sensors.orientation import orient_stream
 
-        s = orient_stream(s, estimate_orientation)
+        s = orient_stream(s, method=estimate_orientation)
     if abs(rate - src.rate) > 1e-9:
         s = s.resample(rate)
     return s

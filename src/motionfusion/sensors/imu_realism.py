@@ -90,7 +90,7 @@ def realistic_imu(motion, *, sensors="thesis-ch6", noise: NoiseModel | None = No
     exact = simulate_imu(motion, sensors, smooth_hz=smooth_hz, earth_field=field)
     model = NoiseModel() if noise is None else noise
     noisy = model.apply(exact, rng if rng is not None else np.random.default_rng(0))
-    est = orient_stream(noisy, method, use_mag=use_mag)
+    est = orient_stream(noisy, method=method, use_mag=use_mag)
     meta = dict(est.meta)
     meta.update({"realism": "simulate_imu + NoiseModel + orient_stream", "earth_yaw_rad": float(earth_yaw),
                  "orientation_method": method})

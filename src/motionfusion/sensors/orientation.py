@@ -786,7 +786,7 @@ def estimate_orientation(acc, gyr, mag=None, *, rate=None, t=None, method: str =
     return (q, info) if return_info else q
 
 
-def orient_stream(stream: ImuStream, method: str = "ours", *, t=None, use_mag: bool = True,
+def orient_stream(stream: ImuStream, *, method: str = "ours", t=None, use_mag: bool = True,
                   **params) -> ImuStream:
     """Run :func:`estimate_orientation` on every sensor of an :class:`ImuStream`.
 
@@ -818,7 +818,7 @@ def orient_stream(stream: ImuStream, method: str = "ours", *, t=None, use_mag: b
     >>> n = 500
     >>> s = ImuStream(names=["a", "b"], rate=100.0, acc=np.tile([0, 0, 9.81], (n, 2, 1)),
     ...               gyr=np.zeros((n, 2, 3)))
-    >>> o = orient_stream(s, "ours")
+    >>> o = orient_stream(s, method="ours")
     >>> o.q.shape, o.frame, o.meta["orientation_6d"]
     ((500, 2, 4), 'ENU', True)
     """
