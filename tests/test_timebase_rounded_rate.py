@@ -7,7 +7,7 @@ lives in :func:`motionfusion.timebase.resample_grid`, so every stream gets it.
 import numpy as np
 import pytest
 
-from conftest import SHARED, needs_shared
+from conftest import SHARED
 from motionfusion.sensors.depth_camera import KINECT_V1_320x240
 from motionfusion.sensors.depth_sequence import DepthSequence
 from motionfusion.sensors.imu import ImuStream
@@ -55,12 +55,29 @@ def test_motion_at_a_rounded_rate_keeps_its_last_frame(hdm05_bd):
     assert rt.n_frames == m.n_frames and rt.t[0] == 2.0
 
 
-@needs_shared
+def test_bvh_with_a_rounded_frame_time_resampled_to_30_hz_keeps_its_last_frame(hdm05_bd, tmp_path):
+    """A BVH written with ``Frame Time: 0.0333333`` (as Bandai Namco's) read back and resampled."""
+    from motionfusion.io import read_bvh
+    from motionfusion.io.bvh import write_bvh
+
+    _, m = hdm05_bd
+    m = type(m)(m.skeleton, m.channels[:97], rate=30.0)
+    p = tmp_path / "rounded.bvh"
+    write_bvh(p, m)
+    text = p.read_text().splitlines()
+    k = next(i for i, line in enumerate(text) if line.startswith("Frame Time:"))
+    text[k] = f"Frame Time: {FRAME_TIME}"
+    p.write_text("\n".join(text) + "\n")
+    r = read_bvh(p)
+    assert abs(r.rate - 30.00003) < 1e-4
+    _check_motion(r)
+
+
+@pytest.mark.skipif(not BANDAI.is_file(),
+                    reason="the Bandai Namco BVH set (../shared/data/mocap_bandai_namco_1) is not present")
 def test_bandai_bvh_resampled_to_30_hz_keeps_its_last_frame():
     from motionfusion.io import read_bvh
 
-    if not BANDAI.is_file():
-        pytest.skip(f"{BANDAI} not present")
     m = read_bvh(BANDAI)
     assert abs(m.rate - 30.00003) < 1e-4
     _check_motion(m)

@@ -13,9 +13,16 @@ def test_absurd_sigma_is_refused_and_the_limit_is_still_a_human():
         parse_shape("99", body)
     with pytest.raises(ParameterError, match="standard deviations"):
         parse_shape(f"0,-{MAX_SHAPE_SIGMA + 0.5}", body)
-    # the extremes accepted are still adults: adult stature has a mean of about 1.70 m and an SD of
-    # about 0.10 m, so ±5 SD spans 1.2–2.2 m; the model's first component is stature, so its ±5σ
-    # bodies must fall in that span (widened by 10 cm), on either side of the mean body
-    h = {s: float(np.ptp(body.shape(parse_shape(f"{s}", body))[:, 2])) for s in (-MAX_SHAPE_SIGMA, 0, MAX_SHAPE_SIGMA)}
-    assert 1.6 < h[0] < 1.8
-    assert 1.1 < h[-MAX_SHAPE_SIGMA] < h[0] < h[MAX_SHAPE_SIGMA] < 2.3
+    # the extremes accepted are still adults. Adult stature (men and women together) has a mean of
+    # about 1.70 m and an SD of about 0.10 m (0.07 m within one sex); the model's first component is
+    # stature, so: the mean body is 1.70 ± 0.05 m, one σ of it changes the height by one adult SD
+    # (0.07–0.13 m), the change is linear out to ±5σ (the component is linear in φ; 5 % slack for
+    # the mesh's top and bottom vertices changing), and ±5σ stays within 1.1–2.3 m (±6 SD)
+    sig = (-MAX_SHAPE_SIGMA, -1, 0, 1, MAX_SHAPE_SIGMA)
+    h = {s: float(np.ptp(body.shape(parse_shape(f"{s}", body))[:, 2])) for s in sig}
+    per_sigma = (h[1] - h[-1]) / 2
+    assert abs(h[0] - 1.70) < 0.05, h
+    assert 0.07 < per_sigma < 0.13, per_sigma
+    for s in (-MAX_SHAPE_SIGMA, MAX_SHAPE_SIGMA):
+        assert abs(h[s] - (h[0] + s * per_sigma)) < 0.05 * abs(s) * per_sigma, (s, h)
+    assert 1.1 < h[-MAX_SHAPE_SIGMA] and h[MAX_SHAPE_SIGMA] < 2.3, h

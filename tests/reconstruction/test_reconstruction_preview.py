@@ -15,6 +15,17 @@ def _has(frame, colour, tol=40, n=200):
     return int(np.sum(np.all(np.abs(frame.astype(int) - rgb) <= tol, axis=-1))) > n
 
 
+def _check_decimated(im, max_frames, seconds):
+    """A clip longer than ``max_frames`` video frames: (nearly) that many frames, and the video
+    still lasts as long as the motion (to one frame delay)."""
+    delays = []
+    for k in range(im.n_frames):
+        im.seek(k)
+        delays.append(im.info["duration"])
+    assert 0.9 * max_frames <= im.n_frames <= max_frames, im.n_frames
+    assert abs(sum(delays) / 1000.0 - seconds) <= max(delays) / 1000.0, (sum(delays), seconds)
+
+
 def test_reconstruct_and_evaluate_previews(files, tmp_path, capsys):  # noqa: F811
     d, amc, asf = files
     rec, gif = tmp_path / "rec.bvh", tmp_path / "rec.gif"
@@ -22,15 +33,19 @@ def test_reconstruct_and_evaluate_previews(files, tmp_path, capsys):  # noqa: F8
                  "--skeleton", str(amc), "--asf", str(asf), "-o", str(rec), "--preview", str(gif),
                  "--preview-frames", "20", "--format", "json"]) == 0
     assert f"wrote {gif}" in capsys.readouterr().err
+    from motionfusion.io.formats import load_motion
+
+    T = load_motion(str(rec)).duration
+    assert T * 25 > 20  # the default 25 Hz video would need more than 20 frames: decimated
     im = Image.open(gif)
-    assert 1 < im.n_frames <= 20
+    _check_decimated(im, 20, T)
     im.seek(im.n_frames // 2)
     assert _has(np.asarray(im.convert("RGB")), COLORS[0])
     cmp = tmp_path / "cmp.gif"
     assert main(["evaluate-motion", str(rec), "--truth", str(amc), "--asf", str(asf), "--preview", str(cmp),
                  "--preview-frames", "10", "--format", "json"]) == 0
     im = Image.open(cmp)
-    assert 1 < im.n_frames <= 10
+    _check_decimated(im, 10, T)  # motion and truth span the same take
     im.seek(im.n_frames - 1)
     last = np.asarray(im.convert("RGB"))
     assert _has(last, COLORS[0]) and _has(last, COLORS[1])  # the reconstruction and the truth
