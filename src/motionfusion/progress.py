@@ -78,9 +78,14 @@ def track(iterable: Iterable, *, progress: Progress = False, total: int | None =
         from tqdm import tqdm
 
         return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
-    if not callable(progress):
-        raise ParameterError(f"progress must be True, False or a callable(done, total, desc), got {progress!r}")
+    _check(progress)
     return _calling(iterable, progress, total, desc)
+
+
+def _check(progress) -> None:
+    """Raise :class:`ParameterError` unless ``progress`` follows the convention of :func:`track`."""
+    if progress is not None and progress is not False and progress is not True and not callable(progress):
+        raise ParameterError(f"progress must be True, False or a callable(done, total, desc), got {progress!r}")
 
 
 def _calling(iterable, cb, total, desc):
@@ -93,8 +98,7 @@ class _Meter:
     """Progress advanced by amounts (frames, bytes) rather than items; see :func:`meter`."""
 
     def __init__(self, progress, total, desc, unit):
-        if progress is not None and progress is not False and progress is not True and not callable(progress):
-            raise ParameterError(f"progress must be True, False or a callable(done, total, desc), got {progress!r}")
+        _check(progress)
         self._cb = progress if callable(progress) else None
         self.done, self.total, self.desc = 0, total, desc
         self._bar = None
