@@ -18,6 +18,7 @@ rate: expected a finite number > 0, got 0
 """
 from __future__ import annotations
 
+import math
 
 __all__ = ["FormatError", "ParameterError", "UnknownNameError", "check_positive", "check_finite", "reject_infinite"]
 
@@ -83,12 +84,7 @@ def check_positive(name: str, value, *, allow_zero: bool = False) -> float:
     >>> check_positive("offset", 0, allow_zero=True)
     0.0
     """
-    import math
-
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
+    v = _as_float(name, value)
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         raise ParameterError(f"{name}: expected a finite number {'≥' if allow_zero else '>'} 0, got {value!r}")
     return v
@@ -125,15 +121,18 @@ def check_finite(name: str, value) -> float:
     ...     print(e)
     offset: expected a finite number, got nan
     """
-    import math
-
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
+    v = _as_float(name, value)
     if not math.isfinite(v):
         raise ParameterError(f"{name}: expected a finite number, got {value!r}")
     return v
+
+
+def _as_float(name: str, value) -> float:
+    """``float(value)``, or :class:`ParameterError` naming ``name`` if it is not a number."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
 
 
 class FormatError(ValueError):
