@@ -115,19 +115,29 @@ def _finite_positive(value, option, *, zero_ok=False):
     return value
 
 
-def _check_layouts(text):
-    """The ``--layouts`` names, each a reconstruction layout, a ``sensors.layouts`` preset or a JSON file."""
+def _layout_names() -> list[str]:
+    """The named sensor layouts: the reconstruction's and the ``sensors.layouts`` presets."""
     from ..reconstruction.knowledge import LAYOUTS
     from ..sensors.layouts import PRESETS
 
+    return list(dict.fromkeys([*LAYOUTS, *PRESETS]))
+
+
+def _is_layout(name) -> bool:
+    """``name`` is a named sensor layout or a layout JSON file."""
+    return name in _layout_names() or Path(name).is_file()
+
+
+def _check_layouts(text):
+    """The ``--layouts`` names, each a reconstruction layout, a ``sensors.layouts`` preset or a JSON file."""
     layouts = [s.strip() for s in text.split(",") if s.strip()]
     if not layouts:
-        raise UserError(f"--layouts: expected one or more sensor layouts ({', '.join(dict.fromkeys([*LAYOUTS, *PRESETS]))} "
+        raise UserError(f"--layouts: expected one or more sensor layouts ({', '.join(_layout_names())} "
                         "or LAYOUT.json), got none")
     for lay in layouts:
-        if lay not in LAYOUTS and lay not in PRESETS and not Path(lay).is_file():
+        if not _is_layout(lay):
             raise UserError(f"--layouts: unknown sensor layout {lay!r}; expected one of "
-                            f"{', '.join(dict.fromkeys([*LAYOUTS, *PRESETS]))} or a layout JSON file")
+                            f"{', '.join(_layout_names())} or a layout JSON file")
     if len(set(layouts)) != len(layouts):
         raise UserError(f"--layouts: {text!r} names a layout twice")
     return layouts
@@ -203,14 +213,8 @@ def _read_stream(path, units):
             raise UserError(f"--units {units}: reconstruct reads IMU channels (ACC, ANGVEL, MAGN, ORNT), not "
                             f"{', '.join(extra)}")
     if is_bids_motion(path):
-        import warnings
-
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            s = read_bids_imu(path, units=units)
-        for w in caught:
-            log(f"warning: {w.message}")
-        return s
+        with _logged_warnings():
+            return read_bids_imu(path, units=units)
     if units:
         raise UserError("--units applies to BIDS motion files only")
     return load_imu(path)
@@ -338,10 +342,7 @@ def cmd_reconstruct(a) -> int:
     kb = KnowledgeBase.load(a.db)
     layout = a.sensors
     if layout not in kb.features:
-        from ..reconstruction.knowledge import LAYOUTS
-        from ..sensors.layouts import PRESETS
-
-        if layout in LAYOUTS or layout in PRESETS or Path(layout).is_file():
+        if _is_layout(layout):
             raise UserError(f"{a.db}: no features for layout {layout!r} (has {', '.join(kb.features)}); "
                             f"rebuild with kb build --layouts {layout}")
         raise UserError(f"--sensors {layout}: not a layout of {a.db} (has {', '.join(kb.features)})")
@@ -528,15 +529,10 @@ def cmd_evaluate_motion(a) -> int:
 
             mk = read_c3d(truth_path)
         else:
-            import warnings
-
             from ..io.bids import read_bids_markers
 
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
+            with _logged_warnings():
                 mk = read_bids_markers(truth_path, units=a.units)
-            for w in caught:
-                log(f"warning: {w.message}")
         out = marker_errors(pred, mk, jm, time_offset=a.time_offset)
         if out["frames"] < 0.9 * pred.n_frames:
             log(f"warning: only {out['frames']} of the motion's {pred.n_frames} frames fall within the markers' "
