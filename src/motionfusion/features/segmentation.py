@@ -96,6 +96,11 @@ class JumpSegment:
         return self.start / rate, self.stop / rate
 
 
+def _samples(seconds: float, rate: float) -> int:
+    """A duration in seconds as a whole number of samples, at least one."""
+    return max(1, int(round(seconds * rate)))
+
+
 def filtered_norm(acc, rate: float, *, window_s: float = WINDOW_S) -> np.ndarray:
     """Low-passed acceleration norm a = L(‖acc‖₂): a centred moving average.
 
@@ -122,7 +127,7 @@ def filtered_norm(acc, rate: float, *, window_s: float = WINDOW_S) -> np.ndarray
     [0.0, 10.0, 20.0, 20.0, 10.0, 0.0]
     """
     a = np.linalg.norm(np.asarray(acc, dtype=float), axis=-1)
-    w = max(1, int(round(window_s * rate)))
+    w = _samples(window_s, rate)
     if w == 1:
         return a
     bad = ~np.isfinite(a)
@@ -319,9 +324,9 @@ def segment_jumps(stream: ImuStream, *, tau: float = TAU_TRAMPOLINE, window_s: f
     [(50, 150), (150, 250)]
     """
     a = filtered_norm(trunk_acceleration(stream, sensor=sensor), stream.rate, window_s=window_s)
-    contacts = contact_phases(a, tau=tau, min_samples=max(1, int(round(min_contact_s * stream.rate))))
+    contacts = contact_phases(a, tau=tau, min_samples=_samples(min_contact_s, stream.rate))
     return jumps_from_contacts(contacts, a, flight_below=flight_below,
-                               min_flight=max(1, int(round(min_flight_s * stream.rate))))
+                               min_flight=_samples(min_flight_s, stream.rate))
 
 
 def flight_phases(stream: ImuStream, below: float, *, window_s: float = WINDOW_S, sensor: str | int = "trunk",
@@ -356,8 +361,9 @@ def flight_phases(stream: ImuStream, below: float, *, window_s: float = WINDOW_S
     [(43, 68)]
     """
     a = filtered_norm(trunk_acceleration(stream, sensor=sensor), stream.rate, window_s=window_s)
+    n_min = _samples(min_flight_s, stream.rate)
     with np.errstate(invalid="ignore"):
-        return [(s, e) for s, e in runs(a < below) if (e - s) >= max(1, int(round(min_flight_s * stream.rate)))]
+        return [(s, e) for s, e in runs(a < below) if e - s >= n_min]
 
 
 # ---------------------------------------------------------------------- ground truth and evaluation
@@ -418,7 +424,7 @@ def flights_from_motion(motion, *, clearance: float = 0.03, min_duration_s: floa
     tips = sk.tip_positions(q, p)
     z = np.minimum(tips[:, idx, 2].min(axis=1), p[:, idx, 2].min(axis=1))
     floor = np.nanquantile(z, floor_quantile)
-    n_min = max(1, int(round(min_duration_s * motion.rate)))
+    n_min = _samples(min_duration_s, motion.rate)
     return [(s / motion.rate, e / motion.rate) for s, e in runs(z > floor + clearance) if e - s >= n_min]
 
 
