@@ -267,15 +267,13 @@ def kiel(files, motions):
     kb = KnowledgeBase.from_motions(scaled, layouts=("tautges2011",), rate=30.0,
                                     clips=[{"file": Path(f).name, "label": "walk", "actor": ""} for f in files])
     # the four sensors (Tautges: wrists and ankles → Kiel's forearms and ankles), their mounting
-    from motionfusion.features.inertial import C_A
-    from motionfusion.reconstruction.alignment import align_sensor_frames, time_offset
+    from motionfusion.reconstruction.alignment import align_to_knowledge_base, time_offset
     from motionfusion.reconstruction.online import match_stream_sensors
     from motionfusion.sensors.virtual import GRAVITY
 
     names = match_stream_sensors(imu.names, kb.sensors["tautges2011"])
     s4 = imu.select(names)
-    kb_acc = kb.features["tautges2011"]["a"].reshape(kb.n_frames, 4, 3) * C_A
-    s4, _ = align_sensor_frames(s4, kb_acc)
+    s4, _ = align_to_knowledge_base(s4, kb, "tautges2011")
     # clocks: the left ankle accelerometer's |a| against the left ankle marker's |p̈ + g|
     from scipy.signal import butter, filtfilt
 
@@ -308,7 +306,7 @@ def kiel(files, motions):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         v4 = simulate_imu_from_markers(mk, mk.rate, groups).select(names)
-    v4, _ = align_sensor_frames(v4, kb_acc)
+    v4, _ = align_to_knowledge_base(v4, kb, "tautges2011")
     res_v = reconstruct(v4, kb, layout="tautges2011", feature="a", params=ReconstructionParams(index="brute"))
     errs_v = marker_errors(res_v.motion, mk, jm)
     return {"marker_error_cm": errs["marker_error_cm"], "per_joint_cm": errs["per_joint_cm"],

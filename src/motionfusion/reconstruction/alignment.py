@@ -165,5 +165,5 @@ def align_to_knowledge_base(stream: ImuStream, kb, layout: str, *, n_twist: int 
     if stream.n_sensors != S:
         raise ParameterError(f"align_to_knowledge_base: the stream has {stream.n_sensors} sensors, layout {layout!r} "
                              f"{S} ({', '.join(kb.sensors[layout])})")
-    kb_acc = np.asarray(kb.features[layout]["a"], float).reshape(kb.n_frames, S, 3) * C_A
+    kb_acc = kb.features[layout]["a"].reshape(kb.n_frames, S, 3) * C_A  # float32 as stored (align_sensor_frames casts)
     return align_sensor_frames(stream, kb_acc, n_twist=n_twist)
