@@ -142,8 +142,7 @@ def read_templates_group(g, *, path="") -> TemplateSet:
         raise FormatError(path, f"/templates has templates_version {v}; this motionfusion reads {TEMPLATES_VERSION}")
     try:
         templates = []
-        keys = sorted((k for k in g.keys()), key=int)
-        for k in keys:
+        for k in sorted(g, key=int):
             h = g[k]
             templates.append(MotionTemplate(
                 label=str(h.attrs["label"]), average=h["average"][()], variance=h["variance"][()],
