@@ -12,7 +12,7 @@ import numpy as np
 
 from . import rotations as rot
 from .errors import ParameterError, UnknownNameError
-from .timebase import check_time_stamps, interpolation_weights, resample_grid, sample_times
+from .timebase import check_time_stamps, interpolation_weights, lerp, resample_grid, sample_times
 from .skeleton import ROT, TRANS, Skeleton
 
 
@@ -291,10 +291,10 @@ class Motion:
         q, r = self.skeleton.local_transforms(self.channels)
         q = rot.canonicalize_sequence(q)
         qi = rot.slerp(q[i0], q[i0 + 1], np.broadcast_to(w[:, None], (M, q.shape[1])))
-        ri = r[i0] * (1 - w)[:, None, None] + r[i0 + 1] * w[:, None, None]
+        ri = lerp(r, i0, w)
         ch = self.skeleton.channels_from_local(qi, ri)
         # keep unwrapped angle continuity near the original values where possible
-        ref = self.channels[i0] * (1 - w)[:, None] + self.channels[i0 + 1] * w[:, None]
+        ref = lerp(self.channels, i0, w)
         is_rot = np.ones(self.skeleton.n_channels, bool)
         is_rot[self.skeleton.dof_channel[self.skeleton.dof_kind == TRANS]] = False
         ch[:, is_rot] = ref[:, is_rot] + _wrap(ch[:, is_rot] - ref[:, is_rot])
