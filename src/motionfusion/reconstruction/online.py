@@ -267,6 +267,15 @@ class Reconstructor:
         self._fixed_ch[sk.dof_channel[(sk.dof_kind == TRANS) & (sk.dof_bone != r0)]] = True
         above = np.array([anc[b, r0] and b != r0 for b in sk.dof_bone], bool)  # static bones above the root
         self._fixed_ch[sk.dof_channel[above]] = True
+        self._free_ch = ~self._fixed_ch
+        # constant per-sample ingredients of _gn: the channel prior's weights (translations of non-root
+        # joints, i.e. BVH position channels, pinned so the bones keep their lengths) and, for the
+        # orientation feature, every sensor's X and Z axis
+        wr = np.where(self._rot_ch, 1.0 / self.p.sigma_reg**2, 1.0 / (self.p.sigma_reg * 0.3) ** 2)
+        wr[self._fixed_ch] = 1e12
+        self._wr = wr
+        S = len(self.sensor_names)
+        self._u_loc = np.concatenate([np.tile([1.0, 0, 0], (S, 1)), np.tile([0, 0, 1.0], (S, 1))])
         self.reset()
 
     def reset(self) -> None:
@@ -392,16 +401,13 @@ class Reconstructor:
             if self.feature == "orientation":
                 r = self.root_sensor
                 qh = yaw_quat(-heading_angle(q_now[r], self.root_forward))
-                u_loc = np.concatenate([np.tile([1.0, 0, 0], (len(q_now), 1)), np.tile([0, 0, 1.0], (len(q_now), 1))])
+                u_loc = self._u_loc
                 meas = rot.rotate(rot.multiply(qh[None], np.concatenate([q_now, q_now])), u_loc)
                 dirs = ("axes", u_loc, meas)
             elif self.feature == "ghat":
                 up_s = rot.rotate(rot.conjugate(q_now), np.array([0.0, 0.0, 1.0]))
                 dirs = ("up", up_s, None)
-        ch = ch0.copy()
-        rot_ch = self._rot_ch
-        wr = np.where(rot_ch, 1.0 / p_.sigma_reg**2, 1.0 / (p_.sigma_reg * 0.3) ** 2)
-        wr[self._fixed_ch] = 1e12  # translations of non-root joints (BVH position channels) keep the bone lengths
+        wr = self._wr
         sk = self.sk
         C = sk.n_channels
         kind, chan = sk.dof_kind, sk.dof_channel
@@ -446,7 +452,7 @@ class Reconstructor:
         ch[self._fixed_ch] = ch0[self._fixed_ch]
         cost, H, g = system(ch)
         lam = 1e-3
-        free = ~self._fixed_ch
+        free = self._free_ch
         for _ in range(p_.gn_iterations):
             for _try in range(3):  # Levenberg–Marquardt: damp until the step lowers the energy
                 Hf = H[np.ix_(free, free)]
