@@ -251,19 +251,15 @@ def _sensor_map(path, layout, layout_sensors):
 
 
 def _matched_sensors(stream, path, layout_sensors, sensor_map):
-    """The stream sensor standing for each layout sensor (one line naming the file when one is missing)."""
-    from ..errors import UnknownNameError
+    """The stream sensor standing for each layout sensor (one line naming the file when one is missing
+    or stands for two)."""
+    from ..errors import ParameterError
     from ..reconstruction.online import match_stream_sensors
 
     try:
-        names = match_stream_sensors(stream.names, layout_sensors, sensor_map=sensor_map)
-    except UnknownNameError as e:
+        return match_stream_sensors(stream.names, layout_sensors, sensor_map=sensor_map)
+    except ParameterError as e:  # UnknownNameError is one
         raise UserError(f"{path}: {e.args[0] if e.args else e}") from None
-    for i, n in enumerate(names):
-        if n in names[:i]:
-            raise UserError(f"{path}: stream sensor {n!r} stands for both {layout_sensors[names.index(n)]!r} and "
-                            f"{layout_sensors[i]!r}; one sensor cannot be in two places (--sensor-map)")
-    return names
 
 
 #: stream fields each control feature reads

@@ -549,6 +549,8 @@ def match_stream_sensors(available, wanted, *, sensor_map=None) -> list[str]:
     ------
     UnknownNameError
         A layout sensor with no stream sensor at its place, or a map naming a missing sensor.
+    ParameterError
+        One stream sensor standing for two layout sensors (a sensor cannot be in two places).
 
     Examples
     --------
@@ -585,6 +587,10 @@ def match_stream_sensors(available, wanted, *, sensor_map=None) -> list[str]:
             raise UnknownNameError(f"no stream sensor for the layout's {w!r} among {', '.join(available)}; "
                                    f"name it in a sensor map {{\"{w}\": \"SENSOR\"}} (--sensor-map)")
         out.append(hit)
+    for i, n in enumerate(out):
+        if n in out[:i]:
+            raise ParameterError(f"stream sensor {n!r} stands for both {wanted[out.index(n)]!r} and {wanted[i]!r}; "
+                                 "one sensor cannot be in two places (--sensor-map)")
     return out
 
 
