@@ -78,10 +78,7 @@ def masked_cost_matrix(X, M, Y) -> np.ndarray:
     [[1.414214, nan], [1.0, 0.0]]
     """
     X, M, Y = _prep(X, M, Y)
-    out = np.empty((Y.shape[0], X.shape[0]))
-    if Y.shape[0]:
-        masked_cost_block(np.ascontiguousarray(X.T), np.ascontiguousarray(M.T), inv_mass(M), Y, 0, out)
-    return out.T
+    return MaskedCost(X, M).matrix(Y)
 
 
 class MaskedCost:
