@@ -106,15 +106,6 @@ def _not_an_input(outputs, inputs) -> None:
                             "(--force does not replace inputs)")
 
 
-def _finite_positive(value, option, *, zero_ok=False):
-    """A float option that must be a finite number > 0 (≥ 0 with ``zero_ok``): else one line naming it."""
-    import math
-
-    if not (math.isfinite(value) and (value >= 0 if zero_ok else value > 0)):
-        raise UserError(f"{option}: expected a finite number {'≥ 0' if zero_ok else '> 0'}, got {value:g}")
-    return value
-
-
 def _layout_names() -> list[str]:
     """The named sensor layouts: the reconstruction's and the ``sensors.layouts`` presets."""
     from ..reconstruction.knowledge import LAYOUTS
@@ -156,8 +147,10 @@ def cmd_kb(a) -> int:
         raise UserError("kb build: give a clip list (CSV) or motion files")
     if not a.output:
         raise UserError("kb build: -o KB.h5 is required")
-    _finite_positive(a.kb_rate, "--kb-rate")
-    _finite_positive(a.smooth_hz, "--smooth-hz", zero_ok=True)
+    from ..errors import check_positive
+
+    check_positive("--kb-rate", a.kb_rate)
+    check_positive("--smooth-hz", a.smooth_hz, allow_zero=True)
     layouts = _check_layouts(a.layouts)
     if abs(a.kb_rate - 60.0) > 1e-9:
         w = ", ".join(f"{1e3 * f / a.kb_rate:.0f}" for f in DEFAULT_WINDOW)
@@ -497,7 +490,9 @@ def cmd_evaluate_motion(a) -> int:
     low = truth_path.lower()
     markers = low.endswith(".c3d") or low.endswith(".tsv") or low.endswith(".json")
     if a.rate is not None:
-        _finite_positive(a.rate, "--rate")
+        from ..errors import check_positive
+
+        check_positive("--rate", a.rate)
     if not markers:  # options that only marker truth reads are refused, not silently ignored
         for opt, val in (("--marker-map", a.marker_map), ("--units", a.units),
                          ("--time-offset", a.time_offset or None)):
