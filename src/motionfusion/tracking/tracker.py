@@ -555,16 +555,16 @@ class Tracker:
             lab = {lb: ex.points[k] for k, lb in enumerate(labels) if lb}
             psi = float(np.arctan2(f[1], f[0]))
             Rn = _rz(-psi)
-            if all(n in lab for n in LABELS) and self.o.lookup_origin == "head":
+            if all(n in lab for n in LABELS):
                 e = np.stack([lab[n] for n in LABELS])
-                feat = (e - e[0]) @ Rn.T
-                d, i = self.db.query(feat[1:].ravel(), which="head")
-                cand = (float(d[0]), int(i[0]), psi, "upper", labels, lab)
-            elif all(n in lab for n in LABELS):
-                e = np.stack([lab[n] for n in LABELS])
-                feat = (e - c) @ Rn.T
-                d, i = self.db.query(pose_features(feat[None])[0][0], which="full")
-                cand = (float(d[0]), int(i[0]), psi, "full", labels, lab)
+                if self.o.lookup_origin == "head":
+                    feat = (e - e[0]) @ Rn.T
+                    d, i = self.db.query(feat[1:].ravel(), which="head")
+                    cand = (float(d[0]), int(i[0]), psi, "upper", labels, lab)
+                else:
+                    feat = (e - c) @ Rn.T
+                    d, i = self.db.query(pose_features(feat[None])[0][0], which="full")
+                    cand = (float(d[0]), int(i[0]), psi, "full", labels, lab)
             elif all(n in lab for n in ("head", "lhand", "rhand")):
                 e = np.stack([lab[n] for n in ("head", "lhand", "rhand")])
                 feat = (e - e[0]) @ Rn.T
