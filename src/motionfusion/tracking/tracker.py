@@ -340,10 +340,8 @@ def _channel_parts(body, channel_names) -> np.ndarray:
     parts = np.asarray(m.parts)
     parents = body.skeleton().parents
     bone_part = np.full(body.n_bones, _BODY_PART, np.int64)
-    for b in range(body.n_bones):  # parents come before their children
+    for b in range(1, body.n_bones):  # parents come before their children; the root stays "body"
         sel = parts[dom == b]
-        if b == 0:
-            continue
         bone_part[b] = np.bincount(sel, minlength=len(PART_NAMES)).argmax() if len(sel) else bone_part[parents[b]]
     return bone_part[[body.bone_index(n.split(".")[0]) for n in channel_names]]
 
