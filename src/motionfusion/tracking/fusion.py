@@ -60,7 +60,7 @@ from .inertial import (DEFAULT_TAU1, DEFAULT_TAU2, InertialIndex, extrema_reliab
                        inertial_features, orientation_discrepancy, relative_orientations, select_lookup, sensor_order)
 from .optimize import FrameData, OptimOptions, OptimResult, optimize_pose, part_visibility, visible_samples
 from .posedb import PoseDatabase
-from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult, start_pose
+from .tracker import WINNERS, TrackerOptions, Tracker, TrackResult, _late_fusion_winner, start_pose
 from .visibility import DEFAULT_TAU3, part_active_channels
 
 __all__ = ["FUSION_MODES", "LOOKUPS", "FusionOptions", "FusionFrame", "SensorRig", "orientation_term",
@@ -607,8 +607,7 @@ class FusionTracker:
                 r = optimize_pose(self.rig, ch0, fd, vis=vis_s, active=act, lo=b.lo, hi=b.hi,
                                   options=o.tracker.optim)
             results[name] = (r.channels, r.energy)
-        margin = o.tracker.db_margin if len(results) > 1 else 0.0
-        win = min(results, key=lambda k: results[k][1] + (margin if k == "database" else 0.0))
+        win = _late_fusion_winner({k: v[1] for k, v in results.items()}, db_margin=o.tracker.db_margin)
         ch, E = results[win]
         if fill:
             ch = ch.copy()

@@ -346,6 +346,12 @@ def _channel_parts(body, channel_names) -> np.ndarray:
     return bone_part[[body.bone_index(n.split(".")[0]) for n in channel_names]]
 
 
+def _late_fusion_winner(score: dict, *, db_margin: float) -> str:
+    """The hypothesis of lowest score; "database" needs ``db_margin`` less when there is a rival."""
+    margin = db_margin if len(score) > 1 else 0.0
+    return min(score, key=lambda k: score[k] + (margin if k == "database" else 0.0))
+
+
 def _wrap_delta(d):
     d = np.array(d, dtype=float)
     d[3:] = (d[3:] + np.pi) % (2 * np.pi) - np.pi
@@ -654,7 +660,7 @@ class Tracker:
         if o.depth_weight > 0 and len(results) > 1:
             for k, v in results.items():
                 score[k] += o.depth_weight * depth_energy(self.rig, v[0], grid, self.intr, self.pose)
-        win = min(score, key=lambda k: score[k] + (o.db_margin if k == "database" and len(results) > 1 else 0.0))
+        win = _late_fusion_winner(score, db_margin=o.db_margin)
         ch, E, vis_all = results[win]
         if o.refine_iterations and o.mode != "db" and E > o.refine_energy:
             # a hard frame (fast motion): give the winner more Gauss-Newton iterations
