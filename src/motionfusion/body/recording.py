@@ -479,7 +479,7 @@ class _Writer:
         t.create_dataset("shape", data=phi)
         t.create_dataset("channels", data=motion.channels).attrs["units"] = "rad, m (see /motion/channel_units)"
         t.create_dataset("joints", data=joints).attrs["units"] = "m"
-        t.create_dataset("part_names", data=np.array(PART_NAMES, dtype=object), dtype=hdf5._STR)
+        t.create_dataset("part_names", data=np.array(PART_NAMES, dtype=object), dtype=hdf5.STRING_DTYPE)
         self.depth = g["depth"]
         self.vertices = t.create_dataset("vertices", shape=(N, n_dec, 3), dtype=np.float32, chunks=(1, n_dec, 3),
                                          compression="gzip", compression_opts=4)

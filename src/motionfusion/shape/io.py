@@ -119,7 +119,7 @@ def write_shape(path, result: ShapeResult, *, force: bool = False) -> None:
         d = g.create_dataset("poses", data=poses)
         d.attrs["units"] = "rad|m per channel (channel_names: .t* in m, .r* in rad)"
         g.create_dataset("channel_names", data=np.array(result.channel_names, dtype=object),
-                         dtype=hdf5._STR)
+                         dtype=hdf5.STRING_DTYPE)
         d = g.create_dataset("rest_vertices", data=V, compression="gzip", shuffle=True)
         d.attrs["units"] = "m"
         d.attrs["mesh"] = "full"
@@ -161,7 +161,7 @@ def read_shape(path) -> ShapeResult:
         if not np.all(np.isfinite(phi)):
             raise FormatError(path, "/shape/phi holds non-finite values")
         return ShapeResult(
-            phi=phi, poses=np.asarray(g["poses"][()], dtype=float), channel_names=hdf5._strs(g["channel_names"]),
+            phi=phi, poses=np.asarray(g["poses"][()], dtype=float), channel_names=hdf5.read_strings(g["channel_names"]),
             rest_vertices=np.asarray(g["rest_vertices"][()], dtype=float),
             inputs=json.loads(g.attrs.get("inputs", "[]")), residual_mm=float(g.attrs.get("residual_mm", np.nan)),
             iterations=int(g.attrs.get("iterations", 0)), seconds=float(g.attrs.get("seconds", np.nan)),

@@ -233,7 +233,7 @@ def write_scan(path, scan: Scan, *, force: bool = False, sources=()) -> None:
         t = g.create_group("truth")
         for k, v in scan.truth.items():
             if k == "channel_names":
-                t.create_dataset(k, data=np.array(v, dtype=object), dtype=hdf5._STR)
+                t.create_dataset(k, data=np.array(v, dtype=object), dtype=hdf5.STRING_DTYPE)
             else:
                 t.create_dataset(k, data=np.asarray(v, dtype=float))
         t["rest_vertices"].attrs["units"] = "m"
@@ -257,7 +257,7 @@ def read_scan(path) -> Scan:
         truth = {}
         if "truth" in g:
             for k in g["truth"]:
-                truth[k] = hdf5._strs(g["truth"][k]) if k == "channel_names" else np.asarray(g["truth"][k][()])
+                truth[k] = hdf5.read_strings(g["truth"][k]) if k == "channel_names" else np.asarray(g["truth"][k][()])
         meta = {k: (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v) for k, v in g.attrs.items()
                 if k in ("camera", "noise", "seed", "jitter_deg", "body", "distance_m")}
         facing = np.asarray(g.attrs.get("facing_deg", np.zeros(depth.shape[0])), dtype=float)
