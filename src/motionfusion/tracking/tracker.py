@@ -71,6 +71,7 @@ from .extrema import LABELS, ExtremaOptions, estimate_heading, frame_grid, geode
 from .optimize import (DEFAULT_ACTIVE_BONES, _depth_test, depth_energy, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
                        part_visibility, visible_samples)
 from .posedb import PoseDatabase, _rz, pose_features
+from .visibility import bone_parts
 
 __all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "Foreground", "track", "WINNERS",
            "default_camera_pose"]
@@ -331,18 +332,11 @@ def start_pose(prev, prev2, channel_part, *, trunk: float, limbs: float) -> np.n
 def _channel_parts(body, channel_names) -> np.ndarray:
     """Per channel the body part (index into ``PART_NAMES``) its bone moves, (C,).
 
-    A bone's part is the part most of the decimated-mesh vertices it dominantly skins carry;
-    bones that skin no vertex take their parent's; the root is the body.
+    The bones' parts are those of :func:`.visibility.bone_parts` (the part most of the
+    decimated-mesh vertices a bone dominantly skins carry; bones that skin no vertex take their
+    parent's; the root's is the body).
     """
-    m = body.decimated
-    w = np.asarray(m.skin_weight)
-    dom = np.asarray(m.skin_index)[np.arange(len(w)), np.argmax(w, axis=1)]
-    parts = np.asarray(m.parts)
-    parents = body.skeleton().parents
-    bone_part = np.full(body.n_bones, _BODY_PART, np.int64)
-    for b in range(1, body.n_bones):  # parents come before their children; the root stays "body"
-        sel = parts[dom == b]
-        bone_part[b] = np.bincount(sel, minlength=len(PART_NAMES)).argmax() if len(sel) else bone_part[parents[b]]
+    bone_part = bone_parts(body)
     return bone_part[[body.bone_index(n.split(".")[0]) for n in channel_names]]
 
 
