@@ -141,3 +141,17 @@ def test_segment_dp_equals_twin_on_real_distance_functions():
     rows = segment_dp(D, S, lam, segment_cost=0.0)
     twin, _ = segment_dp_py(D, S, lam, 0.0)
     assert [tuple(r) for r in rows.tolist()] == twin and len(twin) >= 2
+
+
+def test_masked_cost_matrix_refuses_another_feature_width():
+    """``MaskedCost.matrix`` checks Y's width itself (the numba kernel would read past each row)."""
+    import numpy as np
+    import pytest
+
+    from motionfusion.errors import ParameterError
+    from motionfusion.templates.costs import MaskedCost
+
+    mc = MaskedCost(np.zeros((4, 3)), np.ones((4, 3)))
+    assert mc.matrix(np.zeros((5, 3))).shape == (4, 5)
+    with pytest.raises(ParameterError, match=r"\(L, 3\)"):
+        mc.matrix(np.zeros((5, 2)))

@@ -136,8 +136,15 @@ class MaskedCost:
         -------
         C : ndarray, shape (K, stop − start)
             A transposed view of a time-major buffer.
+
+        Raises
+        ------
+        ParameterError
+            ``Y`` of another feature width than the template's.
         """
         Y = np.ascontiguousarray(np.asarray(Y, dtype=np.float64))
+        if Y.ndim != 2 or Y.shape[1] != self.X.shape[1]:  # the kernel would read past the rows
+            raise ParameterError(f"features Y must be (L, {self.X.shape[1]}), got {Y.shape}")
         stop = Y.shape[0] if stop is None else stop
         buf = None if out is None else out.T
         if buf is None or buf.shape != (stop - start, self.K) or not buf.flags.c_contiguous:
