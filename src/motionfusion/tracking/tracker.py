@@ -70,7 +70,7 @@ from ..sensors.depth_camera import CameraPose, as_pose, look_at
 from .extrema import LABELS, ExtremaOptions, estimate_heading, frame_grid, geodesic_extrema
 from .optimize import (DEFAULT_ACTIVE_BONES, _depth_test, depth_energy, BodyRig, FrameData, OptimOptions, active_channels, energy, optimize_pose,
                        part_visibility, visible_samples)
-from .posedb import PoseDatabase, _rz, pose_features
+from .posedb import PoseDatabase, _rz, _wrap, pose_features
 from .visibility import bone_parts
 
 __all__ = ["TrackerOptions", "FrameResult", "TrackResult", "Tracker", "Foreground", "track", "WINNERS",
@@ -348,7 +348,7 @@ def _late_fusion_winner(score: dict, *, db_margin: float) -> str:
 
 def _wrap_delta(d):
     d = np.array(d, dtype=float)
-    d[3:] = (d[3:] + np.pi) % (2 * np.pi) - np.pi
+    d[3:] = _wrap(d[3:])
     return d
 
 
